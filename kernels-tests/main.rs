@@ -1,0 +1,8 @@
+//! Every GPU kernel against a plain-Rust reference on fresh random inputs
+//! (the CPU twins), in 2D and 3D. Run with `cargo test --release`.
+mod common;
+mod density;
+mod precision;
+mod reduce;
+mod scan;
+mod sort;

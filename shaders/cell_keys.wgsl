@@ -1,0 +1,35 @@
+// Sort stage 1: each particle's cell key, the cell histogram, and the
+// particle's provisional slot in its cell (atomic, so unordered; the rank
+// stage makes the order deterministic).
+
+#import dispatch
+#import particle
+#import cells
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<uniform> count: Count;
+@group(0) @binding(2) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(3) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(4) var<storage, read_write> kind: array<u32>;
+@group(0) @binding(5) var<storage, read_write> keys: array<u32>;
+@group(0) @binding(6) var<storage, read_write> slots: array<u32>;
+@group(0) @binding(7) var<storage, read_write> counts: array<atomic<u32>>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n {
+        return;
+    }
+    var k = grid.n_cells;
+    let kd = kind[i];
+    if (kd & FLAG_OUT) == 0u {
+        k = position_key(pos_hi[i] + pos_lo[i]);
+        if k == grid.n_cells {
+            kind[i] = kd | FLAG_OUT;
+        }
+    }
+    keys[i] = k;
+    slots[i] = atomicAdd(&counts[k], 1u);
+}

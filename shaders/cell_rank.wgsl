@@ -1,0 +1,33 @@
+// Sort stage 4: the final place of each particle is its cell's start plus the
+// number of particles in the cell with a smaller id. The order within a cell
+// is then by particle id, whatever the order of the atomics, of the input, or
+// of the rank count: reruns and restarts give the same bits. Cost per
+// particle is one read of its cell's ids, less than a neighbour loop.
+
+#import dispatch
+#import particle
+
+@group(0) @binding(0) var<uniform> count: Count;
+@group(0) @binding(1) var<storage, read> keys: array<u32>;
+@group(0) @binding(2) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(3) var<storage, read> id: array<u32>;
+@group(0) @binding(4) var<storage, read> cell_ids: array<u32>;
+@group(0) @binding(5) var<storage, read_write> perm: array<u32>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n {
+        return;
+    }
+    let k = keys[i];
+    let start = cell_start[k];
+    let end = cell_start[k + 1u];
+    let me = id[i];
+    var rank = 0u;
+    for (var j = start; j < end; j++) {
+        rank += u32(cell_ids[j] < me);
+    }
+    perm[start + rank] = i;
+}

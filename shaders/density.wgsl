@@ -1,0 +1,49 @@
+// Summation density rho_i = sum_j m_j W(|x_i - x_j|) over the particles of
+// the 3^d neighbour cells (the particle itself included). Gather form: each
+// thread sums its own neighbours, no atomics.
+
+#import dispatch
+#import particle
+#import ds
+#import neighbours
+#import wendland
+
+struct Params {
+    inv_h: f32,
+    norm: f32,
+    support2: f32,
+}
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<uniform> count: Count;
+@group(0) @binding(2) var<uniform> prm: Params;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(6) var<storage, read> mass: array<f32>;
+@group(0) @binding(7) var<storage, read> kind: array<u32>;
+@group(0) @binding(8) var<storage, read_write> density: array<f32>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n || (kind[i] & FLAG_OUT) != 0u {
+        return;
+    }
+    let hi = pos_hi[i];
+    let lo = pos_lo[i];
+    let c = cell_of(hi + lo);
+    var rho = 0.0;
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let r2 = dot(d, d);
+            if r2 < prm.support2 {
+                rho += mass[j] * wendland(sqrt(r2), prm.inv_h, prm.norm);
+            }
+        }
+    }
+    density[i] = rho;
+}

@@ -1,0 +1,45 @@
+// Background cells: geometry and keys. The including kernel declares
+// `var<uniform> grid: Grid`. Mirrors `grid::GridUniform`.
+
+struct Grid {
+    // Cells per axis (unused axes 1).
+    dims: vec4<i32>,
+    // Key stride per axis: key = sum(c[a] * strides[a]); the fast axis has
+    // stride 1 and the slowest axis is the longest one, so a slice of cell
+    // layers along it is a contiguous key range.
+    strides: vec4<u32>,
+    // Domain size per axis: positions outside [0, extent) are out, also
+    // inside the last, partly outside, cell layer.
+    extent: vec4<f32>,
+    // Number of cells; also the key of the out-of-domain bucket.
+    n_cells: u32,
+    fast_axis: u32,
+    n_strips: u32,
+    inv_edge: f32,
+    // Offsets of the neighbour strips' middle cells (fast-axis component 0).
+    strips: array<vec4<i32>, 9>,
+}
+
+fn key_of(c: ivecd) -> u32 {
+    let s = uvecd_of(grid.strides);
+    var k = 0u;
+    for (var a = 0u; a < DIM; a++) {
+        k += u32(c[a]) * s[a];
+    }
+    return k;
+}
+
+fn cell_of(p: vecd) -> ivecd {
+    return ivecd(floor(p * grid.inv_edge));
+}
+
+// Key of a position, or `grid.n_cells` when it is outside the domain (NaN
+// and infinities included: every comparison with them is false).
+fn position_key(p: vecd) -> u32 {
+    let f = floor(p * grid.inv_edge);
+    let d = vecd(ivecd_of(grid.dims));
+    if all(p >= vecd(0.0)) && all(p < vecd_of(grid.extent)) && all(f < d) {
+        return key_of(ivecd(f));
+    }
+    return grid.n_cells;
+}

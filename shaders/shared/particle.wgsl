@@ -1,0 +1,14 @@
+// Particle kinds and flags, shared with `particles::Kind` on the host.
+const KIND_FLUID: u32 = 0u;
+const KIND_WALL: u32 = 1u;
+// Set once a particle leaves the background grid; it is then sorted into the
+// out-of-domain bucket behind every cell and never seen by neighbour loops.
+const FLAG_OUT: u32 = 0x80000000u;
+const KIND_MASK: u32 = 0x0000ffffu;
+
+// The particle count of a set (or any array length), as a uniform.
+struct Count {
+    n: u32,
+    // Runtime 1.0: see `ds.wgsl`.
+    one: f32,
+}

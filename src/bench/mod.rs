@@ -1,0 +1,221 @@
+//! Kernel throughput: the device's copy bandwidth as the baseline, then the
+//! cell sort (with reorder) and summation density at 10^5 and 10^6
+//! particles in 2D and 3D, each as time, particles/s, effective GB/s on the
+//! bytes the kernel must move, and that as a % of the copy bandwidth.
+//! Shared by `wgsph bench` and `cargo bench`.
+mod copy;
+mod lattice;
+
+use std::path::PathBuf;
+
+use anyhow::{Context as _, Result};
+use serde::Serialize;
+
+pub use copy::CopyKernel;
+pub use lattice::block_lattice;
+
+use crate::gpu::{DeviceReport, Gpu, Profiler};
+use crate::grid::{CellSort, Grid};
+use crate::particles::{bytes_per_particle, ParticleSet};
+use crate::sph::SummationDensity;
+use crate::Dim;
+
+pub struct BenchOptions {
+    /// Only benches whose name contains this.
+    pub filter: Option<String>,
+    pub sizes: Vec<u32>,
+    pub repeats: usize,
+    pub json: Option<PathBuf>,
+}
+
+impl Default for BenchOptions {
+    fn default() -> Self {
+        Self { filter: None, sizes: vec![100_000, 1_000_000], repeats: 10, json: None }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Row {
+    pub name: String,
+    pub dim: usize,
+    pub n: u64,
+    pub median_ms: f64,
+    pub particles_per_s: f64,
+    pub bytes: u64,
+    pub gb_per_s: f64,
+    pub pct_of_copy: f64,
+}
+
+#[derive(Debug, Serialize)]
+pub struct Report {
+    pub device: DeviceReport,
+    pub timing: String,
+    pub git_revision: String,
+    /// Driver buffer copy, the 100 % of `pct_of_copy`.
+    pub copy_gb_per_s: f64,
+    pub rows: Vec<Row>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+/// Median seconds of `repeats` runs of `record`, after one warm-up.
+fn time(gpu: &Gpu, prof: &Profiler, repeats: usize, mut record: impl FnMut(&mut wgpu::CommandEncoder)) -> Result<f64> {
+    prof.time(gpu, &mut record)?;
+    let samples = (0..repeats.max(1)).map(|_| prof.time(gpu, &mut record)).collect::<Result<Vec<_>>>()?;
+    Ok(median(samples))
+}
+
+/// Median seconds of each marked stage over `repeats` runs, and of the total.
+type MarkedRecord<'a> =
+    dyn FnMut(&mut wgpu::CommandEncoder, &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str)) + 'a;
+
+fn time_stages(
+    gpu: &Gpu,
+    prof: &Profiler,
+    repeats: usize,
+    record: &mut MarkedRecord,
+) -> Result<(f64, Vec<(&'static str, f64)>)> {
+    prof.time_stages(gpu, &mut *record)?;
+    let runs = (0..repeats.max(1)).map(|_| prof.time_stages(gpu, &mut *record)).collect::<Result<Vec<_>>>()?;
+    let total = median(runs.iter().map(|r| r.iter().map(|(_, t)| t).sum()).collect());
+    let stages = (0..runs[0].len())
+        .map(|k| (runs[0][k].0, median(runs.iter().map(|r| r[k].1).collect())))
+        .filter(|(l, _)| *l != "end")
+        .collect();
+    Ok((total, stages))
+}
+
+fn git_revision() -> String {
+    std::process::Command::new("git")
+        .args(["rev-parse", "--short", "HEAD"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// Copy bandwidth (read + write bytes per second) of the driver's buffer
+/// copy, the baseline, and of a compute kernel that only copies.
+fn copy_bandwidth(gpu: &Gpu, prof: &Profiler, repeats: usize) -> Result<(f64, f64)> {
+    let bytes = (256u64 << 20).min(gpu.limits.max_storage_buffer_binding_size).min(gpu.limits.max_buffer_size) & !255;
+    let a = gpu.storage("copy src", bytes)?;
+    let b = gpu.storage("copy dst", bytes)?;
+    let t = time(gpu, prof, repeats, |enc| enc.copy_buffer_to_buffer(&a, 0, &b, 0, bytes))?;
+    let kernel = CopyKernel::new(gpu, (bytes / 16) as u32)?;
+    let tk = time(gpu, prof, repeats, |enc| kernel.record(gpu, enc, &a, &b))?;
+    Ok((2.0 * bytes as f64 / t, 2.0 * bytes as f64 / tk))
+}
+
+pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
+    let prof = Profiler::new(gpu);
+    let wanted = |name: &str| opts.filter.as_ref().is_none_or(|f| name.contains(f.as_str()));
+    let (copy, kernel_copy) = copy_bandwidth(gpu, &prof, opts.repeats)?;
+    let baseline = |name: &str, bw: f64| Row {
+        name: name.into(),
+        dim: 0,
+        n: 0,
+        median_ms: f64::NAN,
+        particles_per_s: f64::NAN,
+        bytes: 0,
+        gb_per_s: bw / 1e9,
+        pct_of_copy: 100.0 * bw / copy,
+    };
+    let mut rows = vec![baseline("copy", copy), baseline("copy kernel", kernel_copy)];
+    let row = |name: &str, dim: Dim, n: u32, secs: f64, bytes: u64| Row {
+        name: name.into(),
+        dim: dim.n(),
+        n: n as u64,
+        median_ms: secs * 1e3,
+        particles_per_s: n as f64 / secs,
+        bytes,
+        gb_per_s: bytes as f64 / secs / 1e9,
+        pct_of_copy: 100.0 * bytes as f64 / secs / copy,
+    };
+    for dim in [Dim::Two, Dim::Three] {
+        for &n in &opts.sizes {
+            if !(wanted("sort") || wanted("density")) {
+                continue;
+            }
+            let case = block_lattice(dim, n as usize, 1.3);
+            let grid = Grid::new(gpu, dim, case.lo, case.hi, 2.0 * case.h)?;
+            let mut set = ParticleSet::upload(gpu, dim, case.lo, &case.particles)?;
+            let n = set.n;
+            let sort = CellSort::new(gpu, dim, &grid, n)?;
+            let density = SummationDensity::new(gpu, dim, &grid, case.h)?;
+            // Start from a sorted set: the steady state of a run, where particles
+            // move little between sorts.
+            let mut enc = gpu.encoder("bench setup");
+            sort.record(gpu, &mut enc, &grid, &mut set);
+            gpu.submit(enc);
+            gpu.wait()?;
+            if wanted("sort") {
+                let (t, stages) = time_stages(gpu, &prof, opts.repeats, &mut |enc, mark| {
+                    sort.record_marked(gpu, enc, &grid, &mut set, mark)
+                })?;
+                // Every persistent array read once and written once.
+                let state = bytes_per_particle(dim);
+                rows.push(row("sort+reorder", dim, n, t, 2 * state * n as u64));
+                // What each stage must move per particle (cell arrays per cell).
+                let vec = dim.vec_words() as u64 * 4;
+                let cells = grid.cell_start_len() as u64;
+                for (stage, secs) in stages {
+                    let bytes = match stage {
+                        "keys" => (2 * vec + 16) * n as u64,
+                        "scan" => 16 * cells,
+                        "scatter" => 20 * n as u64,
+                        "rank" => 24 * n as u64,
+                        _ => (2 * state + 32) * n as u64,
+                    };
+                    rows.push(row(&format!("  sort: {stage}"), dim, n, secs, bytes));
+                }
+            }
+            if wanted("density") {
+                let t = time(gpu, &prof, opts.repeats, |enc| density.record(gpu, enc, &grid, sort.cell_start(), &set))?;
+                // Positions (hi, lo), mass and kind read; density written.
+                let per = 2 * dim.vec_words() as u64 * 4 + 3 * 4;
+                rows.push(row("density", dim, n, t, per * n as u64));
+            }
+        }
+    }
+    let report = Report {
+        device: gpu.report(),
+        timing: prof.method().into(),
+        git_revision: git_revision(),
+        copy_gb_per_s: copy / 1e9,
+        rows,
+    };
+    if let Some(path) = &opts.json {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        std::fs::write(path, serde_json::to_string_pretty(&report)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(report)
+}
+
+/// The report as a Markdown table (what `benches/RESULTS.md` keeps).
+pub fn table(report: &Report) -> String {
+    let d = &report.device;
+    let mut s = format!(
+        "Device: {} ({}, {}, driver {} {}), timing by {}, revision {}\n\n",
+        d.name, d.backend, d.device_type, d.driver, d.driver_info, report.timing, report.git_revision
+    );
+    s.push_str("| kernel | dim | N | median ms | particles/s | bytes moved | GB/s | % of copy |\n");
+    s.push_str("|---|---|---|---|---|---|---|---|\n");
+    for r in &report.rows {
+        if r.n == 0 {
+            s.push_str(&format!("| {} | – | – | – | – | – | {:.2} | {:.1} |\n", r.name, r.gb_per_s, r.pct_of_copy));
+        } else {
+            s.push_str(&format!(
+                "| {} | {}D | {} | {:.3} | {:.3e} | {} | {:.2} | {:.1} |\n",
+                r.name, r.dim, r.n, r.median_ms, r.particles_per_s, r.bytes, r.gb_per_s, r.pct_of_copy
+            ));
+        }
+    }
+    s
+}

@@ -1,0 +1,98 @@
+//! Buffers with the device's limits checked up front, so a problem too big
+//! for the device is a clear error and not a driver failure.
+use anyhow::{anyhow, bail, Result};
+use bytemuck::Pod;
+use wgpu::util::DeviceExt;
+
+use super::Gpu;
+
+const STORAGE: wgpu::BufferUsages =
+    wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_SRC).union(wgpu::BufferUsages::COPY_DST);
+
+/// wgpu forbids empty bindings; every buffer holds at least this.
+const MIN_BYTES: u64 = 16;
+
+impl Gpu {
+    fn check_size(&self, label: &str, bytes: u64) -> Result<u64> {
+        let max = self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size);
+        if bytes > max {
+            bail!(
+                "array `{label}` needs {bytes} bytes but this device binds at most {max} bytes \
+                 (max_storage_buffer_binding_size): use fewer particles per GPU (a larger dx, \
+                 a smaller domain, or more ranks)"
+            );
+        }
+        Ok(bytes.max(MIN_BYTES).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT))
+    }
+
+    /// A zeroed storage buffer of `bytes` bytes.
+    pub fn storage(&self, label: &str, bytes: u64) -> Result<wgpu::Buffer> {
+        let size = self.check_size(label, bytes)?;
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size,
+            usage: STORAGE,
+            mapped_at_creation: false,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(anyhow!("out of device memory allocating `{label}` ({size} bytes): {e}"));
+        }
+        Ok(buffer)
+    }
+
+    /// A storage buffer holding `data`.
+    pub fn storage_init<T: Pod>(&self, label: &str, data: &[T]) -> Result<wgpu::Buffer> {
+        let bytes = std::mem::size_of_val(data) as u64;
+        let buffer = self.storage(label, bytes)?;
+        if bytes > 0 {
+            self.queue.write_buffer(&buffer, 0, bytemuck::cast_slice(data));
+        }
+        Ok(buffer)
+    }
+
+    /// A uniform buffer holding `value`, rewritable with `queue.write_buffer`.
+    pub fn uniform<T: Pod>(&self, label: &str, value: &T) -> wgpu::Buffer {
+        self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(label),
+            contents: bytemuck::bytes_of(value),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        })
+    }
+
+    /// Copies the first `count` elements of `buffer` back to the host
+    /// (blocking). For output and tests only, never in a step's hot path.
+    pub fn read<T: Pod>(&self, buffer: &wgpu::Buffer, count: usize) -> Result<Vec<T>> {
+        self.read_at(buffer, 0, count)
+    }
+
+    /// As `read`, from element `first` on (4-byte elements or larger).
+    pub fn read_at<T: Pod>(&self, buffer: &wgpu::Buffer, first: usize, count: usize) -> Result<Vec<T>> {
+        let offset = (first * std::mem::size_of::<T>()) as u64;
+        let bytes = (count * std::mem::size_of::<T>()) as u64;
+        if bytes == 0 {
+            return Ok(Vec::new());
+        }
+        let padded = bytes.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("readback"),
+            size: padded,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.encoder("readback");
+        encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, padded);
+        self.submit(encoder);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv().map_err(|_| anyhow!("readback was never mapped"))?.map_err(|e| anyhow!("readback failed: {e}"))?;
+        let view = staging.get_mapped_range(..).map_err(|e| anyhow!("readback failed: {e:?}"))?;
+        let out = bytemuck::cast_slice::<u8, T>(&view[..bytes as usize]).to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
+}

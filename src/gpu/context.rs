@@ -1,0 +1,132 @@
+//! Adapter and device choice: a real GPU when one is present, else the
+//! software Vulkan driver, always with the adapter's own limits.
+use std::sync::Arc;
+
+use anyhow::{anyhow, Context as _, Result};
+use serde::Serialize;
+
+/// The device every kernel and buffer of a run lives on.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    pub features: wgpu::Features,
+}
+
+/// What `wgsph info` prints and what benches and summaries record.
+#[derive(Debug, Clone, Serialize)]
+pub struct DeviceReport {
+    pub name: String,
+    pub backend: String,
+    pub device_type: String,
+    pub driver: String,
+    pub driver_info: String,
+}
+
+/// Lower is preferred: discrete over integrated over virtual over CPU.
+fn type_rank(t: wgpu::DeviceType) -> u32 {
+    match t {
+        wgpu::DeviceType::DiscreteGpu => 0,
+        wgpu::DeviceType::IntegratedGpu => 1,
+        wgpu::DeviceType::VirtualGpu => 2,
+        wgpu::DeviceType::Cpu => 3,
+        wgpu::DeviceType::Other => 4,
+    }
+}
+
+fn backend_rank(b: wgpu::Backend) -> u32 {
+    match b {
+        wgpu::Backend::Vulkan => 0,
+        wgpu::Backend::Metal => 1,
+        wgpu::Backend::Dx12 => 2,
+        _ => 3,
+    }
+}
+
+impl Gpu {
+    /// Opens the preferred adapter. `WGSPH_ADAPTER=<index>` picks another from
+    /// `wgsph info`'s list (several GPUs in one node, or a debugging session).
+    pub fn new() -> Result<Self> {
+        let choice = std::env::var("WGSPH_ADAPTER")
+            .ok()
+            .map(|s| s.parse::<usize>().context("WGSPH_ADAPTER must be an adapter index from `wgsph info`"))
+            .transpose()?;
+        Self::open(choice)
+    }
+
+    /// Adapters in preference order, best first.
+    pub fn adapters() -> Vec<wgpu::Adapter> {
+        let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        adapters.sort_by_key(|a| {
+            let i = a.get_info();
+            (type_rank(i.device_type), backend_rank(i.backend))
+        });
+        adapters
+    }
+
+    pub fn open(choice: Option<usize>) -> Result<Self> {
+        let adapters = Self::adapters();
+        if adapters.is_empty() {
+            return Err(anyhow!(
+                "no GPU adapter found. Install a Vulkan driver for your GPU, or on a machine \
+                 without one the software Vulkan driver: Debian/Ubuntu package `mesa-vulkan-drivers` \
+                 (lavapipe) with `libvulkan1`"
+            ));
+        }
+        let index = choice.unwrap_or(0);
+        let adapter = adapters.get(index).ok_or_else(|| {
+            anyhow!("adapter {index} does not exist: {} adapter(s) found (see `wgsph info`)", adapters.len())
+        })?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        // Only what every kernel can do without: timestamps for the profiler.
+        let wanted = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS;
+        let features = adapter.features() & wanted;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("wgsph"),
+            required_features: features,
+            required_limits: limits.clone(),
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .with_context(|| format!("could not open device `{}`", info.name))?;
+        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
+            tracing::error!("GPU error: {e}");
+        }));
+        tracing::info!(adapter = %info.name, backend = ?info.backend, "GPU device opened");
+        Ok(Self { device, queue, info, limits, features })
+    }
+
+    pub fn report(&self) -> DeviceReport {
+        DeviceReport {
+            name: self.info.name.clone(),
+            backend: format!("{:?}", self.info.backend),
+            device_type: format!("{:?}", self.info.device_type),
+            driver: self.info.driver.clone(),
+            driver_info: self.info.driver_info.clone(),
+        }
+    }
+
+    pub fn has_timestamps(&self) -> bool {
+        self.features.contains(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
+    }
+
+    /// Blocks until all submitted work is done.
+    pub fn wait(&self) -> Result<()> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| anyhow!("GPU did not finish its work: {e}"))?;
+        Ok(())
+    }
+
+    pub fn encoder(&self, label: &str) -> wgpu::CommandEncoder {
+        self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) })
+    }
+
+    pub fn submit(&self, encoder: wgpu::CommandEncoder) {
+        self.queue.submit([encoder.finish()]);
+    }
+}

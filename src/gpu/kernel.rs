@@ -1,0 +1,124 @@
+//! A compute kernel: one entry point of one composed shader, its pipeline,
+//! and dispatches split to the device's per-dimension workgroup limit.
+use anyhow::{anyhow, Result};
+
+use super::{shaders, Gpu};
+use crate::Dim;
+
+pub struct Kernel {
+    pipeline: wgpu::ComputePipeline,
+    layout: wgpu::BindGroupLayout,
+    workgroup: u32,
+    label: String,
+}
+
+/// Workgroup grid (x, y) covering `groups` workgroups with at most
+/// `max_per_dim` per dimension; shaders flatten it with `flat_group`.
+pub fn dispatch_size(groups: u32, max_per_dim: u32) -> (u32, u32) {
+    if groups <= max_per_dim {
+        (groups, 1)
+    } else {
+        (max_per_dim, groups.div_ceil(max_per_dim))
+    }
+}
+
+impl Kernel {
+    /// Builds `entry` of `shaders/<file>.wgsl` for `dim` with workgroup size
+    /// `workgroup` and override constants `constants`.
+    pub fn new(
+        gpu: &Gpu,
+        file: &str,
+        entry: &str,
+        dim: Dim,
+        workgroup: u32,
+        constants: &[(&str, f64)],
+    ) -> Result<Self> {
+        let label = format!("{file}::{entry} ({}D)", dim.n());
+        let wgsl = shaders::compose(file, dim, workgroup)?;
+        let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = gpu.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(&label),
+            source: wgpu::ShaderSource::Wgsl(wgsl.into()),
+        });
+        let pipeline = gpu.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(&label),
+            layout: None,
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants,
+                zero_initialize_workgroup_memory: false,
+            },
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(anyhow!("kernel {label} failed to build: {e}"));
+        }
+        let layout = pipeline.get_bind_group_layout(0);
+        Ok(Self { pipeline, layout, workgroup, label })
+    }
+
+    pub fn workgroup(&self) -> u32 {
+        self.workgroup
+    }
+
+    /// Binds whole buffers to bindings 0, 1, 2, … in order.
+    pub fn bind(&self, gpu: &Gpu, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<_> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .collect();
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(&self.label),
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    /// Runs `groups` workgroups in `pass`.
+    pub fn dispatch_groups(&self, gpu: &Gpu, pass: &mut wgpu::ComputePass, bind: &wgpu::BindGroup, groups: u32) {
+        if groups == 0 {
+            return;
+        }
+        let (x, y) = dispatch_size(groups, gpu.limits.max_compute_workgroups_per_dimension);
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, bind, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// Runs one thread per element for `n` elements.
+    pub fn dispatch(&self, gpu: &Gpu, pass: &mut wgpu::ComputePass, bind: &wgpu::BindGroup, n: u32) {
+        self.dispatch_groups(gpu, pass, bind, n.div_ceil(self.workgroup));
+    }
+
+    /// Binds and dispatches in a pass of its own.
+    pub fn run(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, buffers: &[&wgpu::Buffer], n: u32) {
+        let bind = self.bind(gpu, buffers);
+        let mut pass = encoder
+            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(&self.label), timestamp_writes: None });
+        self.dispatch(gpu, &mut pass, &bind, n);
+    }
+
+    /// As `run`, with a workgroup count instead of an element count.
+    pub fn run_groups(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, buffers: &[&wgpu::Buffer], groups: u32) {
+        let bind = self.bind(gpu, buffers);
+        let mut pass = encoder
+            .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(&self.label), timestamp_writes: None });
+        self.dispatch_groups(gpu, &mut pass, &bind, groups);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::dispatch_size;
+
+    #[test]
+    fn dispatch_splits_past_the_limit() {
+        assert_eq!(dispatch_size(0, 65535), (0, 1));
+        assert_eq!(dispatch_size(65535, 65535), (65535, 1));
+        assert_eq!(dispatch_size(65536, 65535), (65535, 2));
+        let (x, y) = dispatch_size(1_000_000, 65535);
+        assert!(x * y >= 1_000_000 && x * (y - 1) < 1_000_000);
+    }
+}

@@ -1,0 +1,12 @@
+//! Everything that touches wgpu directly: device choice, buffers, shader
+//! composition, kernels and the timestamp profiler. Other modules ask it for
+//! kernels and buffers.
+mod buffers;
+mod context;
+mod kernel;
+mod profiler;
+pub mod shaders;
+
+pub use context::{DeviceReport, Gpu};
+pub use kernel::{dispatch_size, Kernel};
+pub use profiler::Profiler;

@@ -1,0 +1,121 @@
+//! The WGSL sources under `shaders/` (embedded at build time), composed into
+//! modules: a generated preamble for the dimension and workgroup size, then
+//! the kernel with its `#import`s of `shaders/shared/` resolved once each.
+use std::collections::HashSet;
+
+use anyhow::{anyhow, bail, Result};
+
+use crate::Dim;
+
+include!(concat!(env!("OUT_DIR"), "/shader_files.rs"));
+
+/// Every embedded file: (name relative to `shaders/` without `.wgsl`, source).
+pub fn files() -> &'static [(&'static str, &'static str)] {
+    SHADER_FILES
+}
+
+/// Kernel files: the top level of `shaders/`; `shared/` holds imported modules.
+pub fn kernel_names() -> impl Iterator<Item = &'static str> {
+    SHADER_FILES.iter().map(|(n, _)| *n).filter(|n| !n.starts_with("shared/"))
+}
+
+fn source(name: &str) -> Result<&'static str> {
+    SHADER_FILES
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, s)| *s)
+        .ok_or_else(|| anyhow!("no shader `{name}.wgsl` under shaders/"))
+}
+
+/// Dimension-generic types: kernels are written once against `vecd`/`ivecd`.
+fn preamble(dim: Dim, workgroup: u32) -> String {
+    let (n, sw) = match dim {
+        Dim::Two => (2, "xy"),
+        Dim::Three => (3, "xyz"),
+    };
+    format!(
+        "// generated: dimension and workgroup size\n\
+         const DIM: u32 = {n}u;\n\
+         const WG: u32 = {workgroup}u;\n\
+         alias vecd = vec{n}<f32>;\n\
+         alias ivecd = vec{n}<i32>;\n\
+         alias uvecd = vec{n}<u32>;\n\
+         fn vecd_of(v: vec4<f32>) -> vecd {{ return v.{sw}; }}\n\
+         fn ivecd_of(v: vec4<i32>) -> ivecd {{ return v.{sw}; }}\n\
+         fn uvecd_of(v: vec4<u32>) -> uvecd {{ return v.{sw}; }}\n"
+    )
+}
+
+fn resolve(name: &str, seen: &mut HashSet<String>, out: &mut String) -> Result<()> {
+    if !seen.insert(name.to_string()) {
+        return Ok(());
+    }
+    let src = source(name)?;
+    out.push_str(&format!("// ---- {name}.wgsl\n"));
+    for (line_no, line) in src.lines().enumerate() {
+        if let Some(rest) = line.trim().strip_prefix("#import") {
+            let module = rest.trim();
+            if module.is_empty() {
+                bail!("{name}.wgsl:{}: `#import` needs a module name", line_no + 1);
+            }
+            resolve(&format!("shared/{module}"), seen, out)?;
+            out.push_str(&format!("// ---- {name}.wgsl (continued)\n"));
+        } else {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    Ok(())
+}
+
+/// The full WGSL text of kernel `name` for `dim` and workgroup size `workgroup`.
+pub fn compose(name: &str, dim: Dim, workgroup: u32) -> Result<String> {
+    let mut out = preamble(dim, workgroup);
+    resolve(name, &mut HashSet::new(), &mut out)?;
+    Ok(out)
+}
+
+/// Parses and validates a composed module with naga, allowing only what
+/// every WebGPU device offers (no f64, subgroups or float atomics).
+pub fn validate(name: &str, wgsl: &str) -> Result<()> {
+    let module = naga::front::wgsl::parse_str(wgsl)
+        .map_err(|e| anyhow!("{name}.wgsl does not parse:\n{}", e.emit_to_string(wgsl)))?;
+    naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::empty())
+        .validate(&module)
+        .map_err(|e| anyhow!("{name}.wgsl is not valid:\n{}", e.emit_to_string(wgsl)))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A broken shader fails `cargo test`, not a user's run.
+    #[test]
+    fn every_kernel_validates_in_2d_and_3d() {
+        let names: Vec<_> = kernel_names().collect();
+        assert!(names.len() >= 8, "kernels found: {names:?}");
+        for name in names {
+            for dim in [Dim::Two, Dim::Three] {
+                for wg in [64, 256] {
+                    let src = compose(name, dim, wg).unwrap();
+                    validate(name, &src).unwrap_or_else(|e| panic!("{dim:?} WG={wg}: {e}"));
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn imports_resolve_once() {
+        let src = compose("density", Dim::Two, 64).unwrap();
+        assert_eq!(src.matches("// ---- shared/cells.wgsl\n").count(), 1);
+        assert!(!src.contains("#import"));
+    }
+
+    #[test]
+    fn missing_import_is_an_error() {
+        let mut seen = HashSet::new();
+        let err = resolve("shared/does_not_exist", &mut seen, &mut String::new()).unwrap_err();
+        assert!(err.to_string().contains("does_not_exist"));
+    }
+}

@@ -1,0 +1,132 @@
+//! The stable counting sort of particles into background cells, every step
+//! on the GPU: keys and histogram, scan, scatter of ids, rank by id within
+//! each cell, reorder of every particle array. Within a cell the order is by
+//! particle id, so the result depends only on the particles, never on the
+//! order of atomics or of the input.
+use anyhow::Result;
+
+use super::{Grid, Scan};
+use crate::gpu::{Gpu, Kernel};
+use crate::particles::ParticleSet;
+use crate::Dim;
+
+const WG: u32 = 64;
+
+pub struct CellSort {
+    keys_kernel: Kernel,
+    scatter: Kernel,
+    rank: Kernel,
+    /// Reorder kernels by words per element (1, 2, 4).
+    gather: [Kernel; 3],
+    scan: Scan,
+    keys: wgpu::Buffer,
+    slots: wgpu::Buffer,
+    cell_ids: wgpu::Buffer,
+    perm: wgpu::Buffer,
+    /// Start of every cell in the sorted arrays: length n_cells + 2, entry
+    /// n_cells is the out-of-domain bucket and the last entry is n.
+    cell_start: wgpu::Buffer,
+    n_cells: u32,
+}
+
+impl CellSort {
+    pub fn new(gpu: &Gpu, dim: Dim, grid: &Grid, n: u32) -> Result<Self> {
+        let n64 = n as u64;
+        let buckets = grid.cell_start_len();
+        let gather = |w: u32| Kernel::new(gpu, "gather", "main", dim, WG, &[("WORDS", w as f64)]);
+        Ok(Self {
+            keys_kernel: Kernel::new(gpu, "cell_keys", "main", dim, WG, &[])?,
+            scatter: Kernel::new(gpu, "cell_scatter", "main", dim, WG, &[])?,
+            rank: Kernel::new(gpu, "cell_rank", "main", dim, WG, &[])?,
+            gather: [gather(1)?, gather(2)?, gather(4)?],
+            scan: Scan::new(gpu, buckets as u32)?,
+            keys: gpu.storage("cell keys", n64 * 4)?,
+            slots: gpu.storage("cell slots", n64 * 4)?,
+            cell_ids: gpu.storage("cell ids", n64 * 4)?,
+            perm: gpu.storage("sort permutation", n64 * 4)?,
+            cell_start: gpu.storage("cell start", buckets as u64 * 4)?,
+            n_cells: grid.n_cells,
+        })
+    }
+
+    pub fn cell_start(&self) -> &wgpu::Buffer {
+        &self.cell_start
+    }
+
+    /// Source index (before the sort) of each sorted particle.
+    pub fn permutation(&self) -> &wgpu::Buffer {
+        &self.perm
+    }
+
+    /// Records the sort of `set` into `grid`'s cells and swaps its banks.
+    pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, grid: &Grid, set: &mut ParticleSet) {
+        self.record_marked(gpu, encoder, grid, set, &mut |_, _| {});
+    }
+
+    /// As `record`, calling `mark` after each stage (for the profiler).
+    pub fn record_marked(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        grid: &Grid,
+        set: &mut ParticleSet,
+        mark: &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str),
+    ) {
+        let n = set.n;
+        encoder.clear_buffer(&self.cell_start, 0, None);
+        {
+            let b = &set.bufs;
+            self.keys_kernel.run(
+                gpu,
+                encoder,
+                &[&grid.uniform, &set.count, &b.pos_hi, &b.pos_lo, &b.kind, &self.keys, &self.slots, &self.cell_start],
+                n,
+            );
+        }
+        mark(encoder, "keys");
+        self.scan.record(gpu, encoder, &self.cell_start);
+        mark(encoder, "scan");
+        let b = &set.bufs;
+        self.scatter.run(
+            gpu,
+            encoder,
+            &[&set.count, &self.keys, &self.slots, &self.cell_start, &b.id, &self.cell_ids],
+            n,
+        );
+        mark(encoder, "scatter");
+        self.rank.run(gpu, encoder, &[&set.count, &self.keys, &self.cell_start, &b.id, &self.cell_ids, &self.perm], n);
+        mark(encoder, "rank");
+        {
+            let bind_groups: Vec<_> = b
+                .fields(set.dim)
+                .iter()
+                .zip(set.spare.fields(set.dim))
+                .map(|((src, w), (dst, _))| {
+                    let k = self.gather_for(*w);
+                    (k, k.bind(gpu, &[&set.count, &self.perm, src, dst]))
+                })
+                .collect();
+            let mut pass = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("reorder"), timestamp_writes: None });
+            for (k, bind) in &bind_groups {
+                k.dispatch(gpu, &mut pass, bind, n);
+            }
+        }
+        mark(encoder, "reorder");
+        set.swap_banks();
+    }
+
+    fn gather_for(&self, words: u32) -> &Kernel {
+        match words {
+            1 => &self.gather[0],
+            2 => &self.gather[1],
+            _ => &self.gather[2],
+        }
+    }
+
+    /// Particles flagged out of the domain (reads back two words).
+    pub fn out_count(&self, gpu: &Gpu) -> Result<u32> {
+        let tail: Vec<u32> = gpu.read_at(&self.cell_start, self.n_cells as usize, 2)?;
+        Ok(tail[1] - tail[0])
+    }
+}

@@ -1,0 +1,15 @@
+//! wgsph: a GPU-first SPH fluid engine on wgpu/WGSL.
+//!
+//! All particle data lives on the GPU; the host schedules passes and reads
+//! back only what it writes out. See `README.md` for the tour.
+pub mod bench;
+pub mod case;
+pub mod demo;
+mod dim;
+pub mod gpu;
+pub mod grid;
+pub mod linalg;
+pub mod particles;
+pub mod sph;
+
+pub use dim::Dim;

@@ -1,0 +1,113 @@
+//! Deterministic reductions of f32 arrays on the GPU (`shaders/reduce.wgsl`):
+//! fixed blocks, a fixed tree, no atomics, so reruns give the same bits.
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+use crate::gpu::{Gpu, Kernel};
+use crate::Dim;
+
+const WG: u32 = 256;
+/// Elements per workgroup per level (ITEMS in the shader times WG).
+const BLOCK: u32 = 4 * WG;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Reduction {
+    Sum,
+    Max,
+    Min,
+    /// Sum of a[i] * b[i].
+    Dot,
+}
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct LevelUniform {
+    n: u32,
+    _pad: [u32; 3],
+}
+
+struct Level {
+    n: u32,
+    uniform: wgpu::Buffer,
+    partial: wgpu::Buffer,
+}
+
+/// Reductions of arrays of a fixed length n; the result stays on the GPU.
+pub struct Reducer {
+    sum: Kernel,
+    max: Kernel,
+    min: Kernel,
+    dot: Kernel,
+    levels: Vec<Level>,
+}
+
+impl Reducer {
+    pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
+        let mut levels = Vec::new();
+        let mut len = n;
+        loop {
+            let blocks = len.div_ceil(BLOCK).max(1);
+            levels.push(Level {
+                n: len,
+                uniform: gpu.uniform("reduce level", &LevelUniform { n: len, _pad: [0; 3] }),
+                partial: gpu.storage("reduce partials", blocks as u64 * 4)?,
+            });
+            if blocks == 1 {
+                break;
+            }
+            len = blocks;
+        }
+        let k = |entry: &str| Kernel::new(gpu, "reduce", entry, Dim::Two, WG, &[]);
+        Ok(Self { sum: k("sum")?, max: k("max_value")?, min: k("min_value")?, dot: k("dot_product")?, levels })
+    }
+
+    /// The one-element buffer the result is written to.
+    pub fn result(&self) -> &wgpu::Buffer {
+        &self.levels.last().unwrap().partial
+    }
+
+    /// Records `op` over `a` (and `b` for a dot product, `a` itself when
+    /// `None`: the squared norm); the result lands in
+    /// `result()`. The empty array gives the identity (0, -f32::MAX, f32::MAX).
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        op: Reduction,
+        a: &wgpu::Buffer,
+        b: Option<&wgpu::Buffer>,
+    ) {
+        let (first, rest) = match op {
+            Reduction::Sum => (&self.sum, &self.sum),
+            Reduction::Max => (&self.max, &self.max),
+            Reduction::Min => (&self.min, &self.min),
+            Reduction::Dot => (&self.dot, &self.sum),
+        };
+        let mut binds = Vec::with_capacity(self.levels.len());
+        for (l, lv) in self.levels.iter().enumerate() {
+            let bind = if l == 0 {
+                match op {
+                    Reduction::Dot => first.bind(gpu, &[&lv.uniform, a, &lv.partial, b.unwrap_or(a)]),
+                    _ => first.bind(gpu, &[&lv.uniform, a, &lv.partial]),
+                }
+            } else {
+                rest.bind(gpu, &[&lv.uniform, &self.levels[l - 1].partial, &lv.partial])
+            };
+            binds.push(bind);
+        }
+        let mut pass =
+            encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("reduce"), timestamp_writes: None });
+        for (l, (lv, bind)) in self.levels.iter().zip(&binds).enumerate() {
+            let k = if l == 0 { first } else { rest };
+            k.dispatch_groups(gpu, &mut pass, bind, lv.n.div_ceil(BLOCK).max(1));
+        }
+    }
+
+    /// Runs `op` and reads the value back.
+    pub fn compute(&self, gpu: &Gpu, op: Reduction, a: &wgpu::Buffer, b: Option<&wgpu::Buffer>) -> Result<f32> {
+        let mut encoder = gpu.encoder("reduce");
+        self.record(gpu, &mut encoder, op, a, b);
+        gpu.submit(encoder);
+        Ok(gpu.read::<f32>(self.result(), 1)?[0])
+    }
+}

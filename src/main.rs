@@ -1,0 +1,148 @@
+//! The `wgsph` command line.
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use tracing_subscriber::EnvFilter;
+use wgsph::gpu::Gpu;
+
+#[derive(Parser)]
+#[command(name = "wgsph", version, about = "GPU-first SPH fluid engine on wgpu")]
+struct Cli {
+    /// More log output (-v info, -vv debug); WGSPH_LOG overrides.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    verbose: u8,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the GPU adapters, the one chosen, its features and limits.
+    Info,
+    /// Build a water block in a tank, sort it into cells, compute density and
+    /// print neighbour statistics.
+    Demo {
+        /// Demo case file.
+        #[arg(default_value = "configs/demo_block_2d.toml")]
+        case: PathBuf,
+        /// Output folder for summary.json and particles.csv.
+        #[arg(long, default_value = "out/demo")]
+        out: PathBuf,
+        /// Override a case field, e.g. --set dx=0.0025 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+    },
+    /// Kernel throughput table (copy bandwidth, sort, density).
+    Bench {
+        /// Also write the report as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Only benches whose name contains this (e.g. sort, density).
+        #[arg(long)]
+        filter: Option<String>,
+        /// Particle counts to run.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![100_000u32, 1_000_000])]
+        sizes: Vec<u32>,
+        /// Timed repeats per bench (the median is reported).
+        #[arg(long, default_value_t = 10)]
+        repeats: usize,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let default = ["warn", "info", "debug"][cli.verbose.min(2) as usize];
+    let filter = EnvFilter::try_from_env("WGSPH_LOG")
+        .unwrap_or_else(|_| EnvFilter::new(format!("{default},wgpu_core=warn,wgpu_hal=warn,naga=warn")));
+    tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(command: Command) -> Result<()> {
+    match command {
+        Command::Info => info(),
+        Command::Demo { case, out, sets } => {
+            let gpu = Gpu::new()?;
+            let s = wgsph::demo::run(&gpu, &case, &sets, &out)?;
+            println!("device        {} ({})", s.device.name, s.device.backend);
+            println!(
+                "particles     {} ({} fluid, {} wall), {} bytes on the device",
+                s.particles, s.fluid, s.wall, s.bytes_on_device
+            );
+            println!(
+                "cells         {:?} = {} ({} occupied, {:.1} mean / {} max particles each)",
+                &s.grid_dims[..s.dim],
+                s.cells,
+                s.occupied_cells,
+                s.particles_per_occupied_cell.mean,
+                s.particles_per_occupied_cell.max
+            );
+            let nb = &s.neighbours_per_fluid_particle;
+            println!("neighbours    {} min / {:.2} mean / {} max per fluid particle", nb.min, nb.mean, nb.max);
+            let rho = &s.fluid_density;
+            println!("density       {:.2} min / {:.2} mean / {:.2} max kg/m^3 (fluid)", rho.min, rho.mean, rho.max);
+            println!(
+                "interior      {} particles, max |rho/rho0 - 1| = {:.3e}",
+                s.interior_particles, s.interior_density_max_rel_error
+            );
+            println!("out of domain {}", s.out_of_domain);
+            println!("GPU time      sort {:.3} ms, density {:.3} ms ({})", s.sort_ms, s.density_ms, s.timing);
+            println!("wrote         {}/summary.json, {}/particles.csv", out.display(), out.display());
+            Ok(())
+        }
+        Command::Bench { json, filter, sizes, repeats } => {
+            let gpu = Gpu::new()?;
+            let opts = wgsph::bench::BenchOptions { filter, sizes, repeats, json };
+            let report = wgsph::bench::run(&gpu, &opts)?;
+            println!("{}", wgsph::bench::table(&report));
+            Ok(())
+        }
+    }
+}
+
+fn info() -> Result<()> {
+    let adapters = Gpu::adapters();
+    println!("adapters (preference order; WGSPH_ADAPTER=<index> picks one):");
+    for (i, a) in adapters.iter().enumerate() {
+        let info = a.get_info();
+        println!(
+            "  [{i}] {} — {:?}, {:?}, driver {} {}",
+            info.name, info.backend, info.device_type, info.driver, info.driver_info
+        );
+    }
+    let gpu = Gpu::new()?;
+    let i = &gpu.info;
+    println!("\nchosen: {}", i.name);
+    println!("  backend      {:?}", i.backend);
+    println!("  device type  {:?}", i.device_type);
+    println!("  driver       {} ({})", i.driver, i.driver_info);
+    println!("  vendor/device {:#06x}/{:#06x}", i.vendor, i.device);
+    println!(
+        "  timestamps   {}",
+        if gpu.has_timestamps() { "yes (profiler uses them)" } else { "no (profiler falls back to wall clock)" }
+    );
+    let adapter_features = adapters.first().map(|a| a.features()).unwrap_or_default();
+    println!("  adapter features:");
+    for (name, _) in adapter_features.iter_names() {
+        println!("    {name}");
+    }
+    let l = &gpu.limits;
+    println!("  limits (requested as the adapter offers them):");
+    println!("    max_buffer_size                      {}", l.max_buffer_size);
+    println!("    max_storage_buffer_binding_size      {}", l.max_storage_buffer_binding_size);
+    println!("    max_storage_buffers_per_shader_stage {}", l.max_storage_buffers_per_shader_stage);
+    println!("    max_uniform_buffer_binding_size      {}", l.max_uniform_buffer_binding_size);
+    println!("    max_compute_workgroups_per_dimension {}", l.max_compute_workgroups_per_dimension);
+    println!("    max_compute_invocations_per_workgroup {}", l.max_compute_invocations_per_workgroup);
+    println!("    max_compute_workgroup_storage_size   {}", l.max_compute_workgroup_storage_size);
+    println!("    max_bind_groups                      {}", l.max_bind_groups);
+    Ok(())
+}

@@ -1,0 +1,43 @@
+//! x += v dt on the GPU in double-single form (`shaders/drift.wgsl`).
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+use super::ParticleSet;
+use crate::gpu::{Gpu, Kernel};
+use crate::Dim;
+
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct Params {
+    dt: f32,
+    _pad: [u32; 3],
+}
+
+pub struct Drift {
+    kernel: Kernel,
+    params: wgpu::Buffer,
+}
+
+impl Drift {
+    pub fn new(gpu: &Gpu, dim: Dim) -> Result<Self> {
+        Ok(Self {
+            kernel: Kernel::new(gpu, "drift", "main", dim, 64, &[])?,
+            params: gpu.uniform("drift params", &Params { dt: 0.0, _pad: [0; 3] }),
+        })
+    }
+
+    /// Sets dt for the next submission (all drifts in it use the same dt).
+    pub fn set_dt(&self, gpu: &Gpu, dt: f32) {
+        gpu.queue.write_buffer(&self.params, 0, bytemuck::bytes_of(&Params { dt, _pad: [0; 3] }));
+    }
+
+    pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, set: &ParticleSet, steps: u32) {
+        let b = &set.bufs;
+        let bind = self.kernel.bind(gpu, &[&set.count, &self.params, &b.vel, &b.pos_hi, &b.pos_lo]);
+        let mut pass =
+            encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("drift"), timestamp_writes: None });
+        for _ in 0..steps {
+            self.kernel.dispatch(gpu, &mut pass, &bind, set.n);
+        }
+    }
+}
