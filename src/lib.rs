@@ -8,8 +8,10 @@ pub mod demo;
 mod dim;
 pub mod gpu;
 pub mod grid;
+pub mod io;
 pub mod linalg;
 pub mod particles;
+pub mod run;
 pub mod sph;
 
 pub use dim::Dim;

@@ -21,6 +21,20 @@ struct Cli {
 enum Command {
     /// Print the GPU adapters, the one chosen, its features and limits.
     Info,
+    /// Run a case: VTK snapshots, probes.csv and summary.json in --out.
+    Run {
+        /// Case file (configs/*.toml).
+        case: PathBuf,
+        /// Output folder.
+        #[arg(long, default_value = "out/run")]
+        out: PathBuf,
+        /// Override a case field, e.g. --set dx=0.005 (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Build a water block in a tank, sort it into cells, compute density and
     /// print neighbour statistics.
     Demo {
@@ -69,6 +83,24 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<()> {
     match command {
         Command::Info => info(),
+        Command::Run { case, out, sets, quiet } => {
+            let parsed = wgsph::case::load_case(&case, &sets)?;
+            let gpu = Gpu::new()?;
+            let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            let s = wgsph::run::run(&gpu, &parsed, &name, &out, !quiet)?;
+            println!(
+                "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), dt {:.2e}..{:.2e} s, {} particles ({} fluid)",
+                s.case, s.steps, s.sim_time, s.wall_time_s, s.particle_steps_per_s, s.dt_min, s.dt_max, s.particles.total, s.particles.fluid
+            );
+            println!(
+                "wrote {}/summary.json, {}/probes.csv, {} snapshots in {}/vtk/series.pvd",
+                out.display(),
+                out.display(),
+                s.snapshots,
+                out.display()
+            );
+            Ok(())
+        }
         Command::Demo { case, out, sets } => {
             let gpu = Gpu::new()?;
             let s = wgsph::demo::run(&gpu, &case, &sets, &out)?;

@@ -1,83 +1,9 @@
-//! Case files: TOML read into typed structs with unknown keys refused, and
-//! `--set key=value` overrides applied before validation.
-use std::path::Path;
+//! Case files: the TOML schema (`schema`), validation with messages that
+//! name the field and the fix, and the particles a case builds (`geometry`).
+mod geometry;
+mod schema;
+mod toml_file;
 
-use anyhow::{anyhow, bail, Context as _, Result};
-use serde::de::DeserializeOwned;
-
-/// Reads `path`, applies `sets` (each `dotted.key=value`, the value a TOML
-/// literal or else a string), and deserialises.
-pub fn load<T: DeserializeOwned>(path: &Path, sets: &[String]) -> Result<T> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read case file {}", path.display()))?;
-    parse(&text, sets).with_context(|| format!("case file {}", path.display()))
-}
-
-pub fn parse<T: DeserializeOwned>(text: &str, sets: &[String]) -> Result<T> {
-    let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| anyhow!("{}", e.message()))?;
-    for set in sets {
-        apply(&mut doc, set)?;
-    }
-    T::deserialize(doc).map_err(|e| anyhow!("{}", e.message()))
-}
-
-fn apply(doc: &mut toml::Table, set: &str) -> Result<()> {
-    let (key, raw) =
-        set.split_once('=').ok_or_else(|| anyhow!("--set `{set}`: expected key=value, e.g. --set dx=0.005"))?;
-    let value = format!("v = {raw}")
-        .parse::<toml::Table>()
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| toml::Value::String(raw.to_string()));
-    let parts: Vec<&str> = key.trim().split('.').collect();
-    let mut table = doc;
-    for part in &parts[..parts.len() - 1] {
-        table = match table.entry(part.to_string()).or_insert_with(|| toml::Value::Table(Default::default())) {
-            toml::Value::Table(t) => t,
-            _ => bail!("--set `{set}`: `{part}` is not a table"),
-        };
-    }
-    table.insert(parts[parts.len() - 1].to_string(), value);
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use serde::Deserialize;
-
-    use super::*;
-
-    #[derive(Debug, Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Case {
-        dx: f64,
-        name: String,
-        block: Block,
-    }
-
-    #[derive(Debug, Deserialize)]
-    #[serde(deny_unknown_fields)]
-    struct Block {
-        hi: Vec<f64>,
-    }
-
-    const TEXT: &str = "dx = 0.01\nname = \"a\"\n[block]\nhi = [1.0, 2.0]\n";
-
-    #[test]
-    fn overrides_replace_values_at_any_depth() {
-        let sets = ["dx=0.005".to_string(), "block.hi=[3.0, 4.0]".into(), "name=tank".into()];
-        let c: Case = parse(TEXT, &sets).unwrap();
-        assert_eq!(c.dx, 0.005);
-        assert_eq!(c.block.hi, vec![3.0, 4.0]);
-        assert_eq!(c.name, "tank");
-    }
-
-    #[test]
-    fn unknown_and_missing_keys_are_named() {
-        let e = parse::<Case>(TEXT, &["dxx=1".into()]).unwrap_err().to_string();
-        assert!(e.contains("unknown field `dxx`"), "{e}");
-        let e = parse::<Case>("dx = 1.0\nname = \"a\"\n", &[]).unwrap_err().to_string();
-        assert!(e.contains("missing field `block`"), "{e}");
-        let e = parse::<Case>(TEXT, &["dx".into()]).unwrap_err().to_string();
-        assert!(e.contains("key=value"), "{e}");
-    }
-}
+pub use geometry::{build_particles, GAMMA};
+pub use schema::*;
+pub use toml_file::{load, parse};

@@ -1,9 +1,62 @@
-//! SPH operators shared by the schemes; one folder per scheme joins them.
+//! SPH operators shared by the schemes, the state every scheme advances,
+//! and one folder per scheme behind the `Scheme` time-step interface.
 mod density;
+mod probes;
+pub mod wcsph;
+
+use anyhow::Result;
 
 pub use density::SummationDensity;
+pub use probes::Probes;
 
+use crate::case::Case;
+use crate::gpu::Gpu;
+use crate::grid::{CellSort, Grid};
+use crate::particles::{HostParticles, ParticleSet};
 use crate::Dim;
+
+/// A run's particles on the GPU, binned into background cells.
+pub struct SphState {
+    pub grid: Grid,
+    pub set: ParticleSet,
+    pub sort: CellSort,
+}
+
+impl SphState {
+    pub fn new(gpu: &Gpu, case: &Case, host: &HostParticles) -> Result<Self> {
+        let dim = case.dimension();
+        let mut lo = [0.0; 3];
+        let mut hi = [0.0; 3];
+        lo[..case.dim].copy_from_slice(&case.domain.lo);
+        hi[..case.dim].copy_from_slice(&case.domain.hi);
+        let grid = Grid::new(gpu, dim, lo, hi, 2.0 * case.h())?;
+        let set = ParticleSet::upload(gpu, dim, lo, host)?;
+        let sort = CellSort::new(gpu, dim, &grid, set.n)?;
+        let mut state = Self { grid, set, sort };
+        state.resort(gpu);
+        Ok(state)
+    }
+
+    /// Sorts now, so cell ranges match the particles (e.g. before output).
+    pub fn resort(&mut self, gpu: &Gpu) {
+        let mut enc = gpu.encoder("sort");
+        self.sort.record(gpu, &mut enc, &self.grid, &mut self.set);
+        gpu.submit(enc);
+    }
+}
+
+/// A run stopped because the state is no longer physical.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Diverged(pub String);
+
+/// One time-step interface for every pressure scheme.
+pub trait Scheme {
+    fn name(&self) -> &'static str;
+    /// Advances `state` by one step of at most `dt_limit` seconds and returns
+    /// the step taken; `Diverged` when the state blew up.
+    fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64>;
+}
 
 /// Wendland C2 normalisation a_d for smoothing length h (support 2h).
 pub fn kernel_norm(dim: Dim, h: f64) -> f64 {

@@ -1,0 +1,60 @@
+// Wall pressure extrapolated from the fluid (Adami et al. 2012), for fixed
+// walls (a_w = 0):
+//   p_w = [sum_f p_f W_wf + g . sum_f rho_f r_wf W_wf] / sum_f W_wf,
+// r_wf = x_w - x_f; rho_w from the inverse Tait EOS. A wall particle with
+// no fluid in reach gets p = 0, rho = rho0.
+
+#import dispatch
+#import particle
+#import ds
+#import neighbours
+#import wendland
+#import wcsph
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<uniform> count: Count;
+@group(0) @binding(2) var<uniform> prm: Wcsph;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(6) var<storage, read> kind: array<u32>;
+@group(0) @binding(7) var<storage, read_write> density: array<f32>;
+@group(0) @binding(8) var<storage, read_write> pressure: array<f32>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n || kind[i] != KIND_WALL {
+        return;
+    }
+    let hi = pos_hi[i];
+    let lo = pos_lo[i];
+    let c = cell_of(hi + lo);
+    let g = vecd_of(prm.gravity);
+    var sum_pw = 0.0;
+    var sum_rw = 0.0;
+    var sum_w = 0.0;
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            if kind[j] != KIND_FLUID {
+                continue;
+            }
+            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let r2 = dot(d, d);
+            if r2 < prm.support2 {
+                let w = wendland(sqrt(r2), prm.inv_h, prm.norm);
+                sum_pw += pressure[j] * w;
+                sum_rw += density[j] * dot(g, d) * w;
+                sum_w += w;
+            }
+        }
+    }
+    var p = 0.0;
+    if sum_w > 0.0 {
+        p = (sum_pw + sum_rw) / sum_w;
+    }
+    pressure[i] = p;
+    density[i] = tait_density(p);
+}

@@ -1,0 +1,186 @@
+//! The particles a case builds: fluid blocks on a lattice of spacing dx,
+//! wall particles for boxes, tanks and polygons, hydrostatic initial
+//! pressure in each fluid block. Sizes are estimated first, so a case too
+//! big for the device is refused before anything is allocated.
+use anyhow::{bail, Result};
+
+use super::{Case, Wall};
+use crate::particles::{HostParticles, Kind};
+
+/// Tait exponent.
+pub const GAMMA: f64 = 7.0;
+
+/// Lattice points lo + (i + 1/2) dx filling lo..hi.
+fn lattice(n: usize, lo: &[f64], hi: &[f64], dx: f64, mut f: impl FnMut([f64; 3])) {
+    let mut counts = [1usize; 3];
+    for a in 0..n {
+        counts[a] = ((hi[a] - lo[a]) / dx).round().max(1.0) as usize;
+    }
+    for i in 0..counts[0] {
+        for j in 0..counts[1] {
+            for k in 0..counts[2] {
+                let mut p = [0.0; 3];
+                for (a, idx) in [i, j, k].into_iter().enumerate().take(n) {
+                    p[a] = lo[a] + (idx as f64 + 0.5) * dx;
+                }
+                f(p);
+            }
+        }
+    }
+}
+
+fn in_box(n: usize, p: &[f64; 3], lo: &[f64], hi: &[f64]) -> bool {
+    (0..n).all(|a| p[a] > lo[a] && p[a] < hi[a])
+}
+
+/// Even-odd rule.
+fn in_polygon(p: &[f64; 3], poly: &[[f64; 2]]) -> bool {
+    let mut inside = false;
+    let mut j = poly.len() - 1;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[j]);
+        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0] {
+            inside = !inside;
+        }
+        j = i;
+    }
+    inside
+}
+
+/// The outer box of a tank's wall band.
+fn tank_outer(case: &Case, lo: &[f64], hi: &[f64], layers: Option<u32>, open_top: bool) -> (Vec<f64>, Vec<f64>) {
+    let n = case.dim;
+    let band = case.tank_layers(layers) as f64 * case.dx;
+    let mut olo = lo.to_vec();
+    let mut ohi = hi.to_vec();
+    for a in 0..n {
+        olo[a] -= band;
+        if a + 1 < n || !open_top {
+            ohi[a] += band;
+        }
+    }
+    (olo, ohi)
+}
+
+fn volume(n: usize, lo: &[f64], hi: &[f64]) -> f64 {
+    (0..n).map(|a| hi[a] - lo[a]).product()
+}
+
+impl Case {
+    /// Upper estimate of the particle count, before building anything.
+    pub fn estimate_particles(&self) -> f64 {
+        let n = self.dim;
+        let cell = self.dx.powi(n as i32);
+        let mut v: f64 = self.fluid.iter().map(|b| volume(n, &b.lo, &b.hi)).sum();
+        for w in &self.wall {
+            v += match w {
+                Wall::Box { lo, hi } => volume(n, lo, hi),
+                Wall::Tank { lo, hi, layers, open_top } => {
+                    let (olo, ohi) = tank_outer(self, lo, hi, *layers, *open_top);
+                    volume(n, &olo, &ohi) - volume(n, lo, hi)
+                }
+                Wall::Polygon { points } => {
+                    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+                    for p in points {
+                        for a in 0..2 {
+                            lo[a] = lo[a].min(p[a]);
+                            hi[a] = hi[a].max(p[a]);
+                        }
+                    }
+                    volume(2, &lo, &hi)
+                }
+            };
+        }
+        v / cell * 1.05 + 16.0
+    }
+}
+
+/// Membership test of one wall's region.
+type Region<'a> = Box<dyn Fn(&[f64; 3]) -> bool + 'a>;
+
+/// Builds the case's particles, refusing more than `max_particles` with the
+/// estimate in bytes (`bytes_per_particle` on the device) and the fix.
+pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64) -> Result<HostParticles> {
+    let estimate = case.estimate_particles();
+    if estimate > max_particles as f64 {
+        let dx = case.dx * (estimate / max_particles as f64).powf(1.0 / case.dim as f64) * 1.05;
+        bail!(
+            "the case needs about {:.3e} particles ({:.3e} bytes on the device at {bytes_per_particle} bytes each), \
+             but this device holds at most {max_particles}: use a larger spacing (e.g. --set dx={dx:.3e}), \
+             a smaller domain, or more ranks",
+            estimate,
+            estimate * bytes_per_particle as f64,
+        );
+    }
+    let n = case.dim;
+    let dx = case.dx;
+    let rho0 = case.physics.rho0;
+    let mass = (rho0 * dx.powi(n as i32)) as f32;
+    let b = case.c0().powi(2) * rho0 / GAMMA;
+    let v = n - 1;
+    let gv = -case.physics.gravity[v];
+    let mut host = HostParticles::default();
+    let mut inside_wall: Vec<Region> = Vec::new();
+    for w in &case.wall {
+        match w {
+            Wall::Box { lo, hi } => {
+                lattice(n, lo, hi, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
+                inside_wall.push(Box::new(move |p| in_box(n, p, lo, hi)));
+            }
+            Wall::Tank { lo, hi, layers, open_top } => {
+                let (olo, ohi) = tank_outer(case, lo, hi, *layers, *open_top);
+                lattice(n, &olo, &ohi, dx, |p| {
+                    if !in_box(n, &p, lo, hi) {
+                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                    }
+                });
+                inside_wall.push(Box::new(move |p| in_box(n, p, &olo, &ohi) && !in_box(n, p, lo, hi)));
+            }
+            Wall::Polygon { points } => {
+                let lo = &case.domain.lo;
+                lattice(n, lo, &case.domain.hi, dx, |p| {
+                    if in_polygon(&p, points) {
+                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                    }
+                });
+                inside_wall.push(Box::new(move |p| in_polygon(p, points)));
+            }
+        }
+    }
+    for (k, block) in case.fluid.iter().enumerate() {
+        let mut overlap = None;
+        lattice(n, &block.lo, &block.hi, dx, |p| {
+            if let Some(w) = inside_wall.iter().position(|inside| inside(&p)) {
+                overlap.get_or_insert((w, p));
+            }
+            // Hydrostatic start: p = rho0 g (top - z), rho from the Tait EOS.
+            let pressure = (rho0 * gv * (block.hi[v] - p[v])).max(0.0);
+            let rho = rho0 * (pressure / b + 1.0).powf(1.0 / GAMMA);
+            host.push(p, [0.0; 3], rho as f32, mass, Kind::Fluid);
+            *host.pressure.last_mut().unwrap() = pressure as f32;
+        });
+        if let Some((w, p)) = overlap {
+            bail!(
+                "`fluid[{k}]` overlaps `wall[{w}]` (fluid particle at {:?} lies inside the wall): \
+                 shrink the fluid block or move the wall",
+                &p[..n]
+            );
+        }
+    }
+    Ok(host)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn polygon_even_odd() {
+        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+        assert!(in_polygon(&[0.5, 0.5, 0.0], &sq));
+        assert!(!in_polygon(&[1.5, 0.5, 0.0], &sq));
+        let tri = [[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]];
+        assert!(in_polygon(&[0.4, 0.4, 0.0], &tri));
+        assert!(!in_polygon(&[1.5, 1.5, 0.0], &tri));
+    }
+}

@@ -1,0 +1,339 @@
+//! The case-file schema. Every table refuses unknown keys; `Case::validate`
+//! checks what serde cannot, naming the field and the fix.
+use anyhow::{bail, ensure, Context as _, Result};
+use serde::Deserialize;
+
+use crate::Dim;
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// Free text shown in the summary.
+    #[serde(default)]
+    pub name: String,
+    /// 2 or 3.
+    pub dim: usize,
+    /// Particle spacing [m].
+    pub dx: f64,
+    /// Smoothing length h / dx (Wendland C2, support 2h = cell edge).
+    #[serde(default = "default_h_ratio")]
+    pub h_ratio: f64,
+    /// The background grid; particles leaving it are flagged out.
+    pub domain: Aabb,
+    pub physics: Physics,
+    pub scheme: Scheme,
+    pub time: Time,
+    pub fluid: Vec<Aabb>,
+    #[serde(default)]
+    pub wall: Vec<Wall>,
+    #[serde(default)]
+    pub output: Output,
+    #[serde(default)]
+    pub probe: Vec<Probe>,
+}
+
+/// At h/dx = 1.5 the lattice moment of the Wendland C2 gradient,
+/// -sum V_j (x_j - x_i) dW/dx, is 0.997 (2D) and 1.001 (3D); at 1.3 it is
+/// 0.974 and 0.979, so a WCSPH tank at rest settles 2-3 % above rho g (H - y).
+fn default_h_ratio() -> f64 {
+    1.5
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Aabb {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Physics {
+    /// Rest density [kg/m³].
+    pub rho0: f64,
+    /// Kinematic viscosity [m²/s].
+    pub nu: f64,
+    /// Gravity vector [m/s²], `dim` components.
+    pub gravity: Vec<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Scheme {
+    Wcsph(Wcsph),
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Wcsph {
+    /// Speed of sound [m/s]; default 10 sqrt(2 g H) with H the tallest fluid block.
+    pub c0: Option<f64>,
+    /// δ-SPH density diffusion coefficient.
+    #[serde(default = "default_delta")]
+    pub delta: f64,
+    /// Monaghan artificial viscosity α (0: laminar viscosity only).
+    #[serde(default)]
+    pub alpha: f64,
+    /// Courant number of the variable time step.
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// A particle faster than this [m/s] stops the run as diverged; default c0.
+    pub max_speed: Option<f64>,
+}
+
+fn default_delta() -> f64 {
+    0.1
+}
+
+fn default_cfl() -> f64 {
+    0.2
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Time {
+    /// Simulated time to reach [s].
+    pub end: f64,
+    /// Upper bound on the time step [s].
+    pub dt_max: Option<f64>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Wall {
+    /// A filled box of wall particles.
+    Box { lo: Vec<f64>, hi: Vec<f64> },
+    /// Walls around the inner box lo..hi, `layers` thick (default: enough
+    /// for the kernel support), open at the top unless `open_top = false`.
+    Tank {
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        layers: Option<u32>,
+        #[serde(default = "yes")]
+        open_top: bool,
+    },
+    /// A filled polygon of wall particles (2D), vertices in order.
+    Polygon { points: Vec<[f64; 2]> },
+}
+
+fn yes() -> bool {
+    true
+}
+
+pub const FIELDS: [&str; 5] = ["velocity", "pressure", "density", "kind", "id"];
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Output {
+    /// Seconds between VTK snapshots; none when absent.
+    pub vtk_interval: Option<f64>,
+    /// Seconds between probe samples.
+    #[serde(default = "default_probe_interval")]
+    pub probe_interval: f64,
+    /// Point fields in the snapshots.
+    #[serde(default = "default_fields")]
+    pub fields: Vec<String>,
+}
+
+impl Default for Output {
+    fn default() -> Self {
+        Self { vtk_interval: None, probe_interval: default_probe_interval(), fields: default_fields() }
+    }
+}
+
+fn default_probe_interval() -> f64 {
+    1e-3
+}
+
+fn default_fields() -> Vec<String> {
+    FIELDS.iter().map(|s| s.to_string()).collect()
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Probe {
+    /// Pressure at a point, SPH-interpolated (Shepard) from fluid particles.
+    Pressure { name: String, at: Vec<f64> },
+    /// Height of the free surface above `bottom` at a gauge position (x in
+    /// 2D, x and y in 3D).
+    Level {
+        name: String,
+        at: Vec<f64>,
+        #[serde(default)]
+        bottom: f64,
+    },
+}
+
+impl Probe {
+    pub fn name(&self) -> &str {
+        match self {
+            Probe::Pressure { name, .. } | Probe::Level { name, .. } => name,
+        }
+    }
+}
+
+fn check_vec(field: &str, v: &[f64], n: usize) -> Result<()> {
+    ensure!(v.len() == n, "`{field}` needs {n} components (dim = {n}), got {}", v.len());
+    ensure!(v.iter().all(|x| x.is_finite()), "`{field}` has a non-finite component");
+    Ok(())
+}
+
+fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
+    check_vec(&format!("{field}.lo"), &b.lo, n)?;
+    check_vec(&format!("{field}.hi"), &b.hi, n)?;
+    for a in 0..n {
+        ensure!(b.hi[a] > b.lo[a], "`{field}`: hi[{a}] = {} must exceed lo[{a}] = {}", b.hi[a], b.lo[a]);
+    }
+    Ok(())
+}
+
+fn positive(field: &str, v: f64) -> Result<()> {
+    ensure!(v.is_finite() && v > 0.0, "`{field}` must be positive, got {v}");
+    Ok(())
+}
+
+impl Case {
+    pub fn dimension(&self) -> Dim {
+        Dim::from_n(self.dim).expect("validated")
+    }
+
+    pub fn h(&self) -> f64 {
+        self.h_ratio * self.dx
+    }
+
+    pub fn wcsph(&self) -> &Wcsph {
+        match &self.scheme {
+            Scheme::Wcsph(w) => w,
+        }
+    }
+
+    /// |g|, or 9.81 for a gravity-free case (used for default sound speeds).
+    pub fn g(&self) -> f64 {
+        let g = self.physics.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if g > 0.0 {
+            g
+        } else {
+            9.81
+        }
+    }
+
+    /// The speed of sound: given, or 10 sqrt(2 g H) for the tallest fluid block.
+    pub fn c0(&self) -> f64 {
+        self.wcsph().c0.unwrap_or_else(|| {
+            let v = self.dim - 1;
+            let height = self.fluid.iter().map(|b| b.hi[v] - b.lo[v]).fold(0.0, f64::max);
+            10.0 * (2.0 * self.g() * height).sqrt()
+        })
+    }
+
+    /// Checks everything serde cannot; messages name the field and the fix.
+    pub fn validate(&self) -> Result<()> {
+        ensure!(self.dim == 2 || self.dim == 3, "`dim` must be 2 or 3, got {}", self.dim);
+        let n = self.dim;
+        positive("dx", self.dx)?;
+        positive("h_ratio", self.h_ratio)?;
+        positive("physics.rho0", self.physics.rho0)?;
+        ensure!(self.physics.nu.is_finite() && self.physics.nu >= 0.0, "`physics.nu` must be zero or positive");
+        check_vec("physics.gravity", &self.physics.gravity, n)?;
+        check_box("domain", &self.domain, n)?;
+        positive("time.end", self.time.end)?;
+        if let Some(dt) = self.time.dt_max {
+            positive("time.dt_max", dt)?;
+        }
+        let w = self.wcsph();
+        if let Some(c0) = w.c0 {
+            positive("scheme.c0", c0)?;
+        }
+        positive("scheme.cfl", w.cfl)?;
+        ensure!(w.delta >= 0.0 && w.alpha >= 0.0, "`scheme.delta` and `scheme.alpha` must not be negative");
+        if let Some(v) = w.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        ensure!(!self.fluid.is_empty(), "no `[[fluid]]` block: add at least one box of fluid");
+        for (k, b) in self.fluid.iter().enumerate() {
+            let field = format!("fluid[{k}]");
+            check_box(&field, b, n)?;
+            self.inside_domain(&field, &b.lo, &b.hi)?;
+        }
+        for (k, wall) in self.wall.iter().enumerate() {
+            let field = format!("wall[{k}]");
+            match wall {
+                Wall::Box { lo, hi } => {
+                    check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
+                    self.inside_domain(&field, lo, hi)?;
+                }
+                Wall::Tank { lo, hi, layers, open_top } => {
+                    check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
+                    ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+                    let band = self.tank_layers(*layers) as f64 * self.dx;
+                    let mut olo = lo.clone();
+                    let mut ohi = hi.clone();
+                    for a in 0..n {
+                        olo[a] -= band;
+                        if a + 1 < n || !open_top {
+                            ohi[a] += band;
+                        }
+                    }
+                    self.inside_domain(&format!("{field} (with its {band} m of wall layers)"), &olo, &ohi)?;
+                }
+                Wall::Polygon { points } => {
+                    ensure!(n == 2, "`{field}`: polygons are 2D only; use boxes in 3D");
+                    ensure!(points.len() >= 3, "`{field}.points` needs at least 3 vertices");
+                    let xs: Vec<f64> = points.iter().map(|p| p[0]).collect();
+                    let ys: Vec<f64> = points.iter().map(|p| p[1]).collect();
+                    let lo =
+                        vec![xs.iter().copied().fold(f64::MAX, f64::min), ys.iter().copied().fold(f64::MAX, f64::min)];
+                    let hi =
+                        vec![xs.iter().copied().fold(f64::MIN, f64::max), ys.iter().copied().fold(f64::MIN, f64::max)];
+                    self.inside_domain(&field, &lo, &hi)?;
+                }
+            }
+        }
+        if let Some(v) = self.output.vtk_interval {
+            positive("output.vtk_interval", v)?;
+        }
+        positive("output.probe_interval", self.output.probe_interval)?;
+        for f in &self.output.fields {
+            ensure!(FIELDS.contains(&f.as_str()), "`output.fields`: unknown field `{f}`; known: {}", FIELDS.join(", "));
+        }
+        let mut names = std::collections::HashSet::new();
+        for (k, p) in self.probe.iter().enumerate() {
+            let field = format!("probe[{k}]");
+            ensure!(!p.name().is_empty() && !p.name().contains(','), "`{field}.name` must be non-empty without commas");
+            ensure!(names.insert(p.name().to_string()), "`{field}.name`: probe `{}` is defined twice", p.name());
+            match p {
+                Probe::Pressure { at, .. } => check_vec(&format!("{field}.at"), at, n)?,
+                Probe::Level { at, .. } => check_vec(&format!("{field}.at"), at, n - 1)?,
+            }
+        }
+        Ok(())
+    }
+
+    /// Wall layers of a tank: given, or enough to cover the support 2h.
+    pub fn tank_layers(&self, layers: Option<u32>) -> u32 {
+        layers.unwrap_or_else(|| (2.0 * self.h() / self.dx).ceil() as u32)
+    }
+
+    fn inside_domain(&self, field: &str, lo: &[f64], hi: &[f64]) -> Result<()> {
+        for a in 0..self.dim {
+            if lo[a] < self.domain.lo[a] || hi[a] > self.domain.hi[a] {
+                bail!(
+                    "`{field}` lies outside the domain along axis {a} ({}..{} vs domain {}..{}): \
+                     enlarge `[domain]` or move it inside",
+                    lo[a],
+                    hi[a],
+                    self.domain.lo[a],
+                    self.domain.hi[a]
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Reads, overrides and validates a case file.
+pub fn load_case(path: &std::path::Path, sets: &[String]) -> Result<Case> {
+    let case: Case = super::load(path, sets)?;
+    case.validate().with_context(|| format!("case file {}", path.display()))?;
+    Ok(case)
+}

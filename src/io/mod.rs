@@ -1,0 +1,8 @@
+//! What a run writes: VTK snapshots with their ParaView series, the probe
+//! CSV, and the summary. Each file is complete on disk as soon as it is
+//! written, so a run that stops early keeps everything written so far.
+mod probes_csv;
+mod vtk;
+
+pub use probes_csv::ProbeCsv;
+pub use vtk::{write_vtu, Series};

@@ -1,0 +1,171 @@
+//! `wgsph run`: a case from its file to its outputs. Builds the particles,
+//! advances the scheme, samples probes and writes snapshots at their own
+//! intervals, and writes `summary.json` at the end, also when the run
+//! diverges (then it stops with an error naming step, time and cause).
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context as _, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::case::{build_particles, Case, Scheme as SchemeKind};
+use crate::gpu::{DeviceReport, Gpu};
+use crate::io::{write_vtu, ProbeCsv, Series};
+use crate::particles::{bytes_per_particle, Kind, FLAG_OUT};
+use crate::sph::wcsph::Wcsph;
+use crate::sph::{Diverged, Probes, Scheme, SphState};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Counts {
+    pub fluid: usize,
+    pub wall: usize,
+    pub total: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub case: String,
+    pub scheme: String,
+    pub status: String,
+    pub error: Option<String>,
+    pub device: DeviceReport,
+    pub dim: usize,
+    pub particles: Counts,
+    pub bytes_on_device: u64,
+    pub steps: u64,
+    pub sim_time: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    pub dt_min: f64,
+    pub dt_max: f64,
+    pub snapshots: usize,
+    pub probe_samples: usize,
+    pub out_of_domain: u32,
+}
+
+/// Bytes per particle a run keeps on the device: two banks of state, the
+/// sort's arrays, the scheme's transients.
+pub fn device_bytes_per_particle(case: &Case) -> u64 {
+    let dim = case.dimension();
+    let scheme = match case.scheme {
+        SchemeKind::Wcsph(_) => Wcsph::bytes_per_particle(dim),
+    };
+    2 * bytes_per_particle(dim) + 16 + scheme
+}
+
+pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {
+    let dim = case.dimension();
+    let per = device_bytes_per_particle(case);
+    // The largest single array is a vector array; it must fit one binding.
+    let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
+    let max_particles = (max_binding / (dim.vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
+    let host = build_particles(case, max_particles, per).with_context(|| format!("case {case_name}"))?;
+    let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
+    let counts = Counts { fluid, wall: host.len() - fluid, total: host.len() };
+    tracing::info!(particles = host.len(), fluid, bytes = per * host.len() as u64, "particles built");
+
+    std::fs::create_dir_all(out.join("vtk"))
+        .with_context(|| format!("cannot create output folder {}", out.display()))?;
+    let mut state = SphState::new(gpu, case, &host)?;
+    let mut scheme: Box<dyn Scheme> = match case.scheme {
+        SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
+    };
+    let probes = Probes::new(gpu, case, &state)?;
+    let mut csv = ProbeCsv::create(&out.join("probes.csv"), &probes.names)?;
+    let mut series = Series::new(out.join("vtk").join("series.pvd"));
+    let mut summary = RunSummary {
+        case: case_name.to_string(),
+        scheme: scheme.name().to_string(),
+        status: "running".into(),
+        error: None,
+        device: gpu.report(),
+        dim: case.dim,
+        particles: counts,
+        bytes_on_device: per * host.len() as u64,
+        steps: 0,
+        sim_time: 0.0,
+        wall_time_s: 0.0,
+        particle_steps_per_s: 0.0,
+        dt_min: f64::INFINITY,
+        dt_max: 0.0,
+        snapshots: 0,
+        probe_samples: 0,
+        out_of_domain: 0,
+    };
+
+    let snapshot = |state: &SphState, series: &mut Series, t: f64| -> Result<()> {
+        let file = format!("{:05}.vtu", series.len());
+        write_vtu(&out.join("vtk").join(&file), &state.set.download(gpu)?, &case.output.fields)?;
+        series.push(t, file)
+    };
+
+    let end = case.time.end;
+    let probe_dt = case.output.probe_interval;
+    let mut next_probe = 0.0;
+    let mut next_vtk = case.output.vtk_interval.map(|_| 0.0);
+    let bar = if progress { ProgressBar::new(1000) } else { ProgressBar::hidden() };
+    bar.set_style(ProgressStyle::with_template("{bar:40} {percent:>3}% t={msg} eta {eta}").expect("valid template"));
+    let started = Instant::now();
+    let mut t = 0.0;
+    // Times within eps count as reached (t accumulates rounding).
+    let eps = 1e-9 * end;
+    let result = (|| -> Result<()> {
+        loop {
+            if t >= next_probe - eps {
+                csv.row(t, &probes.sample(gpu, &state)?)?;
+                summary.probe_samples += 1;
+                while next_probe <= t + eps {
+                    next_probe += probe_dt;
+                }
+            }
+            if let (Some(next), Some(every)) = (next_vtk, case.output.vtk_interval) {
+                if t >= next - eps {
+                    snapshot(&state, &mut series, t)?;
+                    summary.snapshots += 1;
+                    let mut n = next;
+                    while n <= t + eps {
+                        n += every;
+                    }
+                    next_vtk = Some(n);
+                }
+            }
+            if t >= end - eps {
+                return Ok(());
+            }
+            let dt = scheme.step(gpu, &mut state, end - t).map_err(|e| match e.downcast::<Diverged>() {
+                Ok(d) => anyhow::anyhow!(
+                    "run diverged at step {}, t = {t:.6} s: {d}; the outputs written so far are kept in {}",
+                    summary.steps + 1,
+                    out.display()
+                ),
+                Err(e) => e,
+            })?;
+            t += dt;
+            summary.steps += 1;
+            summary.dt_min = summary.dt_min.min(dt);
+            summary.dt_max = summary.dt_max.max(dt);
+            if summary.steps % 20 == 0 {
+                let rate = summary.steps as f64 / started.elapsed().as_secs_f64();
+                bar.set_position((1000.0 * t / end) as u64);
+                bar.set_message(format!("{t:.4} s  {rate:.0} steps/s"));
+            }
+        }
+    })();
+    bar.finish_and_clear();
+    summary.sim_time = t;
+    summary.wall_time_s = started.elapsed().as_secs_f64();
+    summary.particle_steps_per_s = summary.steps as f64 * host.len() as f64 / summary.wall_time_s.max(1e-9);
+    summary.out_of_domain =
+        state.set.download(gpu).map(|p| p.kind.iter().filter(|&&k| k & FLAG_OUT != 0).count() as u32).unwrap_or(0);
+    match &result {
+        Ok(()) => summary.status = "completed".into(),
+        Err(e) => {
+            summary.status = "failed".into();
+            summary.error = Some(format!("{e:#}"));
+        }
+    }
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    result.map(|()| summary)
+}

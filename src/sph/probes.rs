@@ -1,0 +1,107 @@
+//! Pressure points and water-level gauges sampled on the GPU
+//! (`shaders/probes.wgsl`); only the probe values come back to the host.
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+use super::SphState;
+use crate::case::{Case, Probe};
+use crate::gpu::{Gpu, Kernel};
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct ProbeDef {
+    pos: [f32; 4],
+    kind: u32,
+    _pad: [u32; 3],
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct Params {
+    inv_h: f32,
+    norm: f32,
+    support2: f32,
+    dx: f32,
+}
+
+pub struct Probes {
+    pub names: Vec<String>,
+    kernel: Kernel,
+    defs: wgpu::Buffer,
+    params: wgpu::Buffer,
+    values: wgpu::Buffer,
+}
+
+impl Probes {
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
+        let dim = case.dimension();
+        let origin = state.grid.origin;
+        let v = case.dim - 1;
+        let defs: Vec<ProbeDef> = case
+            .probe
+            .iter()
+            .map(|p| {
+                let mut pos = [0f32; 4];
+                let kind = match p {
+                    Probe::Pressure { at, .. } => {
+                        for a in 0..case.dim {
+                            pos[a] = (at[a] - origin[a]) as f32;
+                        }
+                        0
+                    }
+                    Probe::Level { at, bottom, .. } => {
+                        for a in 0..v {
+                            pos[a] = (at[a] - origin[a]) as f32;
+                        }
+                        pos[3] = (bottom - origin[v]) as f32;
+                        1
+                    }
+                };
+                ProbeDef { pos, kind, _pad: [0; 3] }
+            })
+            .collect();
+        let h = case.h();
+        let params = Params {
+            inv_h: (1.0 / h) as f32,
+            norm: super::kernel_norm(dim, h) as f32,
+            support2: (4.0 * h * h) as f32,
+            dx: case.dx as f32,
+        };
+        Ok(Self {
+            names: case.probe.iter().map(|p| p.name().to_string()).collect(),
+            kernel: Kernel::new(gpu, "probes", "main", dim, 64, &[])?,
+            defs: gpu.storage_init("probe definitions", &defs)?,
+            params: gpu.uniform("probe params", &params),
+            values: gpu.storage("probe values", defs.len() as u64 * 4)?,
+        })
+    }
+
+    /// Samples every probe now (blocking read of one float per probe).
+    pub fn sample(&self, gpu: &Gpu, state: &SphState) -> Result<Vec<f32>> {
+        if self.names.is_empty() {
+            return Ok(Vec::new());
+        }
+        let b = &state.set.bufs;
+        let mut enc = gpu.encoder("probes");
+        self.kernel.run_groups(
+            gpu,
+            &mut enc,
+            &[
+                &state.grid.uniform,
+                &self.params,
+                &self.defs,
+                state.sort.cell_start(),
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.density,
+                &b.pressure,
+                &b.mass,
+                &b.kind,
+                &self.values,
+            ],
+            self.names.len() as u32,
+        );
+        gpu.submit(enc);
+        gpu.read(&self.values, self.names.len())
+    }
+}

@@ -1,0 +1,208 @@
+//! Explicit weakly-compressible SPH: Tait EOS, δ-SPH continuity, Morris
+//! laminar (+ optional Monaghan artificial) viscosity, Adami wall pressure,
+//! symplectic position Verlet with a variable time step. All on the GPU;
+//! the host reads back one number per step (the time-step bound, which also
+//! carries the divergence flag).
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+use super::{Diverged, Scheme, SphState};
+use crate::case::{Case, GAMMA};
+use crate::gpu::{Gpu, Kernel};
+use crate::linalg::{Reducer, Reduction};
+
+const WG: u32 = 64;
+
+/// Matches `Wcsph` in `shaders/shared/wcsph.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct Params {
+    gravity: [f32; 4],
+    inv_h: f32,
+    norm: f32,
+    support2: f32,
+    h: f32,
+    c0: f32,
+    rho0: f32,
+    b: f32,
+    nu: f32,
+    delta: f32,
+    alpha: f32,
+    eta2: f32,
+    max_speed: f32,
+    dt: f32,
+    _pad: [f32; 3],
+}
+
+pub struct Wcsph {
+    walls: Kernel,
+    forces: Kernel,
+    predict: Kernel,
+    correct: Kernel,
+    params: Params,
+    uniform: wgpu::Buffer,
+    acc: wgpu::Buffer,
+    drho: wgpu::Buffer,
+    dt_bound: wgpu::Buffer,
+    vel_n: wgpu::Buffer,
+    rho_n: wgpu::Buffer,
+    reducer: Reducer,
+    cfl: f64,
+    /// Viscous limit 0.125 h²/ν and the case's dt_max.
+    dt_cap: f64,
+}
+
+impl Wcsph {
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
+        let dim = case.dimension();
+        let w = case.wcsph();
+        let h = case.h();
+        let c0 = case.c0();
+        let rho0 = case.physics.rho0;
+        let mut gravity = [0f32; 4];
+        for (a, g) in case.physics.gravity.iter().enumerate() {
+            gravity[a] = *g as f32;
+        }
+        let params = Params {
+            gravity,
+            inv_h: (1.0 / h) as f32,
+            norm: super::kernel_norm(dim, h) as f32,
+            support2: (4.0 * h * h) as f32,
+            h: h as f32,
+            c0: c0 as f32,
+            rho0: rho0 as f32,
+            b: (c0 * c0 * rho0 / GAMMA) as f32,
+            nu: case.physics.nu as f32,
+            delta: w.delta as f32,
+            alpha: w.alpha as f32,
+            eta2: (0.01 * h * h) as f32,
+            max_speed: w.max_speed.unwrap_or(c0) as f32,
+            dt: 0.0,
+            _pad: [0.0; 3],
+        };
+        let n = state.set.n as u64;
+        let vec_bytes = n * dim.vec_words() as u64 * 4;
+        let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
+        let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
+        Ok(Self {
+            walls: k("wcsph_walls", "main")?,
+            forces: k("wcsph_forces", "main")?,
+            predict: k("wcsph_update", "predict")?,
+            correct: k("wcsph_update", "correct")?,
+            params,
+            uniform: gpu.uniform("wcsph params", &params),
+            acc: gpu.storage("acceleration", vec_bytes)?,
+            drho: gpu.storage("density rate", n * 4)?,
+            dt_bound: gpu.storage("dt bound", n * 4)?,
+            vel_n: gpu.storage("velocity at n", vec_bytes)?,
+            rho_n: gpu.storage("density at n", n * 4)?,
+            reducer: Reducer::new(gpu, state.set.n)?,
+            cfl: w.cfl,
+            dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
+        })
+    }
+
+    /// Transient bytes per particle this scheme adds on the device.
+    pub fn bytes_per_particle(dim: crate::Dim) -> u64 {
+        (2 * dim.vec_words() as u64 + 3) * 4
+    }
+
+    fn rates(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
+        let s = &state.set;
+        let b = &s.bufs;
+        let g = &state.grid;
+        let cs = state.sort.cell_start();
+        self.walls.run(
+            gpu,
+            encoder,
+            &[&g.uniform, &s.count, &self.uniform, cs, &b.pos_hi, &b.pos_lo, &b.kind, &b.density, &b.pressure],
+            s.n,
+        );
+        self.forces.run(
+            gpu,
+            encoder,
+            &[
+                &g.uniform,
+                &s.count,
+                &self.uniform,
+                cs,
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.vel,
+                &b.density,
+                &b.pressure,
+                &b.mass,
+                &b.kind,
+                &self.acc,
+                &self.drho,
+                &self.dt_bound,
+            ],
+            s.n,
+        );
+    }
+
+    fn update(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState, kernel: &Kernel) {
+        let s = &state.set;
+        let b = &s.bufs;
+        kernel.run(
+            gpu,
+            encoder,
+            &[
+                &s.count,
+                &self.uniform,
+                &b.kind,
+                &self.acc,
+                &self.drho,
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.vel,
+                &b.density,
+                &b.pressure,
+                &self.vel_n,
+                &self.rho_n,
+            ],
+            s.n,
+        );
+    }
+}
+
+impl Scheme for Wcsph {
+    fn name(&self) -> &'static str {
+        "wcsph"
+    }
+
+    fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        // Sort, wall pressure, rates at n and the time-step bound.
+        let mut enc = gpu.encoder("wcsph step: rates at n");
+        state.sort.record(gpu, &mut enc, &state.grid, &mut state.set);
+        self.rates(gpu, &mut enc, state);
+        self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
+        gpu.submit(enc);
+        let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
+        if bound == -1.0 {
+            return Err(
+                Diverged("a particle has a non-finite velocity, acceleration, density or pressure".into()).into()
+            );
+        }
+        if bound == -2.0 {
+            return Err(Diverged(format!(
+                "a particle is faster than scheme.max_speed = {} m/s (raise it, lower dt, or check the case)",
+                self.params.max_speed
+            ))
+            .into());
+        }
+        let dt = (self.cfl * bound).min(self.dt_cap).min(dt_limit);
+        if dt.is_nan() || dt <= 0.0 {
+            return Err(Diverged(format!("time step collapsed to {dt:e} s")).into());
+        }
+        self.params.dt = dt as f32;
+        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+        // Predictor, rates at n+1/2, corrector.
+        let mut enc = gpu.encoder("wcsph step: update");
+        self.update(gpu, &mut enc, state, &self.predict);
+        self.rates(gpu, &mut enc, state);
+        self.update(gpu, &mut enc, state, &self.correct);
+        gpu.submit(enc);
+        Ok(self.params.dt as f64)
+    }
+}

@@ -1,0 +1,303 @@
+//! End-to-end runs from case text to outputs: hydrostatic tanks in 2D and
+//! 3D against p = rho0 g (H - y), the Lobovsky dam break's front arrival
+//! against the experiment, the output files read back with an independent
+//! XML parser, and one test per case-file rule.
+#[path = "../kernels-tests/common.rs"]
+#[allow(dead_code)]
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use base64::Engine as _;
+use wgsph::case::{parse, Case};
+
+use common::gpu;
+
+fn case(text: &str, sets: &[&str]) -> anyhow::Result<Case> {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let c: Case = parse(text, &sets)?;
+    c.validate()?;
+    Ok(c)
+}
+
+fn out_dir(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// (header, rows) of a probes.csv.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    (header, rows)
+}
+
+/// Point fields of a .vtu, decoded with roxmltree and base64 (not the writer's code).
+struct Vtu {
+    points: Vec<[f64; 3]>,
+    pressure: Vec<f32>,
+    kind: Vec<i32>,
+    id: Vec<u32>,
+    velocity: Vec<f32>,
+}
+
+fn decode(node: roxmltree::Node) -> Vec<u8> {
+    let raw = base64::engine::general_purpose::STANDARD.decode(node.text().unwrap().trim()).unwrap();
+    let len = u64::from_le_bytes(raw[..8].try_into().unwrap()) as usize;
+    assert_eq!(raw.len(), 8 + len, "header length");
+    raw[8..].to_vec()
+}
+
+fn read_vtu(path: &Path) -> Vtu {
+    let text = std::fs::read_to_string(path).unwrap();
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    let root = doc.root_element();
+    assert_eq!(root.attribute("type"), Some("UnstructuredGrid"));
+    let piece = doc.descendants().find(|n| n.has_tag_name("Piece")).unwrap();
+    let n: usize = piece.attribute("NumberOfPoints").unwrap().parse().unwrap();
+    let array = |name: &str| {
+        doc.descendants().find(|x| x.has_tag_name("DataArray") && x.attribute("Name") == Some(name)).unwrap()
+    };
+    let f32s = |b: Vec<u8>| b.chunks(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect::<Vec<_>>();
+    let pts: Vec<f64> = decode(array("Points")).chunks(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+    let v = Vtu {
+        points: pts.chunks(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        pressure: f32s(decode(array("pressure"))),
+        kind: decode(array("kind")).chunks(4).map(|c| i32::from_le_bytes(c.try_into().unwrap())).collect(),
+        id: decode(array("id")).chunks(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect(),
+        velocity: f32s(decode(array("velocity"))),
+    };
+    assert_eq!(v.points.len(), n);
+    assert_eq!(v.pressure.len(), n);
+    assert_eq!(v.velocity.len(), 3 * n);
+    v
+}
+
+const TANK_2D: &str = r#"
+dim = 2
+dx = 0.02
+[domain]
+lo = [-0.1, -0.1]
+hi = [0.5, 0.5]
+[physics]
+rho0 = 1000.0
+nu = 1e-6
+gravity = [0.0, -9.81]
+[scheme]
+type = "wcsph"
+alpha = 0.02
+[time]
+end = 0.6
+[[fluid]]
+lo = [0.0, 0.0]
+hi = [0.4, 0.3]
+[[wall]]
+type = "tank"
+lo = [0.0, 0.0]
+hi = [0.4, 0.4]
+[output]
+vtk_interval = 0.3
+probe_interval = 0.05
+[[probe]]
+type = "pressure"
+name = "bottom"
+at = [0.2, 0.05]
+[[probe]]
+type = "level"
+name = "level"
+at = [0.2]
+"#;
+
+/// RMS and largest |p - rho0 g (H - y)| over fluid particles below the top
+/// two layers, relative to rho0 g H.
+fn hydrostatic_error(v: &Vtu, vertical: usize, h: f64, dx: f64) -> (f64, f64) {
+    let rgh = 1000.0 * 9.81 * h;
+    let (mut sum, mut n, mut worst) = (0.0, 0, 0.0f64);
+    for i in 0..v.points.len() {
+        let y = v.points[i][vertical];
+        if v.kind[i] == 0 && y < h - 2.0 * dx {
+            let e = (v.pressure[i] as f64 - 1000.0 * 9.81 * (h - y)).abs() / rgh;
+            sum += e * e;
+            n += 1;
+            worst = worst.max(e);
+        }
+    }
+    ((sum / n as f64).sqrt(), worst)
+}
+
+#[test]
+fn hydrostatic_tank_2d_holds_rho_g_h_minus_y() {
+    let c = case(TANK_2D, &[]).unwrap();
+    let out = out_dir("hydrostatic_2d");
+    let s = wgsph::run::run(gpu(), &c, "tank", &out, false).unwrap();
+    assert_eq!(s.status, "completed");
+    assert_eq!(s.particles.fluid, 20 * 15);
+    assert!((s.sim_time - 0.6).abs() < 1e-9);
+    // Snapshots at 0, 0.3, 0.6 s, read back independently.
+    let pvd = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
+    let doc = roxmltree::Document::parse(&pvd).unwrap();
+    let files: Vec<_> = doc
+        .descendants()
+        .filter(|n| n.has_tag_name("DataSet"))
+        .map(|n| n.attribute("file").unwrap().to_string())
+        .collect();
+    assert_eq!(files.len(), 3);
+    let last = read_vtu(&out.join("vtk").join(&files[2]));
+    assert_eq!(last.points.len(), s.particles.total);
+    let mut ids = last.id.clone();
+    ids.sort();
+    ids.dedup();
+    assert_eq!(ids.len(), s.particles.total, "ids unique");
+    let (rms, worst) = hydrostatic_error(&last, 1, 0.3, 0.02);
+    eprintln!("2D hydrostatic: rms {rms:.4}, worst {worst:.4} of rho g H");
+    assert!(rms < 0.012 && worst < 0.025, "pressure error rms {rms}, worst {worst} of rho g H");
+    let speed = last.velocity.iter().map(|v| v.abs()).fold(0.0f32, f32::max);
+    assert!(speed < 0.05, "tank at rest moves at {speed} m/s");
+    // Probes: bottom pressure rho g (H - 0.05), level H, no drift over time.
+    let (header, rows) = read_csv(&out.join("probes.csv"));
+    assert_eq!(header, ["time", "bottom", "level"]);
+    // No drift once the start-up waves have passed.
+    let late: Vec<f64> = rows[4..].iter().map(|r| r[1]).collect();
+    let spread = late.iter().copied().fold(f64::MIN, f64::max) - late.iter().copied().fold(f64::MAX, f64::min);
+    assert!(spread < 0.005 * 1000.0 * 9.81 * 0.25, "bottom pressure drifts by {spread} Pa");
+    assert_eq!(rows.len(), 13);
+    let want = 1000.0 * 9.81 * 0.25;
+    for r in &rows[4..] {
+        eprintln!("t={:.2} bottom {:.1} (want {want:.1}) level {:.4}", r[0], r[1], r[2]);
+        assert!((r[1] - want).abs() < 0.02 * want, "t={} bottom pressure {} vs {want}", r[0], r[1]);
+        assert!((r[2] - 0.3).abs() < 0.011, "t={} level {}", r[0], r[2]);
+    }
+}
+
+#[test]
+fn hydrostatic_tank_3d() {
+    let text = r#"
+dim = 3
+dx = 0.025
+[domain]
+lo = [-0.1, -0.1, -0.1]
+hi = [0.3, 0.3, 0.3]
+[physics]
+rho0 = 1000.0
+nu = 1e-6
+gravity = [0.0, 0.0, -9.81]
+[scheme]
+type = "wcsph"
+alpha = 0.02
+[time]
+end = 0.15
+[[fluid]]
+lo = [0.0, 0.0, 0.0]
+hi = [0.15, 0.15, 0.15]
+[[wall]]
+type = "tank"
+lo = [0.0, 0.0, 0.0]
+hi = [0.15, 0.15, 0.2]
+[output]
+vtk_interval = 0.15
+probe_interval = 0.05
+[[probe]]
+type = "level"
+name = "level"
+at = [0.075, 0.075]
+"#;
+    let c = case(text, &[]).unwrap();
+    let out = out_dir("hydrostatic_3d");
+    let s = wgsph::run::run(gpu(), &c, "tank3d", &out, false).unwrap();
+    assert_eq!(s.particles.fluid, 6 * 6 * 6);
+    let v = read_vtu(&out.join("vtk/00001.vtu"));
+    let (rms, worst) = hydrostatic_error(&v, 2, 0.15, 0.025);
+    eprintln!("3D hydrostatic: rms {rms:.4}, worst {worst:.4} of rho g H");
+    assert!(rms < 0.012 && worst < 0.025, "3D pressure error rms {rms}, worst {worst} of rho g H");
+    let (_, rows) = read_csv(&out.join("probes.csv"));
+    assert!((rows.last().unwrap()[1] - 0.15).abs() < 0.013);
+}
+
+fn dam_break() -> Case {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/dam_break_lobovsky_2d.toml"))
+            .unwrap();
+    case(&text, &["dx=0.02", "time.end=0.45", "output.vtk_interval=0.45", "output.probe_interval=0.002"]).unwrap()
+}
+
+/// The front reaches H2, H3, H4 (h/H > 0.02) at t sqrt(g/H) = 1.03, 1.66,
+/// 2.17 in the experiment. At dx = H/15 the SPH front may lead by a
+/// particle layer; 8 % (about 0.015 s at H4) covers that and the
+/// experiment's own run-to-run spread.
+#[test]
+fn dam_break_front_reaches_the_gauges_on_time() {
+    let c = dam_break();
+    let out = out_dir("dam_break");
+    wgsph::run::run(gpu(), &c, "dam", &out, false).unwrap();
+    let (header, rows) = read_csv(&out.join("probes.csv"));
+    let scale = (9.81f64 / 0.3).sqrt();
+    for (gauge, want) in [("H2", 1.03), ("H3", 1.66), ("H4", 2.17)] {
+        let col = header.iter().position(|h| h == gauge).unwrap();
+        let t = rows.iter().find(|r| r[col] / 0.3 > 0.02).map(|r| r[0] * scale).unwrap_or(f64::INFINITY);
+        assert!((t - want).abs() < 0.08 * want, "{gauge}: front at t*sqrt(g/H) = {t:.3}, experiment {want}");
+    }
+}
+
+#[test]
+fn diverging_run_names_step_time_and_cause_and_keeps_outputs() {
+    // A sound speed far below the flow speed: particles outrun max_speed.
+    let c = case(TANK_2D, &["scheme.c0=0.5", "scheme.max_speed=0.2", "fluid.0.hi=[0.2, 0.3]"])
+        .unwrap_or_else(|e| panic!("{e:#}"));
+    let out = out_dir("diverged");
+    let e = format!("{:#}", wgsph::run::run(gpu(), &c, "bad", &out, false).unwrap_err());
+    assert!(e.contains("diverged at step") && e.contains("t = ") && e.contains("max_speed"), "{e}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["status"], "failed");
+    assert!(!read_csv(&out.join("probes.csv")).1.is_empty());
+    assert!(out.join("vtk/00000.vtu").exists());
+}
+
+fn rule(sets: &[&str], expect: &[&str]) {
+    let e = match case(TANK_2D, sets) {
+        Ok(c) => format!("{:#}", wgsph::run::run(gpu(), &c, "bad", &out_dir("rule"), false).unwrap_err()),
+        Err(e) => format!("{e:#}"),
+    };
+    for x in expect {
+        assert!(e.contains(x), "{sets:?}: `{e}` lacks `{x}`");
+    }
+}
+
+#[test]
+fn unknown_key_is_refused() {
+    rule(&["physics.rho=1000"], &["unknown field `rho`"]);
+    rule(&["scheme.cfll=0.1"], &["unknown field `cfll`"]);
+}
+
+#[test]
+fn missing_key_is_refused() {
+    let text = TANK_2D.replace("[time]\nend = 0.6\n", "");
+    let e = format!("{:#}", case(&text, &[]).unwrap_err());
+    assert!(e.contains("missing field `time`"), "{e}");
+}
+
+#[test]
+fn non_positive_spacing_density_and_smoothing_are_refused() {
+    rule(&["dx=0"], &["`dx` must be positive"]);
+    rule(&["dx=-0.01"], &["`dx` must be positive"]);
+    rule(&["physics.rho0=0"], &["`physics.rho0` must be positive"]);
+    rule(&["h_ratio=-1.3"], &["`h_ratio` must be positive"]);
+}
+
+#[test]
+fn fluid_outside_the_domain_is_refused() {
+    rule(&["fluid.0.hi=[0.4, 0.6]"], &["`fluid[0]` lies outside the domain", "enlarge `[domain]`"]);
+}
+
+#[test]
+fn fluid_overlapping_a_wall_is_refused() {
+    rule(&["fluid.0.lo=[-0.05, 0.0]"], &["`fluid[0]` overlaps `wall[0]`"]);
+}
+
+#[test]
+fn case_too_large_for_the_device_is_refused_with_the_estimate() {
+    rule(&["dx=0.00002"], &["particles (", "bytes on the device", "--set dx="]);
+}
