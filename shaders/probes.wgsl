@@ -2,8 +2,11 @@
 // repeat bit for bit):
 //  - pressure at a point: Shepard interpolation from fluid particles,
 //    sum p_f W V_f / sum W V_f with V_f = m_f / rho_f;
-//  - water level at a gauge: the top of the highest fluid particle within
-//    dx horizontally (z + dx/2), above the probe's bottom; 0 when dry.
+//  - water level at a gauge: scanning up from the probe's bottom in steps
+//    of dx/4, the first height where the kernel-summed volume fraction of
+//    fluid and wall particles, sum V_j W, drops below 1/2. Spray and
+//    overhangs above the water column do not count; a dry bed reads 0, a
+//    single layer of particles about dx.
 // Probe positions are relative to the domain origin; `pos.w` holds the
 // level probe's bottom.
 
@@ -65,42 +68,41 @@ fn pressure_sums(p: vecd, t: u32) -> vec2<f32> {
     return acc;
 }
 
-fn level_max(p: vecd, t: u32) -> f32 {
-    let v = DIM - 1u;
-    let dims = ivecd_of(grid.dims);
-    let columns = select(9u, 3u, DIM == 2u);
-    let items = u32(dims[v]) * columns;
-    var top = -1e30;
-    let base = cell_of(p);
-    for (var it = t; it < items; it += WG) {
-        var c = base;
-        c[v] = i32(it / columns);
-        let col = it % columns;
-        c[0] += i32(col % 3u) - 1;
-        if DIM == 3u {
-            c[1] += i32(col / 3u) - 1;
-        }
-        var inside = true;
-        for (var a = 0u; a < DIM; a++) {
-            inside = inside && c[a] >= 0 && c[a] < dims[a];
-        }
-        if !inside {
-            continue;
-        }
-        let k = key_of(c);
-        for (var j = cell_start[k]; j < cell_start[k + 1u]; j++) {
-            if kind[j] != KIND_FLUID {
+fn fraction(p: vecd) -> f32 {
+    var f = 0.0;
+    let c = cell_of(p);
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            let k = kind[j];
+            if k != KIND_FLUID && k != KIND_WALL {
                 continue;
             }
-            let x = pos_hi[j] + pos_lo[j];
-            var d = x - p;
-            d[v] = 0.0;
-            if dot(d, d) < prm.dx * prm.dx {
-                top = max(top, x[v]);
+            let d = p - pos_hi[j] - pos_lo[j];
+            let r2 = dot(d, d);
+            if r2 < prm.support2 {
+                f += wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] / density[j];
             }
         }
     }
-    return top;
+    return f;
+}
+
+// The lowest sample index above the bottom where the fraction is below 1/2.
+fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
+    let v = DIM - 1u;
+    let step = 0.25 * prm.dx;
+    let top = f32(ivecd_of(grid.dims)[v]) / grid.inv_edge;
+    let samples = u32(max((top - bottom) / step, 1.0));
+    var first = f32(samples);
+    for (var k = 1u + t; k < samples; k += WG) {
+        var p = p0;
+        p[v] = bottom + f32(k) * step;
+        if fraction(p) < 0.5 {
+            first = min(first, f32(k));
+        }
+    }
+    return first;
 }
 
 @compute @workgroup_size(WG)
@@ -114,7 +116,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         red_a[lid] = s.x;
         red_b[lid] = s.y;
     } else {
-        red_a[lid] = level_max(p, lid);
+        red_a[lid] = level_crossing(p, probe.pos.w, lid);
     }
     workgroupBarrier();
     for (var s = WG / 2u; s > 0u; s = s / 2u) {
@@ -123,7 +125,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 red_a[lid] += red_a[lid + s];
                 red_b[lid] += red_b[lid + s];
             } else {
-                red_a[lid] = max(red_a[lid], red_a[lid + s]);
+                red_a[lid] = min(red_a[lid], red_a[lid + s]);
             }
         }
         workgroupBarrier();
@@ -135,7 +137,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 value = red_a[0] / red_b[0];
             }
         } else {
-            value = max(red_a[0] + 0.5 * prm.dx - probe.pos.w, 0.0);
+            // Midway between the last sample inside and the first outside.
+            value = max((red_a[0] - 0.5) * 0.25 * prm.dx, 0.0);
         }
         values[flat_group(wid, nwg)] = value;
     }

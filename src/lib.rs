@@ -13,5 +13,6 @@ pub mod linalg;
 pub mod particles;
 pub mod run;
 pub mod sph;
+pub mod validate;
 
 pub use dim::Dim;

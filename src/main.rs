@@ -48,6 +48,18 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
+    /// Compare a finished run's probes with an experiment; writes
+    /// validation.json and PNG plots into the run folder.
+    Validate {
+        #[arg(value_enum)]
+        experiment: Experiment,
+        /// The run's output folder (holding probes.csv).
+        run: PathBuf,
+        /// The experiment's data folder (default ../shared/validation/lobovsky2014,
+        /// or $WGSPH_VALIDATION_DATA/lobovsky2014).
+        #[arg(long)]
+        data: Option<PathBuf>,
+    },
     /// Kernel throughput table (copy bandwidth, sort, density).
     Bench {
         /// Also write the report as JSON here.
@@ -63,6 +75,12 @@ enum Command {
         #[arg(long, default_value_t = 10)]
         repeats: usize,
     },
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum Experiment {
+    /// The Lobovský et al. (2014) dam break, H = 300 mm.
+    Lobovsky,
 }
 
 fn main() -> ExitCode {
@@ -99,6 +117,27 @@ fn run(command: Command) -> Result<()> {
                 s.snapshots,
                 out.display()
             );
+            if parsed.validation.as_deref() == Some("lobovsky2014") {
+                let data = wgsph::validate::data_root().join("lobovsky2014");
+                match wgsph::validate::validate_lobovsky(&out, &data) {
+                    Ok(f) => {
+                        print!("{}", f.report());
+                        println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
+                    }
+                    Err(e) => tracing::warn!("validation skipped: {e:#}"),
+                }
+            }
+            Ok(())
+        }
+        Command::Validate { experiment, run, data } => {
+            let data = data.unwrap_or_else(|| wgsph::validate::data_root().join("lobovsky2014"));
+            match experiment {
+                Experiment::Lobovsky => {
+                    let f = wgsph::validate::validate_lobovsky(&run, &data)?;
+                    print!("{}", f.report());
+                    println!("wrote {}/validation.json and plots in {}/plots/", run.display(), run.display());
+                }
+            }
             Ok(())
         }
         Command::Demo { case, out, sets } => {

@@ -216,22 +216,46 @@ at = [0.075, 0.075]
     assert!((rows.last().unwrap()[1] - 0.15).abs() < 0.013);
 }
 
-fn dam_break() -> Case {
-    let text =
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/dam_break_lobovsky_2d.toml"))
-            .unwrap();
-    case(&text, &["dx=0.02", "time.end=0.45", "output.vtk_interval=0.45", "output.probe_interval=0.002"]).unwrap()
+fn config(name: &str, sets: &[&str]) -> Case {
+    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)).unwrap();
+    case(&text, sets).unwrap()
+}
+
+#[test]
+fn obstacle_dam_break_3d_runs_and_keeps_its_water() {
+    let c = config("dam_break_obstacle_3d.toml", &["dx=0.05", "time.end=0.1", "output.vtk_interval=0.1"]);
+    let out = out_dir("obstacle_3d");
+    let s = wgsph::run::run(gpu(), &c, "obstacle", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let v = read_vtu(&out.join("vtk/00001.vtu"));
+    // The column has started to fall: its top is lower, its front further.
+    let fluid: Vec<_> = (0..v.points.len()).filter(|&i| v.kind[i] == 0).map(|i| v.points[i]).collect();
+    let top = fluid.iter().map(|p| p[2]).fold(f64::MIN, f64::max);
+    let front = fluid.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
+    assert!(top < 0.29 && front > 0.41, "top {top}, front {front}");
 }
 
 /// The front reaches H2, H3, H4 (h/H > 0.02) at t sqrt(g/H) = 1.03, 1.66,
 /// 2.17 in the experiment. At dx = H/15 the SPH front may lead by a
 /// particle layer; 8 % (about 0.015 s at H4) covers that and the
-/// experiment's own run-to-run spread.
+/// experiment's own run-to-run spread. The validation figures are written
+/// and the quasi-static pressure after the impact lies in the experiment's
+/// band.
 #[test]
 fn dam_break_front_reaches_the_gauges_on_time() {
-    let c = dam_break();
+    let c = config(
+        "dam_break_lobovsky_2d.toml",
+        &["dx=0.02", "time.end=0.9", "output.vtk_interval=0.9", "output.probe_interval=0.002"],
+    );
     let out = out_dir("dam_break");
     wgsph::run::run(gpu(), &c, "dam", &out, false).unwrap();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/lobovsky2014");
+    let f = wgsph::validate::validate_lobovsky(&out, &data).unwrap();
+    assert!(f.sensor1_post_within_band, "{}", f.report());
+    assert!(f.gauge_rms.iter().all(|g| g.rms < 0.06), "{}", f.report());
+    for name in ["P1", "P2", "P3", "P4", "H1", "H2", "H3", "H4"] {
+        assert!(out.join("plots").join(format!("{name}.png")).exists());
+    }
     let (header, rows) = read_csv(&out.join("probes.csv"));
     let scale = (9.81f64 / 0.3).sqrt();
     for (gauge, want) in [("H2", 1.03), ("H3", 1.66), ("H4", 2.17)] {

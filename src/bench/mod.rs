@@ -5,6 +5,7 @@
 //! Shared by `wgsph bench` and `cargo bench`.
 mod copy;
 mod lattice;
+mod step;
 
 use std::path::PathBuf;
 
@@ -13,6 +14,7 @@ use serde::Serialize;
 
 pub use copy::CopyKernel;
 pub use lattice::block_lattice;
+pub use step::{dam_break_case, wcsph_step};
 
 use crate::gpu::{DeviceReport, Gpu, Profiler};
 use crate::grid::{CellSort, Grid};
@@ -181,6 +183,20 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
             }
         }
     }
+    for dim in [Dim::Two, Dim::Three] {
+        for &n in &opts.sizes {
+            if wanted("wcsph step") {
+                let (n, t) = wcsph_step(gpu, dim, n as usize, opts.repeats.min(5))?;
+                // A whole step is compute-bound: no bytes figure.
+                rows.push(Row {
+                    bytes: 0,
+                    gb_per_s: f64::NAN,
+                    pct_of_copy: f64::NAN,
+                    ..row("wcsph step", dim, n, t, 0)
+                });
+            }
+        }
+    }
     let report = Report {
         device: gpu.report(),
         timing: prof.method().into(),
@@ -210,6 +226,11 @@ pub fn table(report: &Report) -> String {
     for r in &report.rows {
         if r.n == 0 {
             s.push_str(&format!("| {} | – | – | – | – | – | {:.2} | {:.1} |\n", r.name, r.gb_per_s, r.pct_of_copy));
+        } else if r.bytes == 0 {
+            s.push_str(&format!(
+                "| {} | {}D | {} | {:.3} | {:.3e} particle-steps/s | – | – | – |\n",
+                r.name, r.dim, r.n, r.median_ms, r.particles_per_s
+            ));
         } else {
             s.push_str(&format!(
                 "| {} | {}D | {} | {:.3} | {:.3e} | {} | {:.2} | {:.1} |\n",

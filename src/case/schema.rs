@@ -30,7 +30,11 @@ pub struct Case {
     pub output: Output,
     #[serde(default)]
     pub probe: Vec<Probe>,
+    /// Compare the probes with an experiment after the run: "lobovsky2014".
+    pub validation: Option<String>,
 }
+
+pub const VALIDATIONS: [&str; 1] = ["lobovsky2014"];
 
 /// At h/dx = 1.5 the lattice moment of the Wendland C2 gradient,
 /// -sum V_j (x_j - x_i) dW/dx, is 0.997 (2D) and 1.001 (3D); at 1.3 it is
@@ -296,6 +300,13 @@ impl Case {
         for f in &self.output.fields {
             ensure!(FIELDS.contains(&f.as_str()), "`output.fields`: unknown field `{f}`; known: {}", FIELDS.join(", "));
         }
+        if let Some(v) = &self.validation {
+            ensure!(
+                VALIDATIONS.contains(&v.as_str()),
+                "`validation`: unknown `{v}`; known: {}",
+                VALIDATIONS.join(", ")
+            );
+        }
         let mut names = std::collections::HashSet::new();
         for (k, p) in self.probe.iter().enumerate() {
             let field = format!("probe[{k}]");
@@ -311,7 +322,7 @@ impl Case {
 
     /// Wall layers of a tank: given, or enough to cover the support 2h.
     pub fn tank_layers(&self, layers: Option<u32>) -> u32 {
-        layers.unwrap_or_else(|| (2.0 * self.h() / self.dx).ceil() as u32)
+        layers.unwrap_or_else(|| (2.0 * self.h() / self.dx - 1e-9).ceil() as u32)
     }
 
     fn inside_domain(&self, field: &str, lo: &[f64], hi: &[f64]) -> Result<()> {

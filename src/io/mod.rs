@@ -1,8 +1,11 @@
 //! What a run writes: VTK snapshots with their ParaView series, the probe
 //! CSV, and the summary. Each file is complete on disk as soon as it is
 //! written, so a run that stops early keeps everything written so far.
+mod font;
+pub mod plot;
 mod probes_csv;
 mod vtk;
 
+pub use font::{draw_text, text_width};
 pub use probes_csv::ProbeCsv;
 pub use vtk::{write_vtu, Series};

@@ -1,0 +1,57 @@
+//! Whole-step throughput of a scheme: a water column in a tank (the dam
+//! break's layout) sized to about N particles, timed over a few steps
+//! (wall clock: a step includes its one small readback).
+use std::time::Instant;
+
+use anyhow::Result;
+
+use crate::case::{build_particles, parse, Case};
+use crate::gpu::Gpu;
+use crate::sph::wcsph::Wcsph;
+use crate::sph::{Scheme, SphState};
+use crate::Dim;
+
+/// A dam-break case with about `n` particles in all.
+pub fn dam_break_case(dim: Dim, n: usize) -> Result<Case> {
+    // Fluid 2 x 1 (x 1) of the spacing's units plus walls: solve for dx.
+    let d = dim.n() as f64;
+    let dx = (2.0 * 0.3f64.powf(d) / n as f64 * 1.6).powf(1.0 / d);
+    let text = match dim {
+        Dim::Two => format!(
+            "dim = 2\ndx = {dx}\n[domain]\nlo = [-0.2, -0.2]\nhi = [1.4, 0.8]\n\
+             [physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = [0.0, -9.81]\n\
+             [scheme]\ntype = \"wcsph\"\nalpha = 0.02\n[time]\nend = 1.0\n\
+             [[fluid]]\nlo = [0.0, 0.0]\nhi = [0.6, 0.3]\n\
+             [[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0]\nhi = [1.2, 0.6]\n"
+        ),
+        Dim::Three => format!(
+            "dim = 3\ndx = {dx}\n[domain]\nlo = [-0.2, -0.2, -0.2]\nhi = [1.4, 0.5, 0.8]\n\
+             [physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = [0.0, 0.0, -9.81]\n\
+             [scheme]\ntype = \"wcsph\"\nalpha = 0.02\n[time]\nend = 1.0\n\
+             [[fluid]]\nlo = [0.0, 0.0, 0.0]\nhi = [0.6, 0.3, 0.3]\n\
+             [[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0, 0.0]\nhi = [1.2, 0.3, 0.6]\n"
+        ),
+    };
+    let case: Case = parse(&text, &[])?;
+    case.validate()?;
+    Ok(case)
+}
+
+/// (particles, median seconds per step) of WCSPH on `dam_break_case`.
+pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32, f64)> {
+    let case = dam_break_case(dim, n)?;
+    let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
+    let mut state = SphState::new(gpu, &case, &host)?;
+    let mut scheme = Wcsph::new(gpu, &case, &state)?;
+    scheme.step(gpu, &mut state, 1.0)?;
+    gpu.wait()?;
+    let mut samples = Vec::new();
+    for _ in 0..repeats.max(1) {
+        let t0 = Instant::now();
+        scheme.step(gpu, &mut state, 1.0)?;
+        gpu.wait()?;
+        samples.push(t0.elapsed().as_secs_f64());
+    }
+    samples.sort_by(|a, b| a.total_cmp(b));
+    Ok((state.set.n, samples[samples.len() / 2]))
+}
