@@ -3,6 +3,8 @@
 mod common;
 mod density;
 mod precision;
+mod probes;
 mod reduce;
 mod scan;
 mod sort;
+mod wcsph;

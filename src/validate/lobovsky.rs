@@ -77,7 +77,8 @@ pub fn validate_lobovsky(run: &Path, data: &Path) -> Result<LobovskyFigures> {
             data.display()
         );
     }
-    let (time, cols) = read_probes(&run.join("probes.csv"))?;
+    let table = read_probes(&run.join("probes.csv"))?;
+    let (time, cols) = (&table.time, &table.columns);
     let col = |name: &str| -> Result<&Vec<f64>> {
         cols.iter().find(|(n, _)| n == name).map(|(_, v)| v).with_context(|| {
             format!("probes.csv has no column `{name}`: the case needs probes P1-P4 and H1-H4 (configs/dam_break_lobovsky_2d.toml)")

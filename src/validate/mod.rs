@@ -25,8 +25,13 @@ pub fn read_columns(path: &Path) -> Result<Vec<(f64, f64)>> {
     Ok(out)
 }
 
-/// Columns of a probes.csv by name, plus the time column.
-pub fn read_probes(path: &Path) -> Result<(Vec<f64>, Vec<(String, Vec<f64>)>)> {
+/// A probes.csv: the time column and the named probe columns.
+pub struct ProbeTable {
+    pub time: Vec<f64>,
+    pub columns: Vec<(String, Vec<f64>)>,
+}
+
+pub fn read_probes(path: &Path) -> Result<ProbeTable> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut lines = text.lines();
     let header: Vec<String> = lines.next().context("probes.csv is empty")?.split(',').map(String::from).collect();
@@ -38,7 +43,7 @@ pub fn read_probes(path: &Path) -> Result<(Vec<f64>, Vec<(String, Vec<f64>)>)> {
         }
     }
     let time = cols.remove(0);
-    Ok((time, header.into_iter().skip(1).zip(cols).collect()))
+    Ok(ProbeTable { time, columns: header.into_iter().skip(1).zip(cols).collect() })
 }
 
 /// Linear interpolation of sorted samples at x (clamped at the ends).

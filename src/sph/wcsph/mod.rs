@@ -166,6 +166,31 @@ impl Wcsph {
     }
 }
 
+/// The rates of the current state, read back (sorted order), for tests and
+/// diagnostics.
+pub struct Rates {
+    pub acc: Vec<f32>,
+    pub drho: Vec<f32>,
+    pub dt_bound: Vec<f32>,
+}
+
+impl Wcsph {
+    /// Wall pressure and rates for the state as it is (after a sort), read
+    /// back; the state's wall pressures and densities are updated.
+    pub fn rates_now(&self, gpu: &Gpu, state: &SphState) -> Result<Rates> {
+        let mut enc = gpu.encoder("wcsph rates");
+        self.rates(gpu, &mut enc, state);
+        gpu.submit(enc);
+        let n = state.set.n as usize;
+        let w = state.set.dim.vec_words() as usize;
+        Ok(Rates {
+            acc: gpu.read(&self.acc, n * w)?,
+            drho: gpu.read(&self.drho, n)?,
+            dt_bound: gpu.read(&self.dt_bound, n)?,
+        })
+    }
+}
+
 impl Scheme for Wcsph {
     fn name(&self) -> &'static str {
         "wcsph"

@@ -1,0 +1,115 @@
+//! Pressure points and water-level gauges against an f64 twin (brute-force
+//! neighbours), on a water layer with a wavy surface over a wall.
+use wgsph::case::{parse, Case};
+use wgsph::particles::{HostParticles, Kind};
+use wgsph::sph::{wendland, Probes, SphState};
+use wgsph::Dim;
+
+use crate::common::{gpu, Rng};
+
+fn surface(x: f64, y: f64) -> f64 {
+    0.2 + 0.05 * (12.0 * x).sin() + 0.02 * (9.0 * y).cos()
+}
+
+#[test]
+fn probes_match_the_twin() {
+    let mut rng = Rng::fresh("probes");
+    for dim in [Dim::Two, Dim::Three] {
+        let d = dim.n();
+        let dx = 0.02;
+        let (lo, hi, n) = match dim {
+            Dim::Two => ("[0.0, -0.1]", "[0.6, 0.5]", [30usize, 20, 1]),
+            Dim::Three => ("[0.0, 0.0, -0.1]", "[0.3, 0.3, 0.5]", [15, 15, 20]),
+        };
+        let mut probes = String::new();
+        let mut at = Vec::new();
+        for k in 0..6 {
+            let x = rng.range(0.05, 0.25);
+            let y = rng.range(0.05, 0.25);
+            let z = rng.range(0.0, 0.25);
+            let (pa, la) = if d == 2 {
+                (format!("[{x}, {z}]"), format!("[{x}]"))
+            } else {
+                (format!("[{x}, {y}, {z}]"), format!("[{x}, {y}]"))
+            };
+            probes.push_str(&format!("[[probe]]\ntype = \"pressure\"\nname = \"p{k}\"\nat = {pa}\n"));
+            probes.push_str(&format!("[[probe]]\ntype = \"level\"\nname = \"h{k}\"\nat = {la}\n"));
+            at.push((x, y, z));
+        }
+        let text = format!(
+            "dim = {d}\ndx = {dx}\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
+             gravity = {}\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n[[fluid]]\nlo = {lo}\nhi = {hi}\n{probes}",
+            if d == 2 { "[0.0, -9.81]" } else { "[0.0, 0.0, -9.81]" }
+        );
+        let c: Case = parse(&text, &[]).unwrap();
+        c.validate().unwrap();
+        let mut host = HostParticles::default();
+        let v = d - 1;
+        for i in 0..n[0] {
+            for j in 0..n[1] {
+                for k in 0..n[2] {
+                    let idx = [i, j, k];
+                    let mut p = [0.0; 3];
+                    for a in 0..d {
+                        p[a] = (idx[a] as f64 + 0.5) * dx + if a == v { -0.06 } else { 0.0 };
+                    }
+                    let kind = if p[v] < 0.0 { Kind::Wall } else { Kind::Fluid };
+                    if kind == Kind::Fluid {
+                        if p[v] > surface(p[0], if d == 3 { p[1] } else { 0.0 }) {
+                            continue;
+                        }
+                        for x in p.iter_mut().take(d) {
+                            *x += rng.range(-0.1, 0.1) * dx;
+                        }
+                    }
+                    let mass = (1000.0 * dx.powi(d as i32)) as f32;
+                    host.push(p, [0.0; 3], rng.range(990.0, 1010.0) as f32, mass, kind);
+                    *host.pressure.last_mut().unwrap() = rng.range(0.0, 3000.0) as f32;
+                }
+            }
+        }
+        let state = SphState::new(gpu(), &c, &host).unwrap();
+        let probes = Probes::new(gpu(), &c, &state).unwrap();
+        let got = probes.sample(gpu(), &state).unwrap();
+        let h = c.h();
+        let dist = |p: &[f64; 3], q: &[f64; 3]| (0..d).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>().sqrt();
+        let weight = |q: &[f64; 3], j: usize| {
+            wendland(dim, dist(q, &host.pos[j]), h) * host.mass[j] as f64 / host.density[j] as f64
+        };
+        for (k, &(x, y, z)) in at.iter().enumerate() {
+            let q = if d == 2 { [x, z, 0.0] } else { [x, y, z] };
+            let (mut num, mut den) = (0.0, 0.0);
+            for j in (0..host.len()).filter(|&j| host.kind[j] == Kind::Fluid as u32) {
+                let w = weight(&q, j);
+                num += host.pressure[j] as f64 * w;
+                den += w;
+            }
+            let want = if den > 0.0 { num / den } else { 0.0 };
+            assert!(
+                (got[2 * k] as f64 - want).abs() < 1e-3 * want.abs() + 1e-2,
+                "{dim:?} p{k}: {} vs {want}",
+                got[2 * k]
+            );
+            // Level: first sample above the bottom where sum V W < 1/2.
+            let step = 0.25 * dx;
+            let mut level = None;
+            for s in 1..400 {
+                let mut q = [x, y, 0.0];
+                q[v] = s as f64 * step;
+                let f: f64 = (0..host.len()).map(|j| weight(&q, j)).sum();
+                if f < 0.5 {
+                    level = Some((s as f64 - 0.5) * step);
+                    break;
+                }
+            }
+            let want = level.unwrap();
+            assert!((got[2 * k + 1] as f64 - want).abs() <= step + 1e-6, "{dim:?} h{k}: {} vs {want}", got[2 * k + 1]);
+            let exact = surface(x, y);
+            assert!(
+                (got[2 * k + 1] as f64 - exact).abs() < 1.5 * dx,
+                "{dim:?} h{k}: {} vs surface {exact}",
+                got[2 * k + 1]
+            );
+        }
+    }
+}
