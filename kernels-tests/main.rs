@@ -5,6 +5,7 @@ mod density;
 mod precision;
 mod probes;
 mod reduce;
+mod render;
 mod scan;
 mod sort;
 mod wcsph;

@@ -11,6 +11,7 @@ pub mod grid;
 pub mod io;
 pub mod linalg;
 pub mod particles;
+pub mod render;
 pub mod run;
 pub mod sph;
 pub mod validate;

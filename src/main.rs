@@ -48,6 +48,30 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
     },
+    /// Render a snapshot (.vtu) to a PNG image on the GPU.
+    Render {
+        /// The snapshot, e.g. out/dam_break/vtk/00010.vtu.
+        snapshot: PathBuf,
+        /// The image to write.
+        #[arg(long, default_value = "frame.png")]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "speed")]
+        field: wgsph::render::Field,
+        #[arg(long, value_enum, default_value = "viridis")]
+        colormap: wgsph::render::Colormap,
+        /// Fixed colour range MIN,MAX (default: the fluid's range).
+        #[arg(long, value_delimiter = ',', num_args = 2)]
+        range: Option<Vec<f32>>,
+        /// Image size WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720")]
+        size: String,
+        /// Particle radius [m] (default: half the mean spacing).
+        #[arg(long)]
+        radius: Option<f64>,
+        /// 3D camera X,Y,Z,TARGET_X,TARGET_Y,TARGET_Z,FOV_DEGREES.
+        #[arg(long, value_delimiter = ',', num_args = 7)]
+        camera: Option<Vec<f64>>,
+    },
     /// Compare a finished run's probes with an experiment; writes
     /// validation.json and PNG plots into the run folder.
     Validate {
@@ -129,6 +153,9 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }
+        Command::Render { snapshot, out, field, colormap, range, size, radius, camera } => {
+            render(&snapshot, &out, field, colormap, range, &size, radius, camera)
+        }
         Command::Validate { experiment, run, data } => {
             let data = data.unwrap_or_else(|| wgsph::validate::data_root().join("lobovsky2014"));
             match experiment {
@@ -177,6 +204,64 @@ fn run(command: Command) -> Result<()> {
             Ok(())
         }
     }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn render(
+    snapshot: &std::path::Path,
+    out: &std::path::Path,
+    field: wgsph::render::Field,
+    colormap: wgsph::render::Colormap,
+    range: Option<Vec<f32>>,
+    size: &str,
+    radius: Option<f64>,
+    camera: Option<Vec<f64>>,
+) -> Result<()> {
+    use anyhow::Context as _;
+    use wgsph::render::{Camera, Frame, Renderer};
+    let (w, h) = size
+        .split_once('x')
+        .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))
+        .context("--size must be WIDTHxHEIGHT, e.g. 1280x720")?;
+    let snap = wgsph::io::read_vtu(snapshot)?;
+    let p = &snap.particles;
+    anyhow::ensure!(!p.is_empty(), "{} holds no particles", snapshot.display());
+    let dim = if snap.planar { wgsph::Dim::Two } else { wgsph::Dim::Three };
+    let d = dim.n();
+    let (mut lo, mut hi) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for q in &p.pos {
+        for a in 0..3 {
+            lo[a] = lo[a].min(q[a]);
+            hi[a] = hi[a].max(q[a]);
+        }
+    }
+    let volume: f64 = (0..d).map(|a| (hi[a] - lo[a]).max(1e-9)).product();
+    let radius = radius.unwrap_or(0.5 * (volume / p.len() as f64).powf(1.0 / d as f64));
+    let camera = match (dim, camera) {
+        (wgsph::Dim::Two, _) => Camera::Fit { lo: [lo[0], lo[1]], hi: [hi[0], hi[1]] },
+        (_, Some(c)) => Camera::Perspective { position: [c[0], c[1], c[2]], target: [c[3], c[4], c[5]], fov_deg: c[6] },
+        _ => {
+            let c = [0, 1, 2].map(|a| 0.5 * (lo[a] + hi[a]));
+            let s = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+            Camera::Perspective { position: [c[0] + 0.3 * s, c[1] - 1.6 * s, c[2] + 0.9 * s], target: c, fov_deg: 40.0 }
+        }
+    };
+    let gpu = Gpu::new()?;
+    let set = wgsph::particles::ParticleSet::upload(&gpu, dim, lo, p)?;
+    let frame = Frame {
+        width: w,
+        height: h,
+        field,
+        colormap,
+        range: range.map(|r| [r[0], r[1]]),
+        camera,
+        radius,
+        time: snap.time,
+    };
+    let img = Renderer::new(&gpu, dim, set.n)?.render(&gpu, &set, &frame)?;
+    img.save_png(out)?;
+    println!("wrote {} ({w}x{h}, {} particles, t = {:.4} s)", out.display(), set.n, snap.time);
+    Ok(())
 }
 
 fn info() -> Result<()> {

@@ -9,10 +9,11 @@ use anyhow::{Context as _, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::case::{build_particles, Case, Scheme as SchemeKind};
+use crate::case::{build_particles, Case, RenderOutput, Scheme as SchemeKind};
 use crate::gpu::{DeviceReport, Gpu};
 use crate::io::{write_vtu, ProbeCsv, Series};
 use crate::particles::{bytes_per_particle, Kind, FLAG_OUT};
+use crate::render::{Camera, Frame, Renderer};
 use crate::sph::wcsph::Wcsph;
 use crate::sph::{Diverged, Probes, Scheme, SphState};
 
@@ -40,6 +41,7 @@ pub struct RunSummary {
     pub dt_min: f64,
     pub dt_max: f64,
     pub snapshots: usize,
+    pub frames: usize,
     pub probe_samples: usize,
     pub out_of_domain: u32,
 }
@@ -52,6 +54,38 @@ pub fn device_bytes_per_particle(case: &Case) -> u64 {
         SchemeKind::Wcsph(_) => Wcsph::bytes_per_particle(dim),
     };
     2 * bytes_per_particle(dim) + 16 + scheme
+}
+
+/// The frame a case's `[output.render]` asks for at time `t`.
+pub fn frame_for(case: &Case, spec: &RenderOutput, t: f64) -> Frame {
+    let (lo, hi) = (&case.domain.lo, &case.domain.hi);
+    let camera = match (case.dim, &spec.camera) {
+        (2, _) => Camera::Fit { lo: [lo[0], lo[1]], hi: [hi[0], hi[1]] },
+        (_, Some(c)) => Camera::Perspective {
+            position: [c.position[0], c.position[1], c.position[2]],
+            target: [c.target[0], c.target[1], c.target[2]],
+            fov_deg: c.fov,
+        },
+        _ => {
+            let c = [0, 1, 2].map(|a| 0.5 * (lo[a] + hi[a]));
+            let size = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+            Camera::Perspective {
+                position: [c[0] + 0.3 * size, c[1] - 1.6 * size, c[2] + 0.9 * size],
+                target: c,
+                fov_deg: 40.0,
+            }
+        }
+    };
+    Frame {
+        width: spec.width,
+        height: spec.height,
+        field: spec.field,
+        colormap: spec.colormap,
+        range: spec.range,
+        camera,
+        radius: 0.5 * case.dx,
+        time: t,
+    }
 }
 
 pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {
@@ -90,15 +124,31 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
         dt_min: f64::INFINITY,
         dt_max: 0.0,
         snapshots: 0,
+        frames: 0,
         probe_samples: 0,
         out_of_domain: 0,
     };
 
     let snapshot = |state: &SphState, series: &mut Series, t: f64| -> Result<()> {
         let file = format!("{:05}.vtu", series.len());
-        write_vtu(&out.join("vtk").join(&file), &state.set.download(gpu)?, &case.output.fields)?;
+        write_vtu(&out.join("vtk").join(&file), &state.set.download(gpu)?, &case.output.fields, t)?;
         series.push(t, file)
     };
+
+    let renderer = match &case.output.render {
+        Some(_) => {
+            std::fs::create_dir_all(out.join("frames"))
+                .with_context(|| format!("cannot create {}", out.join("frames").display()))?;
+            Some(Renderer::new(gpu, dim, state.set.n)?)
+        }
+        None => None,
+    };
+    let render = |state: &SphState, spec: &RenderOutput, k: usize, t: f64| -> Result<()> {
+        let frame = frame_for(case, spec, t);
+        let img = renderer.as_ref().expect("renderer exists with output.render").render(gpu, &state.set, &frame)?;
+        img.save_png(&out.join("frames").join(format!("{k:05}.png")))
+    };
+    let mut next_frame = case.output.render.as_ref().map(|_| 0.0);
 
     let end = case.time.end;
     let probe_dt = case.output.probe_interval;
@@ -128,6 +178,17 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
                         n += every;
                     }
                     next_vtk = Some(n);
+                }
+            }
+            if let (Some(next), Some(spec)) = (next_frame, &case.output.render) {
+                if t >= next - eps {
+                    render(&state, spec, summary.frames, t)?;
+                    summary.frames += 1;
+                    let mut n = next;
+                    while n <= t + eps {
+                        n += spec.interval;
+                    }
+                    next_frame = Some(n);
                 }
             }
             if t >= end - eps {

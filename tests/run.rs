@@ -256,6 +256,9 @@ fn dam_break_front_reaches_the_gauges_on_time() {
     for name in ["P1", "P2", "P3", "P4", "H1", "H2", "H3", "H4"] {
         assert!(out.join("plots").join(format!("{name}.png")).exists());
     }
+    // Frames every 0.05 s from [output.render], t = 0 to 0.9 s.
+    let frames = std::fs::read_dir(out.join("frames")).unwrap().count();
+    assert_eq!(frames, 19);
     let (header, rows) = read_csv(&out.join("probes.csv"));
     let scale = (9.81f64 / 0.3).sqrt();
     for (gauge, want) in [("H2", 1.03), ("H3", 1.66), ("H4", 2.17)] {

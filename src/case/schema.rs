@@ -3,6 +3,7 @@
 use anyhow::{bail, ensure, Context as _, Result};
 use serde::Deserialize;
 
+use crate::render::{Colormap, Field};
 use crate::Dim;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -137,12 +138,63 @@ pub struct Output {
     /// Point fields in the snapshots.
     #[serde(default = "default_fields")]
     pub fields: Vec<String>,
+    /// PNG frames rendered on the GPU during the run.
+    pub render: Option<RenderOutput>,
 }
 
 impl Default for Output {
     fn default() -> Self {
-        Self { vtk_interval: None, probe_interval: default_probe_interval(), fields: default_fields() }
+        Self { vtk_interval: None, probe_interval: default_probe_interval(), fields: default_fields(), render: None }
     }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RenderOutput {
+    /// Seconds between frames.
+    pub interval: f64,
+    #[serde(default = "default_render_field")]
+    pub field: Field,
+    #[serde(default = "default_colormap")]
+    pub colormap: Colormap,
+    /// Fixed colour range; automatic per frame when absent.
+    pub range: Option<[f32; 2]>,
+    #[serde(default = "default_width")]
+    pub width: u32,
+    #[serde(default = "default_height")]
+    pub height: u32,
+    /// 3D only: the camera (default: looking at the domain from the front).
+    pub camera: Option<CameraSpec>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    pub position: Vec<f64>,
+    pub target: Vec<f64>,
+    /// Vertical field of view [degrees].
+    #[serde(default = "default_fov")]
+    pub fov: f64,
+}
+
+fn default_render_field() -> Field {
+    Field::Speed
+}
+
+fn default_colormap() -> Colormap {
+    Colormap::Viridis
+}
+
+fn default_width() -> u32 {
+    1280
+}
+
+fn default_height() -> u32 {
+    720
+}
+
+fn default_fov() -> f64 {
+    40.0
 }
 
 fn default_probe_interval() -> f64 {
@@ -297,6 +349,19 @@ impl Case {
             positive("output.vtk_interval", v)?;
         }
         positive("output.probe_interval", self.output.probe_interval)?;
+        if let Some(r) = &self.output.render {
+            positive("output.render.interval", r.interval)?;
+            ensure!(r.width >= 160 && r.height >= 64, "`output.render`: width and height must be at least 160 x 64");
+            if let Some(range) = r.range {
+                ensure!(range[1] > range[0], "`output.render.range` must be [min, max] with max > min");
+            }
+            if let Some(cam) = &r.camera {
+                ensure!(n == 3, "`output.render.camera` is for 3D; 2D frames fit the domain");
+                check_vec("output.render.camera.position", &cam.position, 3)?;
+                check_vec("output.render.camera.target", &cam.target, 3)?;
+                ensure!(cam.fov > 1.0 && cam.fov < 170.0, "`output.render.camera.fov` must be in 1..170 degrees");
+            }
+        }
         for f in &self.output.fields {
             ensure!(FIELDS.contains(&f.as_str()), "`output.fields`: unknown field `{f}`; known: {}", FIELDS.join(", "));
         }

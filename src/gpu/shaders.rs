@@ -29,9 +29,9 @@ fn source(name: &str) -> Result<&'static str> {
 
 /// Dimension-generic types: kernels are written once against `vecd`/`ivecd`.
 fn preamble(dim: Dim, workgroup: u32) -> String {
-    let (n, sw) = match dim {
-        Dim::Two => (2, "xy"),
-        Dim::Three => (3, "xyz"),
+    let (n, sw, to3) = match dim {
+        Dim::Two => (2, "xy", "vec3<f32>(v, 0.0)"),
+        Dim::Three => (3, "xyz", "v"),
     };
     format!(
         "// generated: dimension and workgroup size\n\
@@ -42,7 +42,8 @@ fn preamble(dim: Dim, workgroup: u32) -> String {
          alias uvecd = vec{n}<u32>;\n\
          fn vecd_of(v: vec4<f32>) -> vecd {{ return v.{sw}; }}\n\
          fn ivecd_of(v: vec4<i32>) -> ivecd {{ return v.{sw}; }}\n\
-         fn uvecd_of(v: vec4<u32>) -> uvecd {{ return v.{sw}; }}\n"
+         fn uvecd_of(v: vec4<u32>) -> uvecd {{ return v.{sw}; }}\n\
+         fn vec3_of(v: vecd) -> vec3<f32> {{ return {to3}; }}\n"
     )
 }
 

@@ -2,10 +2,12 @@
 //! CSV, and the summary. Each file is complete on disk as soon as it is
 //! written, so a run that stops early keeps everything written so far.
 mod font;
+mod image;
 pub mod plot;
 mod probes_csv;
 mod vtk;
 
 pub use font::{draw_text, text_width};
+pub use image::Image;
 pub use probes_csv::ProbeCsv;
-pub use vtk::{write_vtu, Series};
+pub use vtk::{read_vtu, write_vtu, Series, Snapshot};

@@ -22,9 +22,9 @@ fn array(out: &mut String, ty: &str, name: &str, components: usize, bytes: &[u8]
     ));
 }
 
-/// Writes the in-domain particles of `p` with the point fields in `fields`
-/// (velocity, pressure, density, kind, id).
-pub fn write_vtu(path: &Path, p: &HostParticles, fields: &[String]) -> Result<()> {
+/// Writes the in-domain particles of `p` at time `time` with the point
+/// fields in `fields` (velocity, pressure, density, kind, id).
+pub fn write_vtu(path: &Path, p: &HostParticles, fields: &[String], time: f64) -> Result<()> {
     let keep: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i] & FLAG_OUT == 0).collect();
     let n = keep.len();
     let mut s = String::with_capacity(64 * n + 1024);
@@ -32,7 +32,11 @@ pub fn write_vtu(path: &Path, p: &HostParticles, fields: &[String]) -> Result<()
     s.push_str(
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
     );
-    s.push_str(&format!("<UnstructuredGrid>\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<PointData>\n"));
+    s.push_str("<UnstructuredGrid>\n<FieldData>\n");
+    s.push_str(&format!(
+        "<DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{time:.9}</DataArray>\n"
+    ));
+    s.push_str(&format!("</FieldData>\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<PointData>\n"));
     let has = |f: &str| fields.iter().any(|x| x == f);
     if has("velocity") {
         let v: Vec<f32> = keep.iter().flat_map(|&i| p.vel[i]).collect();
@@ -65,6 +69,62 @@ pub fn write_vtu(path: &Path, p: &HostParticles, fields: &[String]) -> Result<()
     array(&mut s, "UInt8", "types", 1, &vec![1u8; n]);
     s.push_str("</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
+/// A snapshot read back: the particles, the time, and whether it is 2D (all
+/// z exactly zero).
+pub struct Snapshot {
+    pub particles: HostParticles,
+    pub time: f64,
+    pub planar: bool,
+}
+
+/// Reads a `.vtu` written by `write_vtu` (fields it lacks read as zero).
+pub fn read_vtu(path: &Path) -> Result<Snapshot> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let doc = roxmltree::Document::parse(&text).with_context(|| format!("{} is not XML", path.display()))?;
+    let bad = |what: &str| anyhow::anyhow!("{}: {what} (not a wgsph snapshot?)", path.display());
+    let piece = doc.descendants().find(|n| n.has_tag_name("Piece")).ok_or_else(|| bad("no <Piece>"))?;
+    let n: usize =
+        piece.attribute("NumberOfPoints").and_then(|v| v.parse().ok()).ok_or_else(|| bad("no NumberOfPoints"))?;
+    let array =
+        |name: &str| doc.descendants().find(|x| x.has_tag_name("DataArray") && x.attribute("Name") == Some(name));
+    let bytes = |node: roxmltree::Node| -> Result<Vec<u8>> {
+        let raw = base64::engine::general_purpose::STANDARD
+            .decode(node.text().unwrap_or("").trim())
+            .map_err(|e| bad(&format!("bad base64: {e}")))?;
+        anyhow::ensure!(raw.len() >= 8, bad("short data array"));
+        Ok(raw[8..].to_vec())
+    };
+    let pts = bytes(array("Points").ok_or_else(|| bad("no Points"))?)?;
+    anyhow::ensure!(pts.len() == 24 * n, bad("Points has the wrong length"));
+    let f64s: Vec<f64> = pts.chunks(8).map(|c| f64::from_le_bytes(c.try_into().unwrap())).collect();
+    let scalars = |name: &str, width: usize| -> Result<Vec<[u8; 4]>> {
+        match array(name) {
+            Some(node) => {
+                let b = bytes(node)?;
+                anyhow::ensure!(b.len() == 4 * width * n, bad(&format!("`{name}` has the wrong length")));
+                Ok(b.chunks(4).map(|c| c.try_into().unwrap()).collect())
+            }
+            None => Ok(vec![[0; 4]; width * n]),
+        }
+    };
+    let vel = scalars("velocity", 3)?;
+    let (pressure, density, kind, id) =
+        (scalars("pressure", 1)?, scalars("density", 1)?, scalars("kind", 1)?, scalars("id", 1)?);
+    let mut p = HostParticles::default();
+    for i in 0..n {
+        p.pos.push([f64s[3 * i], f64s[3 * i + 1], f64s[3 * i + 2]]);
+        p.vel.push([0, 1, 2].map(|k| f32::from_le_bytes(vel[3 * i + k])));
+        p.pressure.push(f32::from_le_bytes(pressure[i]));
+        p.density.push(f32::from_le_bytes(density[i]));
+        p.kind.push(i32::from_le_bytes(kind[i]) as u32);
+        p.id.push(u32::from_le_bytes(id[i]));
+        p.mass.push(0.0);
+    }
+    let time = array("TimeValue").and_then(|n| n.text()).and_then(|t| t.trim().parse().ok()).unwrap_or(0.0);
+    let planar = p.pos.iter().all(|q| q[2] == 0.0);
+    Ok(Snapshot { particles: p, time, planar })
 }
 
 /// The `.pvd` time series, rewritten after every snapshot so it is always
