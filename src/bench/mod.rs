@@ -14,11 +14,13 @@ use serde::Serialize;
 
 pub use copy::CopyKernel;
 pub use lattice::block_lattice;
-pub use step::{dam_break_case, wcsph_step};
+pub use step::{dam_break_case, wcsph_kernels, wcsph_step};
 
 use crate::gpu::{DeviceReport, Gpu, Profiler};
 use crate::grid::{CellSort, Grid};
-use crate::particles::{bytes_per_particle, ParticleSet};
+use crate::linalg::{Reducer, Reduction};
+use crate::particles::{bytes_per_particle, Drift, ParticleSet};
+use crate::render::{Camera, Colormap, Field, Frame, Renderer};
 use crate::sph::SummationDensity;
 use crate::Dim;
 
@@ -71,7 +73,7 @@ fn time(gpu: &Gpu, prof: &Profiler, repeats: usize, mut record: impl FnMut(&mut 
 }
 
 /// Median seconds of each marked stage over `repeats` runs, and of the total.
-type MarkedRecord<'a> =
+pub(crate) type MarkedRecord<'a> =
     dyn FnMut(&mut wgpu::CommandEncoder, &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str)) + 'a;
 
 fn time_stages(
@@ -139,7 +141,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
     };
     for dim in [Dim::Two, Dim::Three] {
         for &n in &opts.sizes {
-            if !(wanted("sort") || wanted("density")) {
+            if !["sort", "density", "drift", "reduce", "render"].iter().any(|k| wanted(k)) {
                 continue;
             }
             let case = block_lattice(dim, n as usize, 1.3);
@@ -175,6 +177,58 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
                     rows.push(row(&format!("  sort: {stage}"), dim, n, secs, bytes));
                 }
             }
+            if wanted("drift") {
+                let drift = Drift::new(gpu, dim)?;
+                drift.set_dt(gpu, 0.0);
+                let t = time(gpu, &prof, opts.repeats, |enc| drift.record(gpu, enc, &set, 1))?;
+                // vel and both position words read, positions written.
+                rows.push(row("drift", dim, n, t, 5 * dim.vec_words() as u64 * 4 * n as u64));
+            }
+            if wanted("reduce") {
+                let reducer = Reducer::new(gpu, n)?;
+                let t = time(gpu, &prof, opts.repeats, |enc| {
+                    reducer.record(gpu, enc, Reduction::Sum, &set.bufs.density, None)
+                })?;
+                rows.push(row("reduce (sum)", dim, n, t, 4 * n as u64));
+            }
+            if wanted("render") {
+                let renderer = Renderer::new(gpu, dim, n)?;
+                let camera = match dim {
+                    Dim::Two => Camera::Fit { lo: [case.lo[0], case.lo[1]], hi: [case.hi[0], case.hi[1]] },
+                    Dim::Three => {
+                        let c = [0, 1, 2].map(|a| 0.5 * (case.lo[a] + case.hi[a]));
+                        let s = case.hi[0] - case.lo[0];
+                        Camera::Perspective {
+                            position: [c[0], c[1] - 1.5 * s, c[2] + 0.5 * s],
+                            target: c,
+                            fov_deg: 40.0,
+                        }
+                    }
+                };
+                let frame = Frame {
+                    width: 1280,
+                    height: 720,
+                    field: Field::Density,
+                    colormap: Colormap::Viridis,
+                    range: None,
+                    camera,
+                    radius: 0.5 * case.dx,
+                    time: 0.0,
+                };
+                renderer.render(gpu, &set, &frame)?;
+                let mut samples = Vec::new();
+                for _ in 0..opts.repeats.clamp(1, 5) {
+                    let t0 = std::time::Instant::now();
+                    renderer.render(gpu, &set, &frame)?;
+                    samples.push(t0.elapsed().as_secs_f64());
+                }
+                rows.push(Row {
+                    bytes: 0,
+                    gb_per_s: f64::NAN,
+                    pct_of_copy: f64::NAN,
+                    ..row("render 1280x720", dim, n, median(samples), 0)
+                });
+            }
             if wanted("density") {
                 let t = time(gpu, &prof, opts.repeats, |enc| density.record(gpu, enc, &grid, sort.cell_start(), &set))?;
                 // Positions (hi, lo), mass and kind read; density written.
@@ -185,6 +239,17 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
     }
     for dim in [Dim::Two, Dim::Three] {
         for &n in &opts.sizes {
+            if wanted("wcsph") {
+                let (n, stages) = wcsph_kernels(gpu, &prof, dim, n as usize, opts.repeats)?;
+                let vec = dim.vec_words() as u64 * 4;
+                for (stage, secs) in stages {
+                    let bytes = match stage {
+                        "walls" => 2 * vec + 12,
+                        _ => 4 * vec + 24,
+                    } * n as u64;
+                    rows.push(row(&format!("wcsph: {stage}"), dim, n, secs, bytes));
+                }
+            }
             if wanted("wcsph step") {
                 let (n, t) = wcsph_step(gpu, dim, n as usize, opts.repeats.min(5))?;
                 // A whole step is compute-bound: no bytes figure.
@@ -226,6 +291,15 @@ pub fn table(report: &Report) -> String {
     for r in &report.rows {
         if r.n == 0 {
             s.push_str(&format!("| {} | – | – | – | – | – | {:.2} | {:.1} |\n", r.name, r.gb_per_s, r.pct_of_copy));
+        } else if r.name.starts_with("render") {
+            s.push_str(&format!(
+                "| {} | {}D | {} | {:.3} | {:.2} frames/s (incl. readback) | – | – | – |\n",
+                r.name,
+                r.dim,
+                r.n,
+                r.median_ms,
+                1e3 / r.median_ms
+            ));
         } else if r.bytes == 0 {
             s.push_str(&format!(
                 "| {} | {}D | {} | {:.3} | {:.3e} particle-steps/s | – | – | – |\n",

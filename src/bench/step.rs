@@ -6,7 +6,7 @@ use std::time::Instant;
 use anyhow::Result;
 
 use crate::case::{build_particles, parse, Case};
-use crate::gpu::Gpu;
+use crate::gpu::{Gpu, Profiler};
 use crate::sph::wcsph::Wcsph;
 use crate::sph::{Scheme, SphState};
 use crate::Dim;
@@ -54,4 +54,22 @@ pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32,
     }
     samples.sort_by(|a, b| a.total_cmp(b));
     Ok((state.set.n, samples[samples.len() / 2]))
+}
+
+/// (particles, median seconds of each WCSPH kernel) on `dam_break_case`:
+/// wall pressure and rates, predictor and corrector.
+pub fn wcsph_kernels(
+    gpu: &Gpu,
+    prof: &Profiler,
+    dim: Dim,
+    n: usize,
+    repeats: usize,
+) -> Result<(u32, Vec<(&'static str, f64)>)> {
+    let case = dam_break_case(dim, n)?;
+    let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
+    let state = SphState::new(gpu, &case, &host)?;
+    let scheme = Wcsph::new(gpu, &case, &state)?;
+    let (_, stages) =
+        super::time_stages(gpu, prof, repeats, &mut |enc, mark| scheme.rates_marked(gpu, enc, &state, mark))?;
+    Ok((state.set.n, stages))
 }

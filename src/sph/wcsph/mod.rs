@@ -108,6 +108,18 @@ impl Wcsph {
     }
 
     fn rates(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
+        self.rates_marked(gpu, encoder, state, &mut |_, _| {});
+    }
+
+    /// Records wall pressure and the rates, calling `mark` after each (for
+    /// the profiler).
+    pub fn rates_marked(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        state: &SphState,
+        mark: &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str),
+    ) {
         let s = &state.set;
         let b = &s.bufs;
         let g = &state.grid;
@@ -118,6 +130,7 @@ impl Wcsph {
             &[&g.uniform, &s.count, &self.uniform, cs, &b.pos_hi, &b.pos_lo, &b.kind, &b.density, &b.pressure],
             s.n,
         );
+        mark(encoder, "walls");
         self.forces.run(
             gpu,
             encoder,
@@ -139,6 +152,7 @@ impl Wcsph {
             ],
             s.n,
         );
+        mark(encoder, "forces");
     }
 
     fn update(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState, kernel: &Kernel) {

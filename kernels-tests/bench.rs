@@ -1,0 +1,39 @@
+//! The bench harness end to end at a tiny size: every row is there, with
+//! finite figures (timing values themselves are not asserted).
+use wgsph::bench::{run, table, BenchOptions};
+
+use crate::common::gpu;
+
+#[test]
+fn bench_reports_every_kernel() {
+    let opts = BenchOptions { sizes: vec![3000], repeats: 1, ..Default::default() };
+    let report = run(gpu(), &opts).unwrap();
+    let names: Vec<&str> = report.rows.iter().map(|r| r.name.trim()).collect();
+    for want in [
+        "copy",
+        "copy kernel",
+        "sort+reorder",
+        "sort: keys",
+        "sort: scan",
+        "sort: scatter",
+        "sort: rank",
+        "sort: reorder",
+        "drift",
+        "reduce (sum)",
+        "render 1280x720",
+        "density",
+        "wcsph: walls",
+        "wcsph: forces",
+        "wcsph step",
+    ] {
+        assert!(names.contains(&want), "no `{want}` row in {names:?}");
+    }
+    for r in &report.rows {
+        assert!(r.gb_per_s.is_finite() || r.bytes == 0, "{}: {}", r.name, r.gb_per_s);
+        assert!(r.n == 0 || (r.median_ms > 0.0 && r.particles_per_s > 0.0), "{}", r.name);
+    }
+    // Both dimensions for particle kernels.
+    assert!(report.rows.iter().any(|r| r.dim == 3 && r.name == "wcsph step"));
+    let t = table(&report);
+    assert!(t.contains("% of copy") && t.contains(&report.device.name));
+}
