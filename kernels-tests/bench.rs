@@ -24,6 +24,8 @@ fn bench_reports_every_kernel() {
         "density",
         "wcsph: walls",
         "wcsph: forces",
+        "wcsph: predict",
+        "wcsph: correct",
         "wcsph step",
     ] {
         assert!(names.contains(&want), "no `{want}` row in {names:?}");

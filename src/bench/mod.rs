@@ -243,9 +243,12 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
                 let (n, stages) = wcsph_kernels(gpu, &prof, dim, n as usize, opts.repeats)?;
                 let vec = dim.vec_words() as u64 * 4;
                 for (stage, secs) in stages {
+                    // What each kernel must read and write per particle.
                     let bytes = match stage {
                         "walls" => 2 * vec + 12,
-                        _ => 4 * vec + 24,
+                        "forces" => 4 * vec + 24,
+                        "predict" => 8 * vec + 24,
+                        _ => 7 * vec + 20,
                     } * n as u64;
                     rows.push(row(&format!("wcsph: {stage}"), dim, n, secs, bytes));
                 }

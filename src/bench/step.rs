@@ -57,7 +57,8 @@ pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32,
 }
 
 /// (particles, median seconds of each WCSPH kernel) on `dam_break_case`:
-/// wall pressure and rates, predictor and corrector.
+/// wall pressure and rates, predictor and corrector (dt = 0, so the state
+/// stays as it is).
 pub fn wcsph_kernels(
     gpu: &Gpu,
     prof: &Profiler,

@@ -180,6 +180,23 @@ impl Wcsph {
     }
 }
 
+impl Wcsph {
+    /// Records the predictor and the corrector with the current dt (the
+    /// bench's per-kernel timing), calling `mark` after each.
+    pub fn update_marked(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        state: &SphState,
+        mark: &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str),
+    ) {
+        self.update(gpu, encoder, state, &self.predict);
+        mark(encoder, "predict");
+        self.update(gpu, encoder, state, &self.correct);
+        mark(encoder, "correct");
+    }
+}
+
 /// The rates of the current state, read back (sorted order), for tests and
 /// diagnostics.
 pub struct Rates {
