@@ -70,7 +70,10 @@ pub fn wcsph_kernels(
     let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
     let state = SphState::new(gpu, &case, &host)?;
     let scheme = Wcsph::new(gpu, &case, &state)?;
-    let (_, stages) =
+    let (_, mut stages) =
         super::time_stages(gpu, prof, repeats, &mut |enc, mark| scheme.rates_marked(gpu, enc, &state, mark))?;
+    let (_, update) =
+        super::time_stages(gpu, prof, repeats, &mut |enc, mark| scheme.update_marked(gpu, enc, &state, mark))?;
+    stages.extend(update);
     Ok((state.set.n, stages))
 }
