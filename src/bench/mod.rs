@@ -141,7 +141,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
     };
     for dim in [Dim::Two, Dim::Three] {
         for &n in &opts.sizes {
-            if !["sort", "density", "drift", "reduce", "render"].iter().any(|k| wanted(k)) {
+            if !["sort", "density", "drift", "reduce"].iter().any(|k| wanted(k)) {
                 continue;
             }
             let case = block_lattice(dim, n as usize, 1.3);
@@ -191,44 +191,6 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
                 })?;
                 rows.push(row("reduce (sum)", dim, n, t, 4 * n as u64));
             }
-            if wanted("render") {
-                let renderer = Renderer::new(gpu, dim, n)?;
-                let camera = match dim {
-                    Dim::Two => Camera::Fit { lo: [case.lo[0], case.lo[1]], hi: [case.hi[0], case.hi[1]] },
-                    Dim::Three => {
-                        let c = [0, 1, 2].map(|a| 0.5 * (case.lo[a] + case.hi[a]));
-                        let s = case.hi[0] - case.lo[0];
-                        Camera::Perspective {
-                            position: [c[0], c[1] - 1.5 * s, c[2] + 0.5 * s],
-                            target: c,
-                            fov_deg: 40.0,
-                        }
-                    }
-                };
-                let frame = Frame {
-                    width: 1280,
-                    height: 720,
-                    field: Field::Density,
-                    colormap: Colormap::Viridis,
-                    range: None,
-                    camera,
-                    radius: 0.5 * case.dx,
-                    time: 0.0,
-                };
-                renderer.render(gpu, &set, &frame)?;
-                let mut samples = Vec::new();
-                for _ in 0..opts.repeats.clamp(1, 5) {
-                    let t0 = std::time::Instant::now();
-                    renderer.render(gpu, &set, &frame)?;
-                    samples.push(t0.elapsed().as_secs_f64());
-                }
-                rows.push(Row {
-                    bytes: 0,
-                    gb_per_s: f64::NAN,
-                    pct_of_copy: f64::NAN,
-                    ..row("render 1280x720", dim, n, median(samples), 0)
-                });
-            }
             if wanted("density") {
                 let t = time(gpu, &prof, opts.repeats, |enc| density.record(gpu, enc, &grid, sort.cell_start(), &set))?;
                 // Positions (hi, lo), mass and kind read; density written.
@@ -263,6 +225,50 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
                     ..row("wcsph step", dim, n, t, 0)
                 });
             }
+        }
+    }
+    // Frames last: on lavapipe, timestamps written after a render pass no
+    // longer bracket later compute work, so every timestamped row comes first.
+    for dim in [Dim::Two, Dim::Three] {
+        for &n in &opts.sizes {
+            if !wanted("render") {
+                continue;
+            }
+            let case = block_lattice(dim, n as usize, 1.3);
+            let set = ParticleSet::upload(gpu, dim, case.lo, &case.particles)?;
+            let n = set.n;
+            let renderer = Renderer::new(gpu, dim, n)?;
+            let camera = match dim {
+                Dim::Two => Camera::Fit { lo: [case.lo[0], case.lo[1]], hi: [case.hi[0], case.hi[1]] },
+                Dim::Three => {
+                    let c = [0, 1, 2].map(|a| 0.5 * (case.lo[a] + case.hi[a]));
+                    let s = case.hi[0] - case.lo[0];
+                    Camera::Perspective { position: [c[0], c[1] - 1.5 * s, c[2] + 0.5 * s], target: c, fov_deg: 40.0 }
+                }
+            };
+            let frame = Frame {
+                width: 1280,
+                height: 720,
+                field: Field::Density,
+                colormap: Colormap::Viridis,
+                range: None,
+                camera,
+                radius: 0.5 * case.dx,
+                time: 0.0,
+            };
+            renderer.render(gpu, &set, &frame)?;
+            let mut samples = Vec::new();
+            for _ in 0..opts.repeats.clamp(1, 5) {
+                let t0 = std::time::Instant::now();
+                renderer.render(gpu, &set, &frame)?;
+                samples.push(t0.elapsed().as_secs_f64());
+            }
+            rows.push(Row {
+                bytes: 0,
+                gb_per_s: f64::NAN,
+                pct_of_copy: f64::NAN,
+                ..row("render 1280x720", dim, n, median(samples), 0)
+            });
         }
     }
     let report = Report {
