@@ -1,6 +1,7 @@
 //! Every GPU kernel against a plain-Rust reference on fresh random inputs
 //! (the CPU twins), in 2D and 3D. Run with `cargo test --release`.
 mod bench;
+mod cg;
 mod common;
 mod density;
 mod precision;

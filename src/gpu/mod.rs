@@ -4,9 +4,11 @@
 mod buffers;
 mod context;
 mod kernel;
+mod levels;
 mod profiler;
 pub mod shaders;
 
 pub use context::{DeviceReport, Gpu};
 pub use kernel::{dispatch_size, Kernel};
+pub use levels::{levels, Level};
 pub use profiler::Profiler;

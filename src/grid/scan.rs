@@ -1,26 +1,11 @@
 //! Multi-level exclusive prefix sum of u32 on the GPU, for any length: scan
 //! blocks, scan the block totals (recursively), add them back.
 use anyhow::Result;
-use bytemuck::{Pod, Zeroable};
 
-use crate::gpu::{Gpu, Kernel};
+use crate::gpu::{levels, Gpu, Kernel, Level};
 use crate::Dim;
 
 const WG: u32 = 256;
-
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct LevelUniform {
-    n: u32,
-    _pad: [u32; 3],
-}
-
-struct Level {
-    n: u32,
-    uniform: wgpu::Buffer,
-    /// Totals of this level's blocks: the next level's data.
-    sums: wgpu::Buffer,
-}
 
 /// A scan plan for arrays of a fixed length `n`.
 pub struct Scan {
@@ -32,20 +17,7 @@ pub struct Scan {
 
 impl Scan {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
-        let mut levels = Vec::new();
-        let mut len = n;
-        loop {
-            let blocks = len.div_ceil(WG).max(1);
-            levels.push(Level {
-                n: len,
-                uniform: gpu.uniform("scan level", &LevelUniform { n: len, _pad: [0; 3] }),
-                sums: gpu.storage("scan block sums", blocks as u64 * 4)?,
-            });
-            if blocks == 1 {
-                break;
-            }
-            len = blocks;
-        }
+        let levels = levels(gpu, "scan level", n, WG)?;
         Ok(Self {
             n,
             scan_blocks: Kernel::new(gpu, "scan", "scan_blocks", Dim::Two, WG, &[])?,
@@ -64,7 +36,7 @@ impl Scan {
 
     /// The total of the scanned array, left on the GPU (one u32).
     pub fn total(&self) -> &wgpu::Buffer {
-        &self.levels.last().unwrap().sums
+        &self.levels.last().unwrap().out
     }
 
     /// Records the in-place exclusive scan of the first `n` elements of `data`.
@@ -76,10 +48,10 @@ impl Scan {
             .iter()
             .enumerate()
             .map(|(l, lv)| {
-                let d = if l == 0 { data } else { &self.levels[l - 1].sums };
+                let d = if l == 0 { data } else { &self.levels[l - 1].out };
                 (
-                    self.scan_blocks.bind(gpu, &[&lv.uniform, d, &lv.sums]),
-                    self.add_sums.bind(gpu, &[&lv.uniform, d, &lv.sums]),
+                    self.scan_blocks.bind(gpu, &[&lv.uniform, d, &lv.out]),
+                    self.add_sums.bind(gpu, &[&lv.uniform, d, &lv.out]),
                 )
             })
             .collect();

@@ -1,9 +1,8 @@
 //! Deterministic reductions of f32 arrays on the GPU (`shaders/reduce.wgsl`):
 //! fixed blocks, a fixed tree, no atomics, so reruns give the same bits.
 use anyhow::Result;
-use bytemuck::{Pod, Zeroable};
 
-use crate::gpu::{Gpu, Kernel};
+use crate::gpu::{levels, Gpu, Kernel, Level};
 use crate::Dim;
 
 const WG: u32 = 256;
@@ -19,19 +18,6 @@ pub enum Reduction {
     Dot,
 }
 
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct LevelUniform {
-    n: u32,
-    _pad: [u32; 3],
-}
-
-struct Level {
-    n: u32,
-    uniform: wgpu::Buffer,
-    partial: wgpu::Buffer,
-}
-
 /// Reductions of arrays of a fixed length n; the result stays on the GPU.
 pub struct Reducer {
     sum: Kernel,
@@ -43,27 +29,14 @@ pub struct Reducer {
 
 impl Reducer {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
-        let mut levels = Vec::new();
-        let mut len = n;
-        loop {
-            let blocks = len.div_ceil(BLOCK).max(1);
-            levels.push(Level {
-                n: len,
-                uniform: gpu.uniform("reduce level", &LevelUniform { n: len, _pad: [0; 3] }),
-                partial: gpu.storage("reduce partials", blocks as u64 * 4)?,
-            });
-            if blocks == 1 {
-                break;
-            }
-            len = blocks;
-        }
+        let levels = levels(gpu, "reduce level", n, BLOCK)?;
         let k = |entry: &str| Kernel::new(gpu, "reduce", entry, Dim::Two, WG, &[]);
         Ok(Self { sum: k("sum")?, max: k("max_value")?, min: k("min_value")?, dot: k("dot_product")?, levels })
     }
 
     /// The one-element buffer the result is written to.
     pub fn result(&self) -> &wgpu::Buffer {
-        &self.levels.last().unwrap().partial
+        &self.levels.last().unwrap().out
     }
 
     /// Records `op` over `a` (and `b` for a dot product, `a` itself when
@@ -87,11 +60,11 @@ impl Reducer {
         for (l, lv) in self.levels.iter().enumerate() {
             let bind = if l == 0 {
                 match op {
-                    Reduction::Dot => first.bind(gpu, &[&lv.uniform, a, &lv.partial, b.unwrap_or(a)]),
-                    _ => first.bind(gpu, &[&lv.uniform, a, &lv.partial]),
+                    Reduction::Dot => first.bind(gpu, &[&lv.uniform, a, &lv.out, b.unwrap_or(a)]),
+                    _ => first.bind(gpu, &[&lv.uniform, a, &lv.out]),
                 }
             } else {
-                rest.bind(gpu, &[&lv.uniform, &self.levels[l - 1].partial, &lv.partial])
+                rest.bind(gpu, &[&lv.uniform, &self.levels[l - 1].out, &lv.out])
             };
             binds.push(bind);
         }

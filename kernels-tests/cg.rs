@@ -1,0 +1,161 @@
+//! GPU conjugate gradients and the CSR operator against plain-Rust twins
+//! (f64 matrix-vector product and CG) on a badly scaled 2D Poisson matrix.
+use wgsph::linalg::{Cg, CsrMatrix, Operator, Preconditioner, SolveOptions};
+
+use crate::common::{gpu, Rng};
+
+struct Csr {
+    row_start: Vec<u32>,
+    col: Vec<u32>,
+    val: Vec<f64>,
+}
+
+/// D (5-point Dirichlet Laplacian + shift) D with a random diagonal D:
+/// symmetric positive definite, and Jacobi has something to fix.
+fn poisson(m: usize, rng: &mut Rng) -> Csr {
+    let d: Vec<f64> = (0..m * m).map(|_| 10f64.powf(rng.range(-0.5, 0.5))).collect();
+    let (mut row_start, mut col, mut val) = (vec![0u32], Vec::new(), Vec::new());
+    for i in 0..m {
+        for j in 0..m {
+            let r = i * m + j;
+            let mut push = |c: usize, v: f64| {
+                col.push(c as u32);
+                val.push(d[r] * v * d[c]);
+            };
+            if i > 0 {
+                push(r - m, -1.0);
+            }
+            if j > 0 {
+                push(r - 1, -1.0);
+            }
+            push(r, 4.01);
+            if j + 1 < m {
+                push(r + 1, -1.0);
+            }
+            if i + 1 < m {
+                push(r + m, -1.0);
+            }
+            row_start.push(col.len() as u32);
+        }
+    }
+    Csr { row_start, col, val }
+}
+
+fn mul(a: &Csr, x: &[f64]) -> Vec<f64> {
+    (0..a.row_start.len() - 1)
+        .map(|i| (a.row_start[i] as usize..a.row_start[i + 1] as usize).map(|k| a.val[k] * x[a.col[k] as usize]).sum())
+        .collect()
+}
+
+/// Plain CG in f64; returns (x, iterations) at |r|/|b| < tol.
+fn cg_twin(a: &Csr, b: &[f64], tol: f64, jacobi: bool) -> (Vec<f64>, u32) {
+    let n = b.len();
+    let dinv: Vec<f64> = (0..n)
+        .map(|i| {
+            let k = (a.row_start[i]..a.row_start[i + 1]).find(|&k| a.col[k as usize] as usize == i).unwrap();
+            if jacobi {
+                1.0 / a.val[k as usize]
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
+    let mut x = vec![0.0; n];
+    let mut r = b.to_vec();
+    let mut z: Vec<f64> = r.iter().zip(&dinv).map(|(r, d)| r * d).collect();
+    let mut p = z.clone();
+    let mut rz = dot(&r, &z);
+    let bn = dot(b, b).sqrt();
+    let mut it = 0;
+    while dot(&r, &r).sqrt() / bn >= tol {
+        let ap = mul(a, &p);
+        let alpha = rz / dot(&p, &ap);
+        for i in 0..n {
+            x[i] += alpha * p[i];
+            r[i] -= alpha * ap[i];
+        }
+        z = r.iter().zip(&dinv).map(|(r, d)| r * d).collect();
+        let rz_new = dot(&r, &z);
+        let beta = rz_new / rz;
+        rz = rz_new;
+        for i in 0..n {
+            p[i] = z[i] + beta * p[i];
+        }
+        it += 1;
+    }
+    (x, it)
+}
+
+#[test]
+fn spmv_matches_the_twin() {
+    let gpu = gpu();
+    let mut rng = Rng::fresh("spmv");
+    let a = poisson(37, &mut rng);
+    let x: Vec<f32> = (0..37 * 37).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+    let m = CsrMatrix::new(gpu, &a.row_start, &a.col, &a.val.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
+    let bx = gpu.storage_init("x", &x).unwrap();
+    let by = gpu.storage("y", 4 * x.len() as u64).unwrap();
+    let mut enc = gpu.encoder("spmv");
+    m.apply(gpu, &mut enc, &bx, &by);
+    gpu.submit(enc);
+    let got: Vec<f32> = gpu.read(&by, x.len()).unwrap();
+    let want = mul(
+        &Csr { val: a.val.iter().map(|&v| v as f32 as f64).collect(), ..a },
+        &x.iter().map(|&v| v as f64).collect::<Vec<_>>(),
+    );
+    for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+        assert!((*g as f64 - w).abs() <= 1e-5 * (1.0 + w.abs()), "row {i}: {g} vs {w}");
+    }
+}
+
+#[test]
+fn cg_converges_like_the_twin_and_reports_failure_honestly() {
+    let gpu = gpu();
+    let mut rng = Rng::fresh("cg");
+    let m = 30;
+    let a = poisson(m, &mut rng);
+    let n = m * m;
+    let b: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
+    let mat = CsrMatrix::new(gpu, &a.row_start, &a.col, &a.val.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
+    let bb = gpu.storage_init("b", &b.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
+    let x = gpu.storage("x", 4 * n as u64).unwrap();
+    let cg = Cg::new(gpu, n as u32).unwrap();
+    let tol = 1e-5;
+    let mut iterations = Vec::new();
+    for (pre, jacobi) in [(Preconditioner::None, false), (Preconditioner::Jacobi, true)] {
+        let mut enc = gpu.encoder("x0");
+        enc.clear_buffer(&x, 0, None);
+        gpu.submit(enc);
+        let stats = cg.solve(gpu, &mat, &bb, &x, SolveOptions { pre, tol: tol as f32, max_iter: 5000 }).unwrap();
+        let (x_ref, it_ref) = cg_twin(&a, &b, tol, jacobi);
+        assert!(stats.converged && stats.residual < tol as f32, "{pre:?}: {stats:?}");
+        // Same algorithm: iteration counts agree up to f32 rounding and the
+        // check interval.
+        let slack = 5 + it_ref / 10;
+        assert!(stats.iterations.abs_diff(it_ref) <= slack, "{pre:?}: {} vs twin {it_ref}", stats.iterations);
+        let got: Vec<f32> = gpu.read(&x, n).unwrap();
+        // |A x - b| / |b| recomputed in f64 on the host.
+        let ax = mul(&a, &got.iter().map(|&v| v as f64).collect::<Vec<_>>());
+        let res = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt()
+            / b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        // The reported residual is the true one (f32 rounding aside).
+        assert!(
+            res < 1.5 * tol && (res - stats.residual as f64).abs() < 0.2 * tol,
+            "{pre:?}: true residual {res}, reported {}",
+            stats.residual
+        );
+        let err = got.iter().zip(&x_ref).map(|(g, w)| (*g as f64 - w).powi(2)).sum::<f64>().sqrt()
+            / x_ref.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(err < 1e-2, "{pre:?}: solution differs from the twin by {err}");
+        iterations.push(stats.iterations);
+    }
+    assert!(iterations[1] < iterations[0], "Jacobi does not help: {iterations:?}");
+    // Too few iterations: an honest "not converged".
+    let mut enc = gpu.encoder("x0");
+    enc.clear_buffer(&x, 0, None);
+    gpu.submit(enc);
+    let opts = SolveOptions { pre: Preconditioner::Jacobi, tol: 1e-6, max_iter: 3 };
+    let stats = cg.solve(gpu, &mat, &bb, &x, opts).unwrap();
+    assert!(!stats.converged && stats.iterations == 3 && stats.residual > 1e-6, "{stats:?}");
+}
