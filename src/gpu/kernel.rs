@@ -58,10 +58,6 @@ impl Kernel {
         Ok(Self { pipeline, layout, workgroup, label })
     }
 
-    pub fn workgroup(&self) -> u32 {
-        self.workgroup
-    }
-
     /// Binds whole buffers to bindings 0, 1, 2, … in order.
     pub fn bind(&self, gpu: &Gpu, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
         let entries: Vec<_> = buffers

@@ -9,7 +9,6 @@ const WG: u32 = 256;
 
 /// A scan plan for arrays of a fixed length `n`.
 pub struct Scan {
-    n: u32,
     scan_blocks: Kernel,
     add_sums: Kernel,
     levels: Vec<Level>,
@@ -19,19 +18,10 @@ impl Scan {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
         let levels = levels(gpu, "scan level", n, WG)?;
         Ok(Self {
-            n,
             scan_blocks: Kernel::new(gpu, "scan", "scan_blocks", Dim::Two, WG, &[])?,
             add_sums: Kernel::new(gpu, "scan", "add_sums", Dim::Two, WG, &[])?,
             levels,
         })
-    }
-
-    pub fn len(&self) -> u32 {
-        self.n
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.n == 0
     }
 
     /// The total of the scanned array, left on the GPU (one u32).

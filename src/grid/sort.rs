@@ -53,11 +53,6 @@ impl CellSort {
         &self.cell_start
     }
 
-    /// Source index (before the sort) of each sorted particle.
-    pub fn permutation(&self) -> &wgpu::Buffer {
-        &self.perm
-    }
-
     /// Records the sort of `set` into `grid`'s cells and swaps its banks.
     pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, grid: &Grid, set: &mut ParticleSet) {
         self.record_marked(gpu, encoder, grid, set, &mut |_, _| {});

@@ -37,8 +37,8 @@ impl SphState {
         Ok(state)
     }
 
-    /// Sorts now, so cell ranges match the particles (e.g. before output).
-    pub fn resort(&mut self, gpu: &Gpu) {
+    /// Sorts now, so cell ranges match the particles.
+    fn resort(&mut self, gpu: &Gpu) {
         let mut enc = gpu.encoder("sort");
         self.sort.record(gpu, &mut enc, &self.grid, &mut self.set);
         gpu.submit(enc);
