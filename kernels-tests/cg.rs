@@ -1,5 +1,6 @@
-//! GPU conjugate gradients and the CSR operator against plain-Rust twins
-//! (f64 matrix-vector product and CG) on a badly scaled 2D Poisson matrix.
+//! GPU CG, BiCGStab and the CSR operator against plain-Rust twins (f64
+//! matrix-vector product, CG, BiCGStab) on a badly scaled 2D Poisson matrix
+//! and a non-symmetric convection-diffusion matrix.
 use wgsph::linalg::{Cg, CsrMatrix, Operator, Preconditioner, SolveOptions};
 
 use crate::common::{gpu, Rng};
@@ -158,4 +159,127 @@ fn cg_converges_like_the_twin_and_reports_failure_honestly() {
     let opts = SolveOptions { pre: Preconditioner::Jacobi, tol: 1e-6, max_iter: 3 };
     let stats = cg.solve(gpu, &mat, &bb, &x, opts).unwrap();
     assert!(!stats.converged && stats.iterations == 3 && stats.residual > 1e-6, "{stats:?}");
+}
+
+/// Convection-diffusion (5-point Laplacian + upwind convection), rows
+/// scaled by a random D: non-symmetric, and badly scaled for Jacobi.
+fn convection_diffusion(m: usize, rng: &mut Rng) -> Csr {
+    let (cx, cy) = (8.0, -5.0);
+    let (mut row_start, mut col, mut val) = (vec![0u32], Vec::new(), Vec::new());
+    for i in 0..m {
+        for j in 0..m {
+            let r = i * m + j;
+            let d = 10f64.powf(rng.range(-0.5, 0.5));
+            let mut push = |c: usize, v: f64| {
+                col.push(c as u32);
+                val.push(d * v);
+            };
+            // Upwind: cx > 0 takes the left neighbour, cy < 0 the upper one.
+            if i > 0 {
+                push(r - m, -1.0);
+            }
+            if j > 0 {
+                push(r - 1, -1.0 - cx / m as f64);
+            }
+            push(r, 4.0 + cx / m as f64 - cy / m as f64);
+            if j + 1 < m {
+                push(r + 1, -1.0);
+            }
+            if i + 1 < m {
+                push(r + m, -1.0 + cy / m as f64);
+            }
+            row_start.push(col.len() as u32);
+        }
+    }
+    Csr { row_start, col, val }
+}
+
+/// Plain BiCGStab in f64 with optional Jacobi; returns (x, iterations).
+fn bicgstab_twin(a: &Csr, b: &[f64], tol: f64, jacobi: bool) -> (Vec<f64>, u32) {
+    let n = b.len();
+    let dinv: Vec<f64> = (0..n)
+        .map(|i| {
+            let k = (a.row_start[i]..a.row_start[i + 1]).find(|&k| a.col[k as usize] as usize == i).unwrap();
+            if jacobi {
+                1.0 / a.val[k as usize]
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
+    let pre = |v: &[f64]| v.iter().zip(&dinv).map(|(v, d)| v * d).collect::<Vec<f64>>();
+    let mut x = vec![0.0; n];
+    let mut r = b.to_vec();
+    let rhat = r.clone();
+    let (mut rho, mut alpha, mut omega) = (1.0, 1.0, 1.0);
+    let (mut p, mut v) = (vec![0.0; n], vec![0.0; n]);
+    let bn = dot(b, b).sqrt();
+    let mut it = 0;
+    while dot(&r, &r).sqrt() / bn >= tol && it < 10_000 {
+        let rho_new = dot(&rhat, &r);
+        let beta = (rho_new / rho) * (alpha / omega);
+        rho = rho_new;
+        for i in 0..n {
+            p[i] = r[i] + beta * (p[i] - omega * v[i]);
+        }
+        let ph = pre(&p);
+        v = mul(a, &ph);
+        alpha = rho / dot(&rhat, &v);
+        let s: Vec<f64> = (0..n).map(|i| r[i] - alpha * v[i]).collect();
+        let sh = pre(&s);
+        let t = mul(a, &sh);
+        omega = dot(&t, &s) / dot(&t, &t);
+        for i in 0..n {
+            x[i] += alpha * ph[i] + omega * sh[i];
+            r[i] = s[i] - omega * t[i];
+        }
+        it += 1;
+    }
+    (x, it)
+}
+
+#[test]
+fn bicgstab_solves_a_non_symmetric_system_like_the_twin() {
+    use wgsph::linalg::BiCgStab;
+    let gpu = gpu();
+    let mut rng = Rng::fresh("bicgstab");
+    let m = 30;
+    let n = m * m;
+    let a = convection_diffusion(m, &mut rng);
+    let b: Vec<f64> = (0..n).map(|_| rng.range(-1.0, 1.0)).collect();
+    let mat = CsrMatrix::new(gpu, &a.row_start, &a.col, &a.val.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
+    let bb = gpu.storage_init("b", &b.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
+    let x = gpu.storage("x", 4 * n as u64).unwrap();
+    let solver = BiCgStab::new(gpu, n as u32).unwrap();
+    let tol = 1e-5;
+    let mut iterations = Vec::new();
+    for (pre, jacobi) in [(Preconditioner::None, false), (Preconditioner::Jacobi, true)] {
+        let mut enc = gpu.encoder("x0");
+        enc.clear_buffer(&x, 0, None);
+        gpu.submit(enc);
+        let stats = solver.solve(gpu, &mat, &bb, &x, SolveOptions { pre, tol: tol as f32, max_iter: 5000 }).unwrap();
+        let (x_ref, it_ref) = bicgstab_twin(&a, &b, tol, jacobi);
+        assert!(stats.converged, "{pre:?}: {stats:?}");
+        // BiCGStab's path is sensitive to rounding: counts agree loosely,
+        // and without the preconditioner the row scaling costs f32 more.
+        let slack = if jacobi { 10 + it_ref / 3 } else { 10 + it_ref };
+        assert!(stats.iterations.abs_diff(it_ref) <= slack, "{pre:?}: {} vs twin {it_ref}", stats.iterations);
+        let got: Vec<f32> = gpu.read(&x, n).unwrap();
+        let ax = mul(&a, &got.iter().map(|&v| v as f64).collect::<Vec<_>>());
+        let bn = b.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let res = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt() / bn;
+        assert!(res < 1.5 * tol, "{pre:?}: true residual {res}, reported {}", stats.residual);
+        let err = got.iter().zip(&x_ref).map(|(g, w)| (*g as f64 - w).powi(2)).sum::<f64>().sqrt()
+            / x_ref.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!(err < 1e-2, "{pre:?}: solution differs from the twin by {err}");
+        iterations.push(stats.iterations);
+    }
+    assert!(iterations[1] < iterations[0], "Jacobi does not help: {iterations:?}");
+    let mut enc = gpu.encoder("x0");
+    enc.clear_buffer(&x, 0, None);
+    gpu.submit(enc);
+    let stats =
+        solver.solve(gpu, &mat, &bb, &x, SolveOptions { pre: Preconditioner::None, tol: 1e-6, max_iter: 2 }).unwrap();
+    assert!(!stats.converged && stats.iterations == 2, "{stats:?}");
 }

@@ -52,12 +52,19 @@ pub struct SolveStats {
     pub converged: bool,
 }
 
+/// Matches `Op` in `shaders/vec_ops.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
-struct OpUniform {
+pub(super) struct OpUniform {
     n: u32,
     slot: u32,
     _pad: [u32; 2],
+}
+
+impl OpUniform {
+    pub(super) fn new(n: u32, slot: u32) -> Self {
+        Self { n, slot, _pad: [0; 2] }
+    }
 }
 
 pub struct Cg {
@@ -84,7 +91,7 @@ impl Cg {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
         let k = |file: &str, entry: &str, wg: u32| Kernel::new(gpu, file, entry, Dim::Two, wg, &[]);
         let v = |label: &str| gpu.storage(label, n as u64 * 4);
-        let op = |slot: u32| gpu.uniform("cg op", &OpUniform { n, slot, _pad: [0; 2] });
+        let op = |slot: u32| gpu.uniform("cg op", &OpUniform::new(n, slot));
         let mut init = [0f32; 8];
         init[ONE as usize] = 1.0;
         Ok(Self {
