@@ -13,7 +13,9 @@ impl ProbeCsv {
     pub fn create(path: &Path, names: &[String]) -> Result<Self> {
         let file = std::fs::File::create(path).with_context(|| format!("writing {}", path.display()))?;
         let mut out = std::io::BufWriter::new(file);
-        writeln!(out, "time,{}", names.join(","))?;
+        let mut header = vec!["time".to_string()];
+        header.extend(names.iter().cloned());
+        writeln!(out, "{}", header.join(","))?;
         out.flush()?;
         Ok(Self { out })
     }
