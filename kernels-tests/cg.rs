@@ -122,7 +122,8 @@ fn cg_converges_like_the_twin_and_reports_failure_honestly() {
     let bb = gpu.storage_init("b", &b.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
     let x = gpu.storage("x", 4 * n as u64).unwrap();
     let cg = Cg::new(gpu, n as u32).unwrap();
-    let tol = 1e-5;
+    // Above the f32 floor of the true residual for this scaling (~1e-5).
+    let tol = 5e-5;
     let mut iterations = Vec::new();
     for (pre, jacobi) in [(Preconditioner::None, false), (Preconditioner::Jacobi, true)] {
         let mut enc = gpu.encoder("x0");
@@ -252,7 +253,9 @@ fn bicgstab_solves_a_non_symmetric_system_like_the_twin() {
     let bb = gpu.storage_init("b", &b.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
     let x = gpu.storage("x", 4 * n as u64).unwrap();
     let solver = BiCgStab::new(gpu, n as u32).unwrap();
-    let tol = 1e-5;
+    // Row scaling lifts BiCGStab's f32 floor to about 1e-4; ask for a
+    // little less than that.
+    let tol = 3e-4;
     let mut iterations = Vec::new();
     for (pre, jacobi) in [(Preconditioner::None, false), (Preconditioner::Jacobi, true)] {
         let mut enc = gpu.encoder("x0");
@@ -282,4 +285,39 @@ fn bicgstab_solves_a_non_symmetric_system_like_the_twin() {
     let stats =
         solver.solve(gpu, &mat, &bb, &x, SolveOptions { pre: Preconditioner::None, tol: 1e-6, max_iter: 2 }).unwrap();
     assert!(!stats.converged && stats.iterations == 2, "{stats:?}");
+}
+
+/// Asked for more than f32 can give (a smooth right-hand side on a plain
+/// Poisson matrix floors the true residual near 4e-5), both solvers stall
+/// at that floor and say so, rather than diverging or claiming convergence.
+#[test]
+fn solvers_stall_honestly_below_the_f32_floor() {
+    use wgsph::linalg::BiCgStab;
+    let gpu = gpu();
+    let m = 32;
+    let n = m * m;
+    let mut rng = Rng::fresh("stall");
+    let mut a = poisson(m, &mut rng);
+    // Undo the random scaling: plain 5-point Laplacian.
+    let (mut k, mut rows) = (0, a.row_start.windows(2).map(|w| w[0]..w[1]).collect::<Vec<_>>().into_iter());
+    for (i, range) in rows.by_ref().enumerate() {
+        for kk in range {
+            a.val[kk as usize] = if a.col[kk as usize] as usize == i { 4.0 } else { -1.0 };
+            k += 1;
+        }
+    }
+    assert_eq!(k, a.val.len());
+    let mat = CsrMatrix::new(gpu, &a.row_start, &a.col, &a.val.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
+    let b: Vec<f32> = (0..n).map(|k| (((k / m) as f32 + 0.5) / m as f32 * 3.0).sin()).collect();
+    let bb = gpu.storage_init("b", &b).unwrap();
+    let x = gpu.storage("x", 4 * n as u64).unwrap();
+    let opts = SolveOptions { pre: Preconditioner::Jacobi, tol: 1e-9, max_iter: 5000 };
+    let cg = Cg::new(gpu, n as u32).unwrap().solve(gpu, &mat, &bb, &x, opts).unwrap();
+    let mut enc = gpu.encoder("x0");
+    enc.clear_buffer(&x, 0, None);
+    gpu.submit(enc);
+    let bi = BiCgStab::new(gpu, n as u32).unwrap().solve(gpu, &mat, &bb, &x, opts).unwrap();
+    for s in [cg, bi] {
+        assert!(!s.converged && s.residual.is_finite() && s.residual < 1e-3 && s.iterations < 5000, "{s:?}");
+    }
 }

@@ -198,7 +198,7 @@ fn run(command: Command) -> Result<()> {
         }
         Command::Bench { json, filter, sizes, repeats } => {
             let gpu = Gpu::new()?;
-            let opts = wgsph::bench::BenchOptions { filter, sizes, repeats, json };
+            let opts = wgsph::bench::BenchOptions { filter, sizes, repeats, json, ..Default::default() };
             let report = wgsph::bench::run(&gpu, &opts)?;
             println!("{}", wgsph::bench::table(&report));
             Ok(())

@@ -5,6 +5,7 @@
 //! Shared by `wgsph bench` and `cargo bench`.
 mod copy;
 mod lattice;
+mod solver;
 mod step;
 
 use std::path::PathBuf;
@@ -14,6 +15,7 @@ use serde::Serialize;
 
 pub use copy::CopyKernel;
 pub use lattice::block_lattice;
+pub use solver::{solver_table, SolverRow};
 pub use step::{dam_break_case, wcsph_kernels, wcsph_step};
 
 use crate::gpu::{DeviceReport, Gpu, Profiler};
@@ -30,11 +32,13 @@ pub struct BenchOptions {
     pub sizes: Vec<u32>,
     pub repeats: usize,
     pub json: Option<PathBuf>,
+    /// Grid sides of the solver table's Poisson matrices.
+    pub solver_sides: Vec<usize>,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        Self { filter: None, sizes: vec![100_000, 1_000_000], repeats: 10, json: None }
+        Self { filter: None, sizes: vec![100_000, 1_000_000], repeats: 10, json: None, solver_sides: vec![32, 64, 128] }
     }
 }
 
@@ -58,6 +62,8 @@ pub struct Report {
     /// Driver buffer copy, the 100 % of `pct_of_copy`.
     pub copy_gb_per_s: f64,
     pub rows: Vec<Row>,
+    /// Iterations of the Krylov solvers on the Poisson matrix.
+    pub solvers: Vec<SolverRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -271,12 +277,14 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
             });
         }
     }
+    let solvers = if wanted("solver") { solver_table(gpu, &opts.solver_sides, 1e-4)? } else { Vec::new() };
     let report = Report {
         device: gpu.report(),
         timing: prof.method().into(),
         git_revision: git_revision(),
         copy_gb_per_s: copy / 1e9,
         rows,
+        solvers,
     };
     if let Some(path) = &opts.json {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -318,6 +326,16 @@ pub fn table(report: &Report) -> String {
             s.push_str(&format!(
                 "| {} | {}D | {} | {:.3} | {:.3e} | {} | {:.2} | {:.1} |\n",
                 r.name, r.dim, r.n, r.median_ms, r.particles_per_s, r.bytes, r.gb_per_s, r.pct_of_copy
+            ));
+        }
+    }
+    if !report.solvers.is_empty() {
+        s.push_str("\n| solver | preconditioner | unknowns | iterations | residual | converged | ms |\n");
+        s.push_str("|---|---|---|---|---|---|---|\n");
+        for r in &report.solvers {
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
+                r.solver, r.preconditioner, r.unknowns, r.iterations, r.residual, r.converged, r.ms
             ));
         }
     }

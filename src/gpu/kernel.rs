@@ -1,15 +1,22 @@
 //! A compute kernel: one entry point of one composed shader, its pipeline,
 //! and dispatches split to the device's per-dimension workgroup limit.
+use std::sync::Mutex;
+
 use anyhow::{anyhow, Result};
 
 use super::{shaders, Gpu};
 use crate::Dim;
+
+/// Bind groups kept per kernel: a step binds the same buffers every time
+/// (two sets with the sort's bank swap), so they are made once.
+const CACHED_BIND_GROUPS: usize = 16;
 
 pub struct Kernel {
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     workgroup: u32,
     label: String,
+    bind_groups: Mutex<Vec<(Vec<wgpu::Buffer>, wgpu::BindGroup)>>,
 }
 
 /// Workgroup grid (x, y) covering `groups` workgroups with at most
@@ -55,21 +62,31 @@ impl Kernel {
             return Err(anyhow!("kernel {label} failed to build: {e}"));
         }
         let layout = pipeline.get_bind_group_layout(0);
-        Ok(Self { pipeline, layout, workgroup, label })
+        Ok(Self { pipeline, layout, workgroup, label, bind_groups: Mutex::new(Vec::new()) })
     }
 
-    /// Binds whole buffers to bindings 0, 1, 2, … in order.
+    /// Binds whole buffers to bindings 0, 1, 2, … in order; the last few
+    /// bind groups are reused.
     pub fn bind(&self, gpu: &Gpu, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let mut cache = self.bind_groups.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, group)) = cache.iter().find(|(key, _)| key.iter().eq(buffers.iter().copied())) {
+            return group.clone();
+        }
         let entries: Vec<_> = buffers
             .iter()
             .enumerate()
             .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
             .collect();
-        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(&self.label),
             layout: &self.layout,
             entries: &entries,
-        })
+        });
+        if cache.len() == CACHED_BIND_GROUPS {
+            cache.remove(0);
+        }
+        cache.push((buffers.iter().map(|b| (*b).clone()).collect(), group.clone()));
+        group
     }
 
     /// Runs `groups` workgroups in `pass`.

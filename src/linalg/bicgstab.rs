@@ -1,10 +1,10 @@
 //! Preconditioned BiCGStab on the GPU for non-symmetric operators (the
 //! corrected SPH Laplacians, the VMS block system), built like `Cg`: the
 //! scalars stay on the GPU, and every `check_every` iterations the true
-//! residual replaces the recursive one and its norm is read back.
+//! residual is computed aside and judged, the recursion left alone.
 use anyhow::Result;
 
-use super::cg::{OpUniform, Operator, Preconditioner, SolveOptions, SolveStats};
+use super::cg::{norm, OpUniform, Operator, Preconditioner, SolveOptions, SolveStats, STALL_CHECKS};
 use super::{Reducer, Reduction};
 use crate::gpu::{Gpu, Kernel};
 use crate::Dim;
@@ -42,6 +42,8 @@ pub struct BiCgStab {
     shat: wgpu::Buffer,
     t: wgpu::Buffer,
     dinv: wgpu::Buffer,
+    /// Scratch for the true residual.
+    res: wgpu::Buffer,
     pub check_every: u32,
 }
 
@@ -73,6 +75,7 @@ impl BiCgStab {
             shat: v("bicgstab shat")?,
             t: v("bicgstab t")?,
             dinv: v("bicgstab inverse diagonal")?,
+            res: v("bicgstab true residual")?,
             check_every: 5,
         })
     }
@@ -96,15 +99,15 @@ impl BiCgStab {
         }
     }
 
-    /// r = b - A x; returns |r| (read back).
-    fn replace_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
+    /// res = b - A x (`t` as scratch); returns |res| (read back).
+    fn true_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
         let mut enc = gpu.encoder("bicgstab residual");
         a.apply(gpu, &mut enc, x, &self.t);
-        enc.copy_buffer_to_buffer(b, 0, &self.r, 0, self.n as u64 * 4);
-        self.axmy.run(gpu, &mut enc, &[&self.ops[3], &self.scalars, &self.t, &self.r], self.n);
-        self.dot(gpu, &mut enc, &self.r, &self.r, RR);
+        enc.copy_buffer_to_buffer(b, 0, &self.res, 0, self.n as u64 * 4);
+        self.axmy.run(gpu, &mut enc, &[&self.ops[3], &self.scalars, &self.t, &self.res], self.n);
+        self.dot(gpu, &mut enc, &self.res, &self.res, RR);
         gpu.submit(enc);
-        Ok(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0].max(0.0).sqrt())
+        Ok(norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]))
     }
 
     /// Solves A x = b from the initial guess in `x`.
@@ -125,17 +128,19 @@ impl BiCgStab {
         }
         self.dot(gpu, &mut enc, b, b, RR);
         gpu.submit(enc);
-        let b_norm = gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0].sqrt();
+        let b_norm = norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]);
+        anyhow::ensure!(b_norm.is_finite(), "the right-hand side is not finite");
         if b_norm == 0.0 {
             let mut enc = gpu.encoder("bicgstab zero");
             enc.clear_buffer(x, 0, None);
             gpu.submit(enc);
             return Ok(SolveStats { iterations: 0, residual: 0.0, converged: true });
         }
-        let mut residual = self.replace_residual(gpu, a, b, x)? / b_norm;
-        // rhat = r0; rho = alpha = omega = 1; p = v = 0.
+        let mut residual = self.true_residual(gpu, a, b, x)? / b_norm;
+        // r = rhat = b - A x; rho = alpha = omega = 1; p = v = 0.
         let mut enc = gpu.encoder("bicgstab start");
-        enc.copy_buffer_to_buffer(&self.r, 0, &self.rhat, 0, bytes);
+        enc.copy_buffer_to_buffer(&self.res, 0, &self.r, 0, bytes);
+        enc.copy_buffer_to_buffer(&self.res, 0, &self.rhat, 0, bytes);
         enc.clear_buffer(&self.p, 0, None);
         enc.clear_buffer(&self.v, 0, None);
         let mut init = [0f32; 12];
@@ -145,8 +150,9 @@ impl BiCgStab {
         init[ONE as usize] = 1.0;
         gpu.queue.write_buffer(&self.scalars, 0, bytemuck::cast_slice(&init[..ONE as usize + 1]));
         gpu.submit(enc);
+        let (mut best, mut stalled) = (residual, 0);
         let mut it = 0;
-        while residual >= tol && it < max_iter {
+        while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
             let mut enc = gpu.encoder("bicgstab iterations");
             for _ in 0..self.check_every.min(max_iter - it) {
                 let run =
@@ -178,7 +184,12 @@ impl BiCgStab {
                 it += 1;
             }
             gpu.submit(enc);
-            residual = self.replace_residual(gpu, a, b, x)? / b_norm;
+            residual = self.true_residual(gpu, a, b, x)? / b_norm;
+            if residual < best {
+                (best, stalled) = (residual, 0);
+            } else {
+                stalled += 1;
+            }
         }
         Ok(SolveStats { iterations: it, residual, converged: residual < tol })
     }

@@ -1,9 +1,10 @@
 //! Preconditioned conjugate gradients on the GPU for any symmetric positive
 //! definite `Operator`. The scalars (α, β) are computed on the GPU from the
 //! dot products, so an iteration has no host round trip. Every
-//! `check_every` iterations the true residual b - A x replaces the
-//! recursive one (which drifts in f32) and its norm is read back: the
-//! reported residual is the true one.
+//! `check_every` iterations the true residual b - A x is computed aside and
+//! its norm read back: convergence is judged on it, not on the recursive
+//! residual (which drifts from it in f32). Replacing the recursive residual
+//! by it instead made CG diverge once it reached the f32 floor.
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -19,6 +20,16 @@ const ALPHA: u32 = 3;
 const BETA: u32 = 4;
 const RR: u32 = 5;
 const ONE: u32 = 6;
+
+/// sqrt of a squared norm, keeping NaN (f32::max would turn it into 0 and a
+/// broken solve into a converged one).
+pub(super) fn norm(squared: f32) -> f32 {
+    if squared.is_nan() {
+        f32::NAN
+    } else {
+        squared.max(0.0).sqrt()
+    }
+}
 
 /// A linear operator on GPU vectors of f32.
 pub trait Operator {
@@ -83,9 +94,14 @@ pub struct Cg {
     p: wgpu::Buffer,
     ap: wgpu::Buffer,
     dinv: wgpu::Buffer,
+    /// Scratch for the true residual.
+    res: wgpu::Buffer,
     /// Iterations between convergence checks (each check reads 4 bytes back).
     pub check_every: u32,
 }
+
+/// Checks without a new best true residual before a solve counts as stalled.
+pub(super) const STALL_CHECKS: u32 = 20;
 
 impl Cg {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
@@ -110,6 +126,7 @@ impl Cg {
             p: v("cg p")?,
             ap: v("cg Ap")?,
             dinv: v("cg inverse diagonal")?,
+            res: v("cg true residual")?,
             check_every: 5,
         })
     }
@@ -126,24 +143,15 @@ impl Cg {
         }
     }
 
-    /// r = b - A x, z = M^-1 r, rz = r.z; returns |r| (read back).
-    fn replace_residual(
-        &self,
-        gpu: &Gpu,
-        a: &dyn Operator,
-        b: &wgpu::Buffer,
-        x: &wgpu::Buffer,
-        pre: Preconditioner,
-    ) -> Result<f32> {
-        let mut enc = gpu.encoder("cg residual");
+    /// |b - A x| (read back), computed in scratch; uses `ap` as scratch too.
+    fn true_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
+        let mut enc = gpu.encoder("cg true residual");
         a.apply(gpu, &mut enc, x, &self.ap);
-        enc.copy_buffer_to_buffer(b, 0, &self.r, 0, self.n as u64 * 4);
-        self.axmy.run(gpu, &mut enc, &[&self.ops[2], &self.scalars, &self.ap, &self.r], self.n);
-        self.precondition(gpu, &mut enc, pre);
-        self.dot(gpu, &mut enc, &self.r, &self.z, RZ);
-        self.dot(gpu, &mut enc, &self.r, &self.r, RR);
+        enc.copy_buffer_to_buffer(b, 0, &self.res, 0, self.n as u64 * 4);
+        self.axmy.run(gpu, &mut enc, &[&self.ops[2], &self.scalars, &self.ap, &self.res], self.n);
+        self.dot(gpu, &mut enc, &self.res, &self.res, RR);
         gpu.submit(enc);
-        Ok(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0].max(0.0).sqrt())
+        Ok(norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]))
     }
 
     /// Solves A x = b from the initial guess in `x`.
@@ -163,19 +171,27 @@ impl Cg {
         }
         self.dot(gpu, &mut enc, b, b, RR);
         gpu.submit(enc);
-        let b_norm = gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0].sqrt();
+        let b_norm = norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]);
+        anyhow::ensure!(b_norm.is_finite(), "the right-hand side is not finite");
         if b_norm == 0.0 {
             let mut enc = gpu.encoder("cg zero");
             enc.clear_buffer(x, 0, None);
             gpu.submit(enc);
             return Ok(SolveStats { iterations: 0, residual: 0.0, converged: true });
         }
-        let mut residual = self.replace_residual(gpu, a, b, x, pre)? / b_norm;
-        let mut enc = gpu.encoder("cg p0");
+        // r = b - A x; z = M^-1 r; p = z; rz = r.z
+        let mut enc = gpu.encoder("cg start");
+        a.apply(gpu, &mut enc, x, &self.ap);
+        enc.copy_buffer_to_buffer(b, 0, &self.r, 0, self.n as u64 * 4);
+        self.axmy.run(gpu, &mut enc, &[&self.ops[2], &self.scalars, &self.ap, &self.r], self.n);
+        self.precondition(gpu, &mut enc, pre);
         enc.copy_buffer_to_buffer(&self.z, 0, &self.p, 0, self.n as u64 * 4);
+        self.dot(gpu, &mut enc, &self.r, &self.z, RZ);
         gpu.submit(enc);
+        let mut residual = self.true_residual(gpu, a, b, x)? / b_norm;
+        let (mut best, mut stalled) = (residual, 0);
         let mut it = 0;
-        while residual >= tol && it < max_iter {
+        while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
             let mut enc = gpu.encoder("cg iterations");
             for _ in 0..self.check_every.min(max_iter - it) {
                 a.apply(gpu, &mut enc, &self.p, &self.ap);
@@ -190,7 +206,12 @@ impl Cg {
                 it += 1;
             }
             gpu.submit(enc);
-            residual = self.replace_residual(gpu, a, b, x, pre)? / b_norm;
+            residual = self.true_residual(gpu, a, b, x)? / b_norm;
+            if residual < best {
+                (best, stalled) = (residual, 0);
+            } else {
+                stalled += 1;
+            }
         }
         Ok(SolveStats { iterations: it, residual, converged: residual < tol })
     }
