@@ -26,6 +26,7 @@ fn bench_reports_every_kernel() {
         "wcsph: forces",
         "wcsph: predict",
         "wcsph: correct",
+        "wcsph: probes (2)",
         "wcsph step",
     ] {
         assert!(names.contains(&want), "no `{want}` row in {names:?}");

@@ -216,7 +216,9 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
                         "walls" => 2 * vec + 12,
                         "forces" => 4 * vec + 24,
                         "predict" => 8 * vec + 24,
-                        _ => 7 * vec + 20,
+                        "correct" => 7 * vec + 20,
+                        // A probe touches only its neighbourhood: no per-particle bytes.
+                        _ => 0,
                     } * n as u64;
                     rows.push(row(&format!("wcsph: {stage}"), dim, n, secs, bytes));
                 }
@@ -317,11 +319,13 @@ pub fn table(report: &Report) -> String {
                 r.median_ms,
                 1e3 / r.median_ms
             ));
-        } else if r.bytes == 0 {
+        } else if r.name == "wcsph step" {
             s.push_str(&format!(
                 "| {} | {}D | {} | {:.3} | {:.3e} particle-steps/s | – | – | – |\n",
                 r.name, r.dim, r.n, r.median_ms, r.particles_per_s
             ));
+        } else if r.bytes == 0 {
+            s.push_str(&format!("| {} | {}D | {} | {:.3} | – | – | – | – |\n", r.name, r.dim, r.n, r.median_ms));
         } else {
             s.push_str(&format!(
                 "| {} | {}D | {} | {:.3} | {:.3e} | {} | {:.2} | {:.1} |\n",

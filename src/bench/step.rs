@@ -8,8 +8,12 @@ use anyhow::Result;
 use crate::case::{build_particles, parse, Case};
 use crate::gpu::{Gpu, Profiler};
 use crate::sph::wcsph::Wcsph;
-use crate::sph::{Scheme, SphState};
+use crate::sph::{Probes, Scheme, SphState};
 use crate::Dim;
+
+/// Probes of the whole-step case: a pressure point and a level gauge.
+const PROBES: &str = "[[probe]]\ntype = \"pressure\"\nname = \"p\"\nat = AT_P\n\
+                      [[probe]]\ntype = \"level\"\nname = \"h\"\nat = AT_H\n";
 
 /// A dam-break case with about `n` particles in all.
 pub fn dam_break_case(dim: Dim, n: usize) -> Result<Case> {
@@ -32,7 +36,11 @@ pub fn dam_break_case(dim: Dim, n: usize) -> Result<Case> {
              [[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0, 0.0]\nhi = [1.2, 0.3, 0.6]\n"
         ),
     };
-    let case: Case = parse(&text, &[])?;
+    let probes = match dim {
+        Dim::Two => PROBES.replace("AT_P", "[1.2, 0.01]").replace("AT_H", "[0.3]"),
+        Dim::Three => PROBES.replace("AT_P", "[1.2, 0.15, 0.01]").replace("AT_H", "[0.3, 0.15]"),
+    };
+    let case: Case = parse(&(text + &probes), &[])?;
     case.validate()?;
     Ok(case)
 }
@@ -75,5 +83,8 @@ pub fn wcsph_kernels(
     let (_, update) =
         super::time_stages(gpu, prof, repeats, &mut |enc, mark| scheme.update_marked(gpu, enc, &state, mark))?;
     stages.extend(update);
+    let probes = Probes::new(gpu, &case, &state)?;
+    let (t, _) = super::time_stages(gpu, prof, repeats, &mut |enc, _| probes.record(gpu, enc, &state))?;
+    stages.push(("probes (2)", t));
     Ok((state.set.n, stages))
 }

@@ -76,16 +76,15 @@ impl Probes {
         })
     }
 
-    /// Samples every probe now (blocking read of one float per probe).
-    pub fn sample(&self, gpu: &Gpu, state: &SphState) -> Result<Vec<f32>> {
+    /// Records the probe kernel (one workgroup a probe) into `encoder`.
+    pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
         if self.names.is_empty() {
-            return Ok(Vec::new());
+            return;
         }
         let b = &state.set.bufs;
-        let mut enc = gpu.encoder("probes");
         self.kernel.run_groups(
             gpu,
-            &mut enc,
+            encoder,
             &[
                 &state.grid.uniform,
                 &self.params,
@@ -101,6 +100,15 @@ impl Probes {
             ],
             self.names.len() as u32,
         );
+    }
+
+    /// Samples every probe now (blocking read of one float per probe).
+    pub fn sample(&self, gpu: &Gpu, state: &SphState) -> Result<Vec<f32>> {
+        if self.names.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut enc = gpu.encoder("probes");
+        self.record(gpu, &mut enc, state);
         gpu.submit(enc);
         gpu.read(&self.values, self.names.len())
     }
