@@ -1,6 +1,6 @@
 // The BiCGStab scalars from the latest dot products, on the GPU. Slots:
 //   0 rho, 1 rho_new (rhat.r), 2 alpha, 3 omega, 4 beta, 5 rhat.v,
-//   6 t.s, 7 t.t, 8 residual r.r, 9 the constant 1.
+//   6 t.s, 7 t.t (the Krylov workspace owns the slots above).
 // A vanishing denominator gives 0, so a breakdown stalls the iteration
 // (and shows as no convergence) instead of producing NaN.
 

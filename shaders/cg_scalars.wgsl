@@ -1,6 +1,6 @@
 // The CG scalars from the latest dot products, on the GPU. Slots:
-//   0 rz (r.z of the current iterate), 1 pAp, 2 rz_new, 3 alpha, 4 beta,
-//   5 rr (r.r, for convergence).
+//   0 rz (r.z of the current iterate), 1 pAp, 2 rz_new, 3 alpha, 4 beta
+//   (the Krylov workspace owns the slots above).
 // `alpha`: alpha = rz / pAp.  `beta`: beta = rz_new / rz, then rz = rz_new.
 // For an SPD operator both denominators are positive; when rounding (or a
 // non-SPD operator) breaks that, the step is 0, so the solve stagnates and

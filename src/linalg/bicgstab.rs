@@ -1,15 +1,14 @@
 //! Preconditioned BiCGStab on the GPU for non-symmetric operators (the
-//! corrected SPH Laplacians, the VMS block system), built like `Cg`: the
-//! scalars stay on the GPU, and every `check_every` iterations the true
-//! residual is computed aside and judged, the recursion left alone.
+//! corrected SPH Laplacians, the VMS block system). The scalars are computed
+//! on the GPU (`shaders/bicgstab_scalars.wgsl`); convergence is judged by
+//! the shared Krylov loop.
 use anyhow::Result;
 
-use super::cg::{norm, OpUniform, Operator, Preconditioner, SolveOptions, SolveStats, STALL_CHECKS};
-use super::{Reducer, Reduction};
+use super::krylov::{Operator, SolveOptions, SolveStats, System, Workspace, EXACT};
 use crate::gpu::{Gpu, Kernel};
 use crate::Dim;
 
-const WG: u32 = 256;
+const RHO: u32 = 0;
 const RHO_NEW: u32 = 1;
 const ALPHA: u32 = 2;
 const OMEGA: u32 = 3;
@@ -17,22 +16,15 @@ const BETA: u32 = 4;
 const RHAT_V: u32 = 5;
 const TS: u32 = 6;
 const TT: u32 = 7;
-const RR: u32 = 8;
-const ONE: u32 = 9;
 
 pub struct BiCgStab {
-    n: u32,
-    axpy: Kernel,
-    axmy: Kernel,
-    xpby: Kernel,
-    diag: Kernel,
+    ws: Workspace,
     beta: Kernel,
     alpha: Kernel,
     omega: Kernel,
-    reducer: Reducer,
-    scalars: wgpu::Buffer,
-    /// Vector-op uniforms by scalar slot: alpha, omega, beta, one.
-    ops: [wgpu::Buffer; 4],
+    by_alpha: wgpu::Buffer,
+    by_omega: wgpu::Buffer,
+    by_beta: wgpu::Buffer,
     r: wgpu::Buffer,
     rhat: wgpu::Buffer,
     p: wgpu::Buffer,
@@ -41,31 +33,20 @@ pub struct BiCgStab {
     s: wgpu::Buffer,
     shat: wgpu::Buffer,
     t: wgpu::Buffer,
-    dinv: wgpu::Buffer,
-    /// Scratch for the true residual.
-    res: wgpu::Buffer,
-    pub check_every: u32,
 }
 
 impl BiCgStab {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
-        let k = |file: &str, entry: &str, wg: u32| Kernel::new(gpu, file, entry, Dim::Two, wg, &[]);
+        let ws = Workspace::new(gpu, n)?;
+        let k = |entry: &str| Kernel::new(gpu, "bicgstab_scalars", entry, Dim::Two, 1, &[]);
         let v = |label: &str| gpu.storage(label, n as u64 * 4);
-        let op = |slot: u32| gpu.uniform("bicgstab op", &OpUniform::new(n, slot));
-        let mut init = [0f32; 12];
-        init[ONE as usize] = 1.0;
         Ok(Self {
-            n,
-            axpy: k("vec_ops", "axpy", WG)?,
-            axmy: k("vec_ops", "axmy", WG)?,
-            xpby: k("vec_ops", "xpby", WG)?,
-            diag: k("vec_ops", "diag", WG)?,
-            beta: k("bicgstab_scalars", "beta", 1)?,
-            alpha: k("bicgstab_scalars", "alpha", 1)?,
-            omega: k("bicgstab_scalars", "omega", 1)?,
-            reducer: Reducer::new(gpu, n)?,
-            scalars: gpu.storage_init("bicgstab scalars", &init)?,
-            ops: [op(ALPHA), op(OMEGA), op(BETA), op(ONE)],
+            beta: k("beta")?,
+            alpha: k("alpha")?,
+            omega: k("omega")?,
+            by_alpha: ws.op(gpu, ALPHA),
+            by_omega: ws.op(gpu, OMEGA),
+            by_beta: ws.op(gpu, BETA),
             r: v("bicgstab r")?,
             rhat: v("bicgstab rhat")?,
             p: v("bicgstab p")?,
@@ -74,40 +55,8 @@ impl BiCgStab {
             s: v("bicgstab s")?,
             shat: v("bicgstab shat")?,
             t: v("bicgstab t")?,
-            dinv: v("bicgstab inverse diagonal")?,
-            res: v("bicgstab true residual")?,
-            check_every: 5,
+            ws,
         })
-    }
-
-    fn dot(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, a: &wgpu::Buffer, b: &wgpu::Buffer, slot: u32) {
-        self.reducer.record(gpu, enc, Reduction::Dot, a, Some(b));
-        enc.copy_buffer_to_buffer(self.reducer.result(), 0, &self.scalars, slot as u64 * 4, 4);
-    }
-
-    fn precondition(
-        &self,
-        gpu: &Gpu,
-        enc: &mut wgpu::CommandEncoder,
-        pre: Preconditioner,
-        x: &wgpu::Buffer,
-        y: &wgpu::Buffer,
-    ) {
-        match pre {
-            Preconditioner::Jacobi => self.diag.run(gpu, enc, &[&self.ops[3], &self.dinv, x, y], self.n),
-            Preconditioner::None => enc.copy_buffer_to_buffer(x, 0, y, 0, self.n as u64 * 4),
-        }
-    }
-
-    /// res = b - A x (`t` as scratch); returns |res| (read back).
-    fn true_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
-        let mut enc = gpu.encoder("bicgstab residual");
-        a.apply(gpu, &mut enc, x, &self.t);
-        enc.copy_buffer_to_buffer(b, 0, &self.res, 0, self.n as u64 * 4);
-        self.axmy.run(gpu, &mut enc, &[&self.ops[3], &self.scalars, &self.t, &self.res], self.n);
-        self.dot(gpu, &mut enc, &self.res, &self.res, RR);
-        gpu.submit(enc);
-        Ok(norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]))
     }
 
     /// Solves A x = b from the initial guess in `x`.
@@ -119,78 +68,46 @@ impl BiCgStab {
         x: &wgpu::Buffer,
         opts: SolveOptions,
     ) -> Result<SolveStats> {
-        let SolveOptions { pre, tol, max_iter } = opts;
-        anyhow::ensure!(a.rows() == self.n, "operator has {} rows, the solver {}", a.rows(), self.n);
-        let bytes = self.n as u64 * 4;
-        let mut enc = gpu.encoder("bicgstab setup");
-        if pre == Preconditioner::Jacobi {
-            a.inverse_diagonal(gpu, &mut enc, &self.dinv);
-        }
-        self.dot(gpu, &mut enc, b, b, RR);
-        gpu.submit(enc);
-        let b_norm = norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]);
-        anyhow::ensure!(b_norm.is_finite(), "the right-hand side is not finite");
-        if b_norm == 0.0 {
-            let mut enc = gpu.encoder("bicgstab zero");
-            enc.clear_buffer(x, 0, None);
-            gpu.submit(enc);
-            return Ok(SolveStats { iterations: 0, residual: 0.0, converged: true });
-        }
-        let mut residual = self.true_residual(gpu, a, b, x)? / b_norm;
+        let ws = &self.ws;
+        let pre = opts.pre;
+        let Some(b_norm) = ws.begin(gpu, a, b, x, pre)? else {
+            return Ok(EXACT);
+        };
         // r = rhat = b - A x; rho = alpha = omega = 1; p = v = 0.
         let mut enc = gpu.encoder("bicgstab start");
-        enc.copy_buffer_to_buffer(&self.res, 0, &self.r, 0, bytes);
-        enc.copy_buffer_to_buffer(&self.res, 0, &self.rhat, 0, bytes);
+        ws.residual(gpu, &mut enc, a, b, x, &self.r);
+        ws.copy(&mut enc, &self.r, &self.rhat);
         enc.clear_buffer(&self.p, 0, None);
         enc.clear_buffer(&self.v, 0, None);
-        let mut init = [0f32; 12];
-        init[0] = 1.0;
-        init[ALPHA as usize] = 1.0;
-        init[OMEGA as usize] = 1.0;
-        init[ONE as usize] = 1.0;
-        gpu.queue.write_buffer(&self.scalars, 0, bytemuck::cast_slice(&init[..ONE as usize + 1]));
-        gpu.submit(enc);
-        let (mut best, mut stalled) = (residual, 0);
-        let mut it = 0;
-        while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
-            let mut enc = gpu.encoder("bicgstab iterations");
-            for _ in 0..self.check_every.min(max_iter - it) {
-                let run =
-                    |k: &Kernel, enc: &mut wgpu::CommandEncoder, op: usize, x: &wgpu::Buffer, y: &wgpu::Buffer| {
-                        k.run(gpu, enc, &[&self.ops[op], &self.scalars, x, y], self.n)
-                    };
-                self.dot(gpu, &mut enc, &self.rhat, &self.r, RHO_NEW);
-                self.beta.run_groups(gpu, &mut enc, &[&self.scalars], 1);
-                // p = r + beta (p - omega v)
-                run(&self.axmy, &mut enc, 1, &self.v, &self.p);
-                run(&self.xpby, &mut enc, 2, &self.r, &self.p);
-                self.precondition(gpu, &mut enc, pre, &self.p, &self.phat);
-                a.apply(gpu, &mut enc, &self.phat, &self.v);
-                self.dot(gpu, &mut enc, &self.rhat, &self.v, RHAT_V);
-                self.alpha.run_groups(gpu, &mut enc, &[&self.scalars], 1);
-                // s = r - alpha v
-                enc.copy_buffer_to_buffer(&self.r, 0, &self.s, 0, bytes);
-                run(&self.axmy, &mut enc, 0, &self.v, &self.s);
-                self.precondition(gpu, &mut enc, pre, &self.s, &self.shat);
-                a.apply(gpu, &mut enc, &self.shat, &self.t);
-                self.dot(gpu, &mut enc, &self.t, &self.s, TS);
-                self.dot(gpu, &mut enc, &self.t, &self.t, TT);
-                self.omega.run_groups(gpu, &mut enc, &[&self.scalars], 1);
-                // x += alpha phat + omega shat; r = s - omega t
-                run(&self.axpy, &mut enc, 0, &self.phat, x);
-                run(&self.axpy, &mut enc, 1, &self.shat, x);
-                enc.copy_buffer_to_buffer(&self.s, 0, &self.r, 0, bytes);
-                run(&self.axmy, &mut enc, 1, &self.t, &self.r);
-                it += 1;
-            }
-            gpu.submit(enc);
-            residual = self.true_residual(gpu, a, b, x)? / b_norm;
-            if residual < best {
-                (best, stalled) = (residual, 0);
-            } else {
-                stalled += 1;
-            }
+        let mut init = [0f32; OMEGA as usize + 1];
+        for slot in [RHO, ALPHA, OMEGA] {
+            init[slot as usize] = 1.0;
         }
-        Ok(SolveStats { iterations: it, residual, converged: residual < tol })
+        gpu.queue.write_buffer(&ws.scalars, 0, bytemuck::cast_slice(&init));
+        gpu.submit(enc);
+        ws.iterate(gpu, System { a, b, x }, b_norm, opts, |enc| {
+            ws.dot(gpu, enc, &self.rhat, &self.r, RHO_NEW);
+            self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
+            // p = r + beta (p - omega v)
+            ws.axmy(gpu, enc, &self.by_omega, &self.v, &self.p);
+            ws.xpby(gpu, enc, &self.by_beta, &self.r, &self.p);
+            ws.precondition(gpu, enc, pre, &self.p, &self.phat);
+            a.apply(gpu, enc, &self.phat, &self.v);
+            ws.dot(gpu, enc, &self.rhat, &self.v, RHAT_V);
+            self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
+            // s = r - alpha v
+            ws.copy(enc, &self.r, &self.s);
+            ws.axmy(gpu, enc, &self.by_alpha, &self.v, &self.s);
+            ws.precondition(gpu, enc, pre, &self.s, &self.shat);
+            a.apply(gpu, enc, &self.shat, &self.t);
+            ws.dot(gpu, enc, &self.t, &self.s, TS);
+            ws.dot(gpu, enc, &self.t, &self.t, TT);
+            self.omega.run_groups(gpu, enc, &[&ws.scalars], 1);
+            // x += alpha phat + omega shat; r = s - omega t
+            ws.axpy(gpu, enc, &self.by_alpha, &self.phat, x);
+            ws.axpy(gpu, enc, &self.by_omega, &self.shat, x);
+            ws.copy(enc, &self.s, &self.r);
+            ws.axmy(gpu, enc, &self.by_omega, &self.t, &self.r);
+        })
     }
 }

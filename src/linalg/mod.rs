@@ -4,9 +4,11 @@
 mod bicgstab;
 mod cg;
 mod csr;
+mod krylov;
 mod reduce;
 
 pub use bicgstab::BiCgStab;
-pub use cg::{Cg, Operator, Preconditioner, SolveOptions, SolveStats};
+pub use cg::Cg;
 pub use csr::CsrMatrix;
+pub use krylov::{Operator, Preconditioner, SolveOptions, SolveStats};
 pub use reduce::{Reducer, Reduction};

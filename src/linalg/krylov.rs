@@ -1,0 +1,275 @@
+//! What the Krylov solvers share: the operator interface, options and
+//! statistics, and a workspace holding the vector kernels, the dot products
+//! into a GPU scalar buffer, the Jacobi preconditioner, and the outer loop
+//! that judges convergence on the true residual b - A x every `check_every`
+//! iterations (computed aside: replacing the recursive residual by it made
+//! CG diverge once it reached the f32 floor) and stops a stalled solve.
+use anyhow::{ensure, Result};
+use bytemuck::{Pod, Zeroable};
+
+use super::{Reducer, Reduction};
+use crate::gpu::{Gpu, Kernel};
+use crate::Dim;
+
+const WG: u32 = 256;
+/// Scalar slots the workspace owns; solvers use the slots below them.
+pub(super) const SCALARS: usize = 16;
+const RR: u32 = 14;
+const ONE: u32 = 15;
+/// Checks without a new best true residual before a solve counts as stalled.
+const STALL_CHECKS: u32 = 20;
+
+/// A linear operator on GPU vectors of f32.
+pub trait Operator {
+    /// Rows (= columns).
+    fn rows(&self) -> u32;
+    /// Records y = A x.
+    fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer);
+    /// Records out = 1 / diag(A) (for Jacobi).
+    fn inverse_diagonal(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, out: &wgpu::Buffer);
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preconditioner {
+    None,
+    Jacobi,
+}
+
+/// When a solve stops: |r|/|b| below `tol`, or `max_iter` iterations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveOptions {
+    pub pre: Preconditioner,
+    pub tol: f32,
+    pub max_iter: u32,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolveStats {
+    pub iterations: u32,
+    /// |b - A x| / |b| at the last check.
+    pub residual: f32,
+    pub converged: bool,
+}
+
+/// The system a solve works on: A x = b, x holding the initial guess.
+#[derive(Clone, Copy)]
+pub(super) struct System<'a> {
+    pub a: &'a dyn Operator,
+    pub b: &'a wgpu::Buffer,
+    pub x: &'a wgpu::Buffer,
+}
+
+/// sqrt of a squared norm, keeping NaN (f32::max would turn it into 0 and a
+/// broken solve into a converged one).
+fn norm(squared: f32) -> f32 {
+    if squared.is_nan() {
+        f32::NAN
+    } else {
+        squared.max(0.0).sqrt()
+    }
+}
+
+/// Matches `Op` in `shaders/vec_ops.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct OpUniform {
+    n: u32,
+    slot: u32,
+    _pad: [u32; 2],
+}
+
+pub(super) struct Workspace {
+    pub n: u32,
+    axpy: Kernel,
+    axmy: Kernel,
+    xpby: Kernel,
+    diag: Kernel,
+    reducer: Reducer,
+    /// The solver's scalars (slots below `RR`), the residual and a 1.
+    pub scalars: wgpu::Buffer,
+    one: wgpu::Buffer,
+    dinv: wgpu::Buffer,
+    ax: wgpu::Buffer,
+    res: wgpu::Buffer,
+    /// Iterations between convergence checks (each check reads 4 bytes back).
+    check_every: u32,
+}
+
+impl Workspace {
+    pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
+        let k = |entry: &str| Kernel::new(gpu, "vec_ops", entry, Dim::Two, WG, &[]);
+        let v = |label: &str| gpu.storage(label, n as u64 * 4);
+        let mut init = [0f32; SCALARS];
+        init[ONE as usize] = 1.0;
+        Ok(Self {
+            n,
+            axpy: k("axpy")?,
+            axmy: k("axmy")?,
+            xpby: k("xpby")?,
+            diag: k("diag")?,
+            reducer: Reducer::new(gpu, n)?,
+            scalars: gpu.storage_init("krylov scalars", &init)?,
+            one: gpu.uniform("krylov op", &OpUniform { n, slot: ONE, _pad: [0; 2] }),
+            dinv: v("krylov inverse diagonal")?,
+            ax: v("krylov A x")?,
+            res: v("krylov true residual")?,
+            check_every: 5,
+        })
+    }
+
+    /// The uniform that makes the vector ops scale by scalar `slot`.
+    pub fn op(&self, gpu: &Gpu, slot: u32) -> wgpu::Buffer {
+        gpu.uniform("krylov op", &OpUniform { n: self.n, slot, _pad: [0; 2] })
+    }
+
+    /// y += s * x
+    pub fn axpy(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        s: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.axpy.run(gpu, enc, &[s, &self.scalars, x, y], self.n);
+    }
+
+    /// y -= s * x
+    pub fn axmy(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        s: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.axmy.run(gpu, enc, &[s, &self.scalars, x, y], self.n);
+    }
+
+    /// y = x + s * y
+    pub fn xpby(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        s: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.xpby.run(gpu, enc, &[s, &self.scalars, x, y], self.n);
+    }
+
+    pub fn copy(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer) {
+        enc.copy_buffer_to_buffer(from, 0, to, 0, self.n as u64 * 4);
+    }
+
+    /// scalars[slot] = a . b
+    pub fn dot(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, a: &wgpu::Buffer, b: &wgpu::Buffer, slot: u32) {
+        self.reducer.record(gpu, enc, Reduction::Dot, a, Some(b));
+        enc.copy_buffer_to_buffer(self.reducer.result(), 0, &self.scalars, slot as u64 * 4, 4);
+    }
+
+    /// y = M^-1 x
+    pub fn precondition(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        pre: Preconditioner,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        match pre {
+            Preconditioner::Jacobi => self.diag.run(gpu, enc, &[&self.one, &self.dinv, x, y], self.n),
+            Preconditioner::None => self.copy(enc, x, y),
+        }
+    }
+
+    /// Records r = b - A x.
+    pub fn residual(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        a: &dyn Operator,
+        b: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        r: &wgpu::Buffer,
+    ) {
+        a.apply(gpu, enc, x, &self.ax);
+        self.copy(enc, b, r);
+        self.axmy(gpu, enc, &self.one, &self.ax, r);
+    }
+
+    fn read_norm(&self, gpu: &Gpu, enc: wgpu::CommandEncoder, v: &wgpu::Buffer) -> Result<f32> {
+        let mut enc = enc;
+        self.dot(gpu, &mut enc, v, v, RR);
+        gpu.submit(enc);
+        Ok(norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]))
+    }
+
+    /// |b - A x| (read back), computed aside.
+    fn true_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
+        let mut enc = gpu.encoder("krylov true residual");
+        self.residual(gpu, &mut enc, a, b, x, &self.res);
+        self.read_norm(gpu, enc, &self.res)
+    }
+
+    /// Before a solve: the Jacobi diagonal and |b|. None when b = 0 (x is
+    /// then set to 0, the exact solution).
+    pub fn begin(
+        &self,
+        gpu: &Gpu,
+        a: &dyn Operator,
+        b: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        pre: Preconditioner,
+    ) -> Result<Option<f32>> {
+        ensure!(a.rows() == self.n, "operator has {} rows, the solver {}", a.rows(), self.n);
+        let mut enc = gpu.encoder("krylov begin");
+        if pre == Preconditioner::Jacobi {
+            a.inverse_diagonal(gpu, &mut enc, &self.dinv);
+        }
+        let b_norm = self.read_norm(gpu, enc, b)?;
+        ensure!(b_norm.is_finite(), "the right-hand side is not finite");
+        if b_norm > 0.0 {
+            return Ok(Some(b_norm));
+        }
+        let mut enc = gpu.encoder("krylov zero");
+        enc.clear_buffer(x, 0, None);
+        gpu.submit(enc);
+        Ok(None)
+    }
+
+    /// The outer loop: records `iteration` `check_every` times per
+    /// submission, then judges the true residual; stops at `tol`,
+    /// `max_iter`, or after `STALL_CHECKS` checks without a new best.
+    pub fn iterate(
+        &self,
+        gpu: &Gpu,
+        sys: System,
+        b_norm: f32,
+        opts: SolveOptions,
+        mut iteration: impl FnMut(&mut wgpu::CommandEncoder),
+    ) -> Result<SolveStats> {
+        let SolveOptions { tol, max_iter, .. } = opts;
+        let System { a, b, x } = sys;
+        let mut residual = self.true_residual(gpu, a, b, x)? / b_norm;
+        let (mut best, mut stalled, mut it) = (residual, 0, 0);
+        while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
+            let mut enc = gpu.encoder("krylov iterations");
+            for _ in 0..self.check_every.min(max_iter - it) {
+                iteration(&mut enc);
+                it += 1;
+            }
+            gpu.submit(enc);
+            residual = self.true_residual(gpu, a, b, x)? / b_norm;
+            if residual < best {
+                (best, stalled) = (residual, 0);
+            } else {
+                stalled += 1;
+            }
+        }
+        Ok(SolveStats { iterations: it, residual, converged: residual < tol })
+    }
+}
+
+/// The stats of a solve whose right-hand side is zero.
+pub(super) const EXACT: SolveStats = SolveStats { iterations: 0, residual: 0.0, converged: true };
