@@ -45,14 +45,16 @@ impl Rng {
     }
 }
 
-/// `n` particles uniformly in the box lo..hi, random masses and kinds.
+/// `n` particles uniformly in the box lo..hi, random masses and kinds. They
+/// stay a hair below hi, so that no coordinate rounds up to hi in f32 and
+/// leaves the domain on the GPU while a reference counts it in.
 pub fn random_particles(rng: &mut Rng, dim: Dim, n: usize, lo: [f64; 3], hi: [f64; 3]) -> HostParticles {
     let mut host = HostParticles::default();
     for _ in 0..n {
         let mut p = [0.0; 3];
         let mut v = [0.0f32; 3];
         for a in 0..dim.n() {
-            p[a] = rng.range(lo[a], hi[a]);
+            p[a] = rng.range(lo[a], hi[a] - 1e-6 * (hi[a] - lo[a]));
             v[a] = rng.range(-1.0, 1.0) as f32;
         }
         let kind = if rng.below(4) == 0 { Kind::Wall } else { Kind::Fluid };

@@ -159,7 +159,9 @@ fn out_of_domain_particles_are_neither_neighbours_nor_updated() {
     let h = 0.03;
     let dim = Dim::Two;
     let mut host = random_particles(&mut rng, dim, 2000, [-0.05; 3], [0.55; 3]);
-    let inside: Vec<bool> = host.pos.iter().map(|p| p[0] >= 0.0 && p[0] < 0.5 && p[1] >= 0.0 && p[1] < 0.5).collect();
+    // In or out as the GPU sees it: in f32.
+    let inside: Vec<bool> =
+        host.pos.iter().map(|p| (0..2).all(|a| p[a] as f32 >= 0.0 && (p[a] as f32) < 0.5)).collect();
     host.density.iter_mut().for_each(|d| *d = -7.0);
     let want = brute_force(dim, &host, &inside, h);
     let got = gpu_density(dim, &host, [0.0; 3], [0.5; 3], 2.0 * h, h);
