@@ -4,6 +4,7 @@ mod bench;
 mod cg;
 mod common;
 mod density;
+mod isph;
 mod precision;
 mod probes;
 mod reduce;

@@ -71,7 +71,8 @@ fn wall_pressure_and_rates_match_the_twin() {
         let p = state.set.download(gpu()).unwrap();
         let (d, w) = (dim.n(), dim.vec_words() as usize);
         let h = c.h();
-        let (c0, rho0, nu, alpha, delta) = (c.c0(), 1000.0, c.physics.nu, c.wcsph().alpha, c.wcsph().delta);
+        let (c0, rho0, nu, alpha, delta) =
+            (c.c0(), 1000.0, c.physics.nu, c.wcsph().unwrap().alpha, c.wcsph().unwrap().delta);
         let g = &c.physics.gravity;
         let eta2 = 0.01 * h * h;
         let r_of = |i: usize, j: usize| -> Vec<f64> { (0..d).map(|a| p.pos[i][a] - p.pos[j][a]).collect() };

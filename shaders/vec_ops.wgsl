@@ -4,6 +4,7 @@
 //   axmy:  y -= s[A] * x
 //   xpby:  y = x + s[A] * y
 //   diag:  y = c * x elementwise (c the inverse diagonal: Jacobi)
+//   diag_add: y += c * x elementwise (a damped Jacobi sweep)
 // `slot` picks the scalar: coef[slot]; `diag` reads coef as a vector.
 
 #import dispatch
@@ -53,3 +54,13 @@ fn diag(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         y[i] = coef[i] * x[i];
     }
 }
+
+@compute @workgroup_size(WG)
+fn diag_add(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+            @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i < op.n {
+        y[i] += coef[i] * x[i];
+    }
+}
+

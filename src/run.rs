@@ -14,6 +14,7 @@ use crate::gpu::{DeviceReport, Gpu};
 use crate::io::{write_vtu, ProbeCsv, Series};
 use crate::particles::{bytes_per_particle, Kind, FLAG_OUT};
 use crate::render::{Camera, Frame, Renderer};
+use crate::sph::isph::Isph;
 use crate::sph::wcsph::Wcsph;
 use crate::sph::{Diverged, Probes, Scheme, SphState};
 
@@ -44,6 +45,10 @@ pub struct RunSummary {
     pub frames: usize,
     pub probe_samples: usize,
     pub out_of_domain: u32,
+    /// The pressure solves of an implicit scheme: iterations (mean, max),
+    /// the largest final residual, how many did not converge.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<serde_json::Value>,
 }
 
 /// Bytes per particle a run keeps on the device: two banks of state, the
@@ -52,6 +57,7 @@ pub fn device_bytes_per_particle(case: &Case) -> u64 {
     let dim = case.dimension();
     let scheme = match case.scheme {
         SchemeKind::Wcsph(_) => Wcsph::bytes_per_particle(dim),
+        SchemeKind::Isph(ref i) => Isph::bytes_per_particle(dim, &i.solver.method),
     };
     2 * bytes_per_particle(dim) + 16 + scheme
 }
@@ -104,6 +110,7 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
     let mut state = SphState::new(gpu, case, &host)?;
     let mut scheme: Box<dyn Scheme> = match case.scheme {
         SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
+        SchemeKind::Isph(_) => Box::new(Isph::new(gpu, case, &state)?),
     };
     let probes = Probes::new(gpu, case, &state)?;
     let mut csv = ProbeCsv::create(&out.join("probes.csv"), &probes.names)?;
@@ -127,6 +134,7 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
         frames: 0,
         probe_samples: 0,
         out_of_domain: 0,
+        solver: None,
     };
 
     let snapshot = |state: &SphState, series: &mut Series, t: f64| -> Result<()> {
@@ -219,6 +227,7 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
     summary.particle_steps_per_s = summary.steps as f64 * host.len() as f64 / summary.wall_time_s.max(1e-9);
     summary.out_of_domain =
         state.set.download(gpu).map(|p| p.kind.iter().filter(|&&k| k & FLAG_OUT != 0).count() as u32).unwrap_or(0);
+    summary.solver = scheme.solver_report();
     match &result {
         Ok(()) => summary.status = "completed".into(),
         Err(e) => {

@@ -10,7 +10,7 @@ use anyhow::Result;
 use serde::Serialize;
 
 use crate::gpu::Gpu;
-use crate::linalg::{BiCgStab, Cg, CsrMatrix, Preconditioner, SolveOptions};
+use crate::linalg::{BiCgStab, Cg, CsrMatrix, Identity, Jacobi, Preconditioner, SolveOptions};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SolverRow {
@@ -64,22 +64,23 @@ pub fn solver_table(gpu: &Gpu, sides: &[usize], tol: f32) -> Result<Vec<SolverRo
         let x = gpu.storage("solver bench x", n as u64 * 4)?;
         let cg = Cg::new(gpu, n)?;
         let bicg = BiCgStab::new(gpu, n)?;
+        let pres: [Box<dyn Preconditioner>; 2] = [Box::new(Identity::new(n)), Box::new(Jacobi::new(gpu, n)?)];
         for solver in ["cg", "bicgstab"] {
-            for pre in [Preconditioner::None, Preconditioner::Jacobi] {
+            for pre in &pres {
                 let mut enc = gpu.encoder("x0");
                 enc.clear_buffer(&x, 0, None);
                 gpu.submit(enc);
                 gpu.wait()?;
-                let opts = SolveOptions { pre, tol, max_iter: 20 * m as u32 + 100 };
+                let opts = SolveOptions { tol, max_iter: 20 * m as u32 + 100 };
                 let t0 = Instant::now();
                 let stats = match solver {
-                    "cg" => cg.solve(gpu, &a, &bb, &x, opts)?,
-                    _ => bicg.solve(gpu, &a, &bb, &x, opts)?,
+                    "cg" => cg.solve(gpu, &a, pre.as_ref(), &bb, &x, opts)?,
+                    _ => bicg.solve(gpu, &a, pre.as_ref(), &bb, &x, opts)?,
                 };
                 gpu.wait()?;
                 rows.push(SolverRow {
                     solver: solver.into(),
-                    preconditioner: format!("{pre:?}").to_lowercase(),
+                    preconditioner: pre.name().into(),
                     unknowns: n,
                     iterations: stats.iterations,
                     residual: stats.residual,

@@ -116,7 +116,9 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
     let dx = case.dx;
     let rho0 = case.physics.rho0;
     let mass = (rho0 * dx.powi(n as i32)) as f32;
-    let b = case.c0().powi(2) * rho0 / GAMMA;
+    // WCSPH starts from the Tait density of the hydrostatic pressure; the
+    // incompressible schemes at rho0.
+    let tait = case.wcsph().map(|_| case.c0().powi(2) * rho0 / GAMMA);
     let v = n - 1;
     let gv = -case.physics.gravity[v];
     let mut host = HostParticles::default();
@@ -155,7 +157,7 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
             }
             // Hydrostatic start: p = rho0 g (top - z), rho from the Tait EOS.
             let pressure = (rho0 * gv * (block.hi[v] - p[v])).max(0.0);
-            let rho = rho0 * (pressure / b + 1.0).powf(1.0 / GAMMA);
+            let rho = tait.map_or(rho0, |b| rho0 * (pressure / b + 1.0).powf(1.0 / GAMMA));
             host.push(p, [0.0; 3], rho as f32, mass, Kind::Fluid);
             *host.pressure.last_mut().unwrap() = pressure as f32;
         });

@@ -66,6 +66,7 @@ pub struct Physics {
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
 pub enum Scheme {
     Wcsph(Wcsph),
+    Isph(Isph),
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -84,6 +85,115 @@ pub struct Wcsph {
     pub cfl: f64,
     /// A particle faster than this [m/s] stops the run as diverged; default c0.
     pub max_speed: Option<f64>,
+}
+
+/// Projection ISPH (see `sph::isph`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Isph {
+    /// dt = cfl min(h / |v|, sqrt(h / |a|)).
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// Weight of the density-invariance source α (ρ_ref − ρ*)/dt² (0: divergence only).
+    #[serde(default = "default_isph_alpha")]
+    pub alpha: f64,
+    /// Fluid particles with ρ*/ρ_ref below this are spray with p = 0 (the
+    /// free surface itself is placed between the particles, see `sph::isph`).
+    #[serde(default = "default_surface")]
+    pub surface: f64,
+    /// Lind's shifting coefficient A in δr = −A h |v| dt ∇C (0: off).
+    #[serde(default = "default_shifting")]
+    pub shifting: f64,
+    /// A particle faster than this [m/s] stops the run as diverged; default 20 sqrt(2 g H).
+    pub max_speed: Option<f64>,
+    /// "shao-lo" (symmetric, CG) or "corrected" (second-order consistent, BiCGStab).
+    #[serde(default)]
+    pub laplacian: Laplacian,
+    #[serde(default)]
+    pub solver: Solver,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Laplacian {
+    #[default]
+    ShaoLo,
+    Corrected,
+}
+
+/// The pressure solve.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Solver {
+    /// "cg" or "bicgstab".
+    #[serde(default = "default_method")]
+    pub method: String,
+    /// "none", "jacobi", "mg" (multiplicative cell multigrid) or "mg-additive".
+    #[serde(default = "default_preconditioner")]
+    pub preconditioner: String,
+    /// Relative residual |b − A x| / |b| to reach.
+    #[serde(default = "default_tol")]
+    pub tol: f64,
+    #[serde(default = "default_max_iter")]
+    pub max_iter: u32,
+    /// Jacobi sweeps per cell level before and after the coarse correction.
+    #[serde(default = "default_sweeps")]
+    pub mg_sweeps: u32,
+    /// Jacobi damping of the multigrid.
+    #[serde(default = "default_omega")]
+    pub mg_omega: f64,
+    /// Scale of the prolonged coarse corrections.
+    #[serde(default = "default_mg_scale")]
+    pub mg_scale: f64,
+}
+
+impl Default for Solver {
+    fn default() -> Self {
+        toml::from_str("").expect("every solver field has a default")
+    }
+}
+
+pub const METHODS: [&str; 2] = ["cg", "bicgstab"];
+pub const PRECONDITIONERS: [&str; 4] = ["none", "jacobi", "mg", "mg-additive"];
+
+fn default_isph_alpha() -> f64 {
+    0.01
+}
+
+fn default_surface() -> f64 {
+    0.5
+}
+
+fn default_shifting() -> f64 {
+    2.0
+}
+
+fn default_method() -> String {
+    "cg".into()
+}
+
+fn default_preconditioner() -> String {
+    "mg".into()
+}
+
+fn default_tol() -> f64 {
+    1e-6
+}
+
+fn default_max_iter() -> u32 {
+    500
+}
+
+fn default_sweeps() -> u32 {
+    2
+}
+
+fn default_omega() -> f64 {
+    0.7
+}
+
+fn default_mg_scale() -> f64 {
+    1.0
 }
 
 fn default_delta() -> f64 {
@@ -248,6 +358,43 @@ fn positive(field: &str, v: f64) -> Result<()> {
     Ok(())
 }
 
+impl Isph {
+    fn validate(&self) -> Result<()> {
+        positive("scheme.cfl", self.cfl)?;
+        ensure!(self.alpha >= 0.0 && self.shifting >= 0.0, "`scheme.alpha` and `scheme.shifting` must not be negative");
+        ensure!(
+            self.surface > 0.0 && self.surface < 1.0,
+            "`scheme.surface` must lie between 0 and 1 (a fraction of the rest density), got {}",
+            self.surface
+        );
+        if let Some(v) = self.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        let s = &self.solver;
+        ensure!(
+            METHODS.contains(&s.method.as_str()),
+            "`scheme.solver.method` = {:?} is not one of {METHODS:?}",
+            s.method
+        );
+        ensure!(
+            PRECONDITIONERS.contains(&s.preconditioner.as_str()),
+            "`scheme.solver.preconditioner` = {:?} is not one of {PRECONDITIONERS:?}",
+            s.preconditioner
+        );
+        ensure!(s.tol > 0.0 && s.tol < 1.0, "`scheme.solver.tol` must lie between 0 and 1, got {}", s.tol);
+        ensure!(s.max_iter >= 1 && s.mg_sweeps >= 1, "`scheme.solver.max_iter` and `mg_sweeps` must be at least 1");
+        ensure!(s.mg_omega > 0.0 && s.mg_omega <= 1.0, "`scheme.solver.mg_omega` must lie in (0, 1]");
+        positive("scheme.solver.mg_scale", s.mg_scale)?;
+        if self.laplacian == Laplacian::Corrected && s.method == "cg" {
+            bail!(
+                "`scheme.laplacian = \"corrected\"` gives a non-symmetric matrix, which CG cannot solve: \
+                 set `scheme.solver.method = \"bicgstab\"`"
+            );
+        }
+        Ok(())
+    }
+}
+
 impl Case {
     pub fn dimension(&self) -> Dim {
         Dim::from_n(self.dim).expect("validated")
@@ -257,10 +404,18 @@ impl Case {
         self.h_ratio * self.dx
     }
 
-    pub fn wcsph(&self) -> &Wcsph {
+    /// The WCSPH settings, or None for another scheme.
+    pub fn wcsph(&self) -> Option<&Wcsph> {
         match &self.scheme {
-            Scheme::Wcsph(w) => w,
+            Scheme::Wcsph(w) => Some(w),
+            _ => None,
         }
+    }
+
+    /// The height of the tallest fluid block.
+    pub fn fluid_height(&self) -> f64 {
+        let v = self.dim - 1;
+        self.fluid.iter().map(|b| b.hi[v] - b.lo[v]).fold(0.0, f64::max)
     }
 
     /// |g|, or 9.81 for a gravity-free case (used for default sound speeds).
@@ -275,11 +430,7 @@ impl Case {
 
     /// The speed of sound: given, or 10 sqrt(2 g H) for the tallest fluid block.
     pub fn c0(&self) -> f64 {
-        self.wcsph().c0.unwrap_or_else(|| {
-            let v = self.dim - 1;
-            let height = self.fluid.iter().map(|b| b.hi[v] - b.lo[v]).fold(0.0, f64::max);
-            10.0 * (2.0 * self.g() * height).sqrt()
-        })
+        self.wcsph().and_then(|w| w.c0).unwrap_or_else(|| 10.0 * (2.0 * self.g() * self.fluid_height()).sqrt())
     }
 
     /// Checks everything serde cannot; messages name the field and the fix.
@@ -296,14 +447,18 @@ impl Case {
         if let Some(dt) = self.time.dt_max {
             positive("time.dt_max", dt)?;
         }
-        let w = self.wcsph();
-        if let Some(c0) = w.c0 {
-            positive("scheme.c0", c0)?;
-        }
-        positive("scheme.cfl", w.cfl)?;
-        ensure!(w.delta >= 0.0 && w.alpha >= 0.0, "`scheme.delta` and `scheme.alpha` must not be negative");
-        if let Some(v) = w.max_speed {
-            positive("scheme.max_speed", v)?;
+        match &self.scheme {
+            Scheme::Wcsph(w) => {
+                if let Some(c0) = w.c0 {
+                    positive("scheme.c0", c0)?;
+                }
+                positive("scheme.cfl", w.cfl)?;
+                ensure!(w.delta >= 0.0 && w.alpha >= 0.0, "`scheme.delta` and `scheme.alpha` must not be negative");
+                if let Some(v) = w.max_speed {
+                    positive("scheme.max_speed", v)?;
+                }
+            }
+            Scheme::Isph(i) => i.validate()?,
         }
         ensure!(!self.fluid.is_empty(), "no `[[fluid]]` block: add at least one box of fluid");
         for (k, b) in self.fluid.iter().enumerate() {

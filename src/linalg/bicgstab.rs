@@ -5,6 +5,7 @@
 use anyhow::Result;
 
 use super::krylov::{Operator, SolveOptions, SolveStats, System, Workspace, EXACT};
+use super::Preconditioner;
 use crate::gpu::{Gpu, Kernel};
 use crate::Dim;
 
@@ -64,13 +65,13 @@ impl BiCgStab {
         &self,
         gpu: &Gpu,
         a: &dyn Operator,
+        pre: &dyn Preconditioner,
         b: &wgpu::Buffer,
         x: &wgpu::Buffer,
         opts: SolveOptions,
     ) -> Result<SolveStats> {
         let ws = &self.ws;
-        let pre = opts.pre;
-        let Some(b_norm) = ws.begin(gpu, a, b, x, pre)? else {
+        let Some(b_norm) = ws.begin(gpu, System { a, b, x }, pre)? else {
             return Ok(EXACT);
         };
         // r = rhat = b - A x; rho = alpha = omega = 1; p = v = 0.
@@ -85,20 +86,20 @@ impl BiCgStab {
         }
         gpu.queue.write_buffer(&ws.scalars, 0, bytemuck::cast_slice(&init));
         gpu.submit(enc);
-        ws.iterate(gpu, System { a, b, x }, b_norm, opts, |enc| {
+        ws.iterate(gpu, System { a, b, x }, &self.r, b_norm, opts, |enc| {
             ws.dot(gpu, enc, &self.rhat, &self.r, RHO_NEW);
             self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
             // p = r + beta (p - omega v)
             ws.axmy(gpu, enc, &self.by_omega, &self.v, &self.p);
             ws.xpby(gpu, enc, &self.by_beta, &self.r, &self.p);
-            ws.precondition(gpu, enc, pre, &self.p, &self.phat);
+            pre.apply(gpu, enc, a, &self.p, &self.phat);
             a.apply(gpu, enc, &self.phat, &self.v);
             ws.dot(gpu, enc, &self.rhat, &self.v, RHAT_V);
             self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
             // s = r - alpha v
             ws.copy(enc, &self.r, &self.s);
             ws.axmy(gpu, enc, &self.by_alpha, &self.v, &self.s);
-            ws.precondition(gpu, enc, pre, &self.s, &self.shat);
+            pre.apply(gpu, enc, a, &self.s, &self.shat);
             a.apply(gpu, enc, &self.shat, &self.t);
             ws.dot(gpu, enc, &self.t, &self.s, TS);
             ws.dot(gpu, enc, &self.t, &self.t, TT);

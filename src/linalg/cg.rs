@@ -5,6 +5,7 @@
 use anyhow::Result;
 
 use super::krylov::{Operator, SolveOptions, SolveStats, System, Workspace, EXACT};
+use super::Preconditioner;
 use crate::gpu::{Gpu, Kernel};
 use crate::Dim;
 
@@ -49,29 +50,29 @@ impl Cg {
         &self,
         gpu: &Gpu,
         a: &dyn Operator,
+        pre: &dyn Preconditioner,
         b: &wgpu::Buffer,
         x: &wgpu::Buffer,
         opts: SolveOptions,
     ) -> Result<SolveStats> {
         let ws = &self.ws;
-        let pre = opts.pre;
-        let Some(b_norm) = ws.begin(gpu, a, b, x, pre)? else {
+        let Some(b_norm) = ws.begin(gpu, System { a, b, x }, pre)? else {
             return Ok(EXACT);
         };
         // r = b - A x; z = M^-1 r; p = z; rz = r.z
         let mut enc = gpu.encoder("cg start");
         ws.residual(gpu, &mut enc, a, b, x, &self.r);
-        ws.precondition(gpu, &mut enc, pre, &self.r, &self.z);
+        pre.apply(gpu, &mut enc, a, &self.r, &self.z);
         ws.copy(&mut enc, &self.z, &self.p);
         ws.dot(gpu, &mut enc, &self.r, &self.z, RZ);
         gpu.submit(enc);
-        ws.iterate(gpu, System { a, b, x }, b_norm, opts, |enc| {
+        ws.iterate(gpu, System { a, b, x }, &self.r, b_norm, opts, |enc| {
             a.apply(gpu, enc, &self.p, &self.ap);
             ws.dot(gpu, enc, &self.p, &self.ap, PAP);
             self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
             ws.axpy(gpu, enc, &self.by_alpha, &self.p, x);
             ws.axmy(gpu, enc, &self.by_alpha, &self.ap, &self.r);
-            ws.precondition(gpu, enc, pre, &self.r, &self.z);
+            pre.apply(gpu, enc, a, &self.r, &self.z);
             ws.dot(gpu, enc, &self.r, &self.z, RZ_NEW);
             self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
             ws.xpby(gpu, enc, &self.by_beta, &self.z, &self.p);

@@ -1,17 +1,17 @@
 //! What the Krylov solvers share: the operator interface, options and
 //! statistics, and a workspace holding the vector kernels, the dot products
-//! into a GPU scalar buffer, the Jacobi preconditioner, and the outer loop
-//! that judges convergence on the true residual b - A x every `check_every`
-//! iterations (computed aside: replacing the recursive residual by it made
-//! CG diverge once it reached the f32 floor) and stops a stalled solve.
+//! into a GPU scalar buffer, and the outer loop that judges convergence on
+//! the solver's recursive residual every `check_every` iterations (one
+//! 4-byte read), stops a stalled solve, and checks the true residual
+//! b - A x once at the end (computed aside: replacing the recursive residual
+//! by it made CG diverge once it reached the f32 floor).
 use anyhow::{ensure, Result};
-use bytemuck::{Pod, Zeroable};
 
-use super::{Reducer, Reduction};
-use crate::gpu::{Gpu, Kernel};
-use crate::Dim;
+use super::multigrid::CellOperator;
+use super::vec_ops::VecOps;
+use super::{Preconditioner, Reducer, Reduction};
+use crate::gpu::Gpu;
 
-const WG: u32 = 256;
 /// Scalar slots the workspace owns; solvers use the slots below them.
 pub(super) const SCALARS: usize = 16;
 const RR: u32 = 14;
@@ -27,18 +27,16 @@ pub trait Operator {
     fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer);
     /// Records out = 1 / diag(A) (for Jacobi).
     fn inverse_diagonal(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, out: &wgpu::Buffer);
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Preconditioner {
-    None,
-    Jacobi,
+    /// The operator as couplings between background cells, for the cell
+    /// multigrid; None for operators without that structure.
+    fn cells(&self) -> Option<&dyn CellOperator> {
+        None
+    }
 }
 
 /// When a solve stops: |r|/|b| below `tol`, or `max_iter` iterations.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveOptions {
-    pub pre: Preconditioner,
     pub tol: f32,
     pub max_iter: u32,
 }
@@ -46,10 +44,21 @@ pub struct SolveOptions {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveStats {
     pub iterations: u32,
-    /// |b - A x| / |b| at the last check.
+    /// |r_k| / |b| of the solver's own recursion at the last check: what
+    /// `tol` is judged on.
     pub residual: f32,
+    /// |b - A x| / |b| recomputed at the end.
+    pub true_residual: f32,
+    /// The recursion reached `tol` and the true residual is below
+    /// max(tol, `TRUE_FLOOR`).
     pub converged: bool,
 }
+
+/// x stored in f32 (~6e-8 relative) floors |b - A x| / |b| near 1e-5 on
+/// PPE-like systems however far the recursion goes, so the true residual is
+/// held to max(tol, this): above it the recursion has drifted from the
+/// truth and the solve is reported as not converged.
+pub const TRUE_FLOOR: f32 = 1e-4;
 
 /// The system a solve works on: A x = b, x holding the initial guess.
 #[derive(Clone, Copy)]
@@ -69,26 +78,13 @@ fn norm(squared: f32) -> f32 {
     }
 }
 
-/// Matches `Op` in `shaders/vec_ops.wgsl`.
-#[repr(C)]
-#[derive(Clone, Copy, Pod, Zeroable)]
-struct OpUniform {
-    n: u32,
-    slot: u32,
-    _pad: [u32; 2],
-}
-
 pub(super) struct Workspace {
     pub n: u32,
-    axpy: Kernel,
-    axmy: Kernel,
-    xpby: Kernel,
-    diag: Kernel,
+    pub ops: VecOps,
     reducer: Reducer,
     /// The solver's scalars (slots below `RR`), the residual and a 1.
     pub scalars: wgpu::Buffer,
     one: wgpu::Buffer,
-    dinv: wgpu::Buffer,
     ax: wgpu::Buffer,
     res: wgpu::Buffer,
     /// Iterations between convergence checks (each check reads 4 bytes back).
@@ -97,29 +93,25 @@ pub(super) struct Workspace {
 
 impl Workspace {
     pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
-        let k = |entry: &str| Kernel::new(gpu, "vec_ops", entry, Dim::Two, WG, &[]);
+        let ops = VecOps::new(gpu, n)?;
         let v = |label: &str| gpu.storage(label, n as u64 * 4);
         let mut init = [0f32; SCALARS];
         init[ONE as usize] = 1.0;
         Ok(Self {
             n,
-            axpy: k("axpy")?,
-            axmy: k("axmy")?,
-            xpby: k("xpby")?,
-            diag: k("diag")?,
             reducer: Reducer::new(gpu, n)?,
             scalars: gpu.storage_init("krylov scalars", &init)?,
-            one: gpu.uniform("krylov op", &OpUniform { n, slot: ONE, _pad: [0; 2] }),
-            dinv: v("krylov inverse diagonal")?,
+            one: ops.slot(gpu, ONE),
             ax: v("krylov A x")?,
             res: v("krylov true residual")?,
             check_every: 5,
+            ops,
         })
     }
 
     /// The uniform that makes the vector ops scale by scalar `slot`.
     pub fn op(&self, gpu: &Gpu, slot: u32) -> wgpu::Buffer {
-        gpu.uniform("krylov op", &OpUniform { n: self.n, slot, _pad: [0; 2] })
+        self.ops.slot(gpu, slot)
     }
 
     /// y += s * x
@@ -131,7 +123,7 @@ impl Workspace {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.axpy.run(gpu, enc, &[s, &self.scalars, x, y], self.n);
+        self.ops.axpy(gpu, enc, s, &self.scalars, x, y);
     }
 
     /// y -= s * x
@@ -143,7 +135,7 @@ impl Workspace {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.axmy.run(gpu, enc, &[s, &self.scalars, x, y], self.n);
+        self.ops.axmy(gpu, enc, s, &self.scalars, x, y);
     }
 
     /// y = x + s * y
@@ -155,32 +147,17 @@ impl Workspace {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.xpby.run(gpu, enc, &[s, &self.scalars, x, y], self.n);
+        self.ops.xpby(gpu, enc, s, &self.scalars, x, y);
     }
 
     pub fn copy(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer) {
-        enc.copy_buffer_to_buffer(from, 0, to, 0, self.n as u64 * 4);
+        self.ops.copy(enc, from, to);
     }
 
     /// scalars[slot] = a . b
     pub fn dot(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, a: &wgpu::Buffer, b: &wgpu::Buffer, slot: u32) {
         self.reducer.record(gpu, enc, Reduction::Dot, a, Some(b));
         enc.copy_buffer_to_buffer(self.reducer.result(), 0, &self.scalars, slot as u64 * 4, 4);
-    }
-
-    /// y = M^-1 x
-    pub fn precondition(
-        &self,
-        gpu: &Gpu,
-        enc: &mut wgpu::CommandEncoder,
-        pre: Preconditioner,
-        x: &wgpu::Buffer,
-        y: &wgpu::Buffer,
-    ) {
-        match pre {
-            Preconditioner::Jacobi => self.diag.run(gpu, enc, &[&self.one, &self.dinv, x, y], self.n),
-            Preconditioner::None => self.copy(enc, x, y),
-        }
     }
 
     /// Records r = b - A x.
@@ -212,21 +189,13 @@ impl Workspace {
         self.read_norm(gpu, enc, &self.res)
     }
 
-    /// Before a solve: the Jacobi diagonal and |b|. None when b = 0 (x is
+    /// Before a solve: the preconditioner's setup and |b|. None when b = 0 (x is
     /// then set to 0, the exact solution).
-    pub fn begin(
-        &self,
-        gpu: &Gpu,
-        a: &dyn Operator,
-        b: &wgpu::Buffer,
-        x: &wgpu::Buffer,
-        pre: Preconditioner,
-    ) -> Result<Option<f32>> {
+    pub fn begin(&self, gpu: &Gpu, sys: System, pre: &dyn Preconditioner) -> Result<Option<f32>> {
+        let System { a, b, x } = sys;
         ensure!(a.rows() == self.n, "operator has {} rows, the solver {}", a.rows(), self.n);
-        let mut enc = gpu.encoder("krylov begin");
-        if pre == Preconditioner::Jacobi {
-            a.inverse_diagonal(gpu, &mut enc, &self.dinv);
-        }
+        pre.setup(gpu, a)?;
+        let enc = gpu.encoder("krylov begin");
         let b_norm = self.read_norm(gpu, enc, b)?;
         ensure!(b_norm.is_finite(), "the right-hand side is not finite");
         if b_norm > 0.0 {
@@ -245,13 +214,14 @@ impl Workspace {
         &self,
         gpu: &Gpu,
         sys: System,
+        r: &wgpu::Buffer,
         b_norm: f32,
         opts: SolveOptions,
         mut iteration: impl FnMut(&mut wgpu::CommandEncoder),
     ) -> Result<SolveStats> {
-        let SolveOptions { tol, max_iter, .. } = opts;
+        let SolveOptions { tol, max_iter } = opts;
         let System { a, b, x } = sys;
-        let mut residual = self.true_residual(gpu, a, b, x)? / b_norm;
+        let mut residual = self.read_norm(gpu, gpu.encoder("krylov |r0|"), r)? / b_norm;
         let (mut best, mut stalled, mut it) = (residual, 0, 0);
         while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
             let mut enc = gpu.encoder("krylov iterations");
@@ -259,17 +229,21 @@ impl Workspace {
                 iteration(&mut enc);
                 it += 1;
             }
-            gpu.submit(enc);
-            residual = self.true_residual(gpu, a, b, x)? / b_norm;
+            residual = self.read_norm(gpu, enc, r)? / b_norm;
+            if !residual.is_finite() {
+                break;
+            }
             if residual < best {
                 (best, stalled) = (residual, 0);
             } else {
                 stalled += 1;
             }
         }
-        Ok(SolveStats { iterations: it, residual, converged: residual < tol })
+        let true_residual = self.true_residual(gpu, a, b, x)? / b_norm;
+        let converged = residual < tol && true_residual < tol.max(TRUE_FLOOR);
+        Ok(SolveStats { iterations: it, residual, true_residual, converged })
     }
 }
 
 /// The stats of a solve whose right-hand side is zero.
-pub(super) const EXACT: SolveStats = SolveStats { iterations: 0, residual: 0.0, converged: true };
+pub(super) const EXACT: SolveStats = SolveStats { iterations: 0, residual: 0.0, true_residual: 0.0, converged: true };

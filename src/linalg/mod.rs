@@ -1,14 +1,20 @@
 //! GPU linear algebra that knows nothing of SPH but "apply this operator":
-//! deterministic reductions, CG and BiCGStab with Jacobi, a CSR matrix
+//! deterministic reductions, vector kernels, CG and BiCGStab, the
+//! preconditioners (none, Jacobi, the cell multigrid), a CSR matrix
 //! operator.
 mod bicgstab;
 mod cg;
 mod csr;
 mod krylov;
+pub mod multigrid;
+mod precondition;
 mod reduce;
+mod vec_ops;
 
 pub use bicgstab::BiCgStab;
 pub use cg::Cg;
 pub use csr::CsrMatrix;
-pub use krylov::{Operator, Preconditioner, SolveOptions, SolveStats};
+pub use krylov::{Operator, SolveOptions, SolveStats, TRUE_FLOOR};
+pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Form, MgOptions};
+pub use precondition::{Identity, Jacobi, Preconditioner};
 pub use reduce::{Reducer, Reduction};

@@ -32,8 +32,21 @@ impl Drift {
     }
 
     pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, set: &ParticleSet, steps: u32) {
+        self.record_by(gpu, encoder, set, &set.bufs.vel, steps);
+    }
+
+    /// x += v dt with `v` any per-particle vector array (with dt = 1: a
+    /// displacement).
+    pub fn record_by(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        set: &ParticleSet,
+        v: &wgpu::Buffer,
+        steps: u32,
+    ) {
         let b = &set.bufs;
-        let bind = self.kernel.bind(gpu, &[&set.count, &self.params, &b.vel, &b.pos_hi, &b.pos_lo]);
+        let bind = self.kernel.bind(gpu, &[&set.count, &self.params, v, &b.pos_hi, &b.pos_lo]);
         let mut pass =
             encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("drift"), timestamp_writes: None });
         for _ in 0..steps {

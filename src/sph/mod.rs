@@ -1,6 +1,7 @@
 //! SPH operators shared by the schemes, the state every scheme advances,
 //! and one folder per scheme behind the `Scheme` time-step interface.
 mod density;
+pub mod isph;
 mod probes;
 pub mod wcsph;
 
@@ -56,6 +57,10 @@ pub trait Scheme {
     /// Advances `state` by one step of at most `dt_limit` seconds and returns
     /// the step taken; `Diverged` when the state blew up.
     fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64>;
+    /// What the run's linear solves did (implicit schemes), for summary.json.
+    fn solver_report(&self) -> Option<serde_json::Value> {
+        None
+    }
 }
 
 /// Wendland C2 normalisation a_d for smoothing length h (support 2h).

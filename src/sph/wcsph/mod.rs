@@ -3,7 +3,7 @@
 //! symplectic position Verlet with a variable time step. All on the GPU;
 //! the host reads back one number per step (the time-step bound, which also
 //! carries the divergence flag).
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::{Diverged, Scheme, SphState};
@@ -55,7 +55,7 @@ pub struct Wcsph {
 impl Wcsph {
     pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
         let dim = case.dimension();
-        let w = case.wcsph();
+        let w = case.wcsph().context("the WCSPH scheme needs `scheme.type = \"wcsph\"`")?;
         let h = case.h();
         let c0 = case.c0();
         let rho0 = case.physics.rho0;

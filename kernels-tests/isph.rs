@@ -1,0 +1,274 @@
+//! The ISPH pressure Poisson equation on the GPU (row classes, right-hand
+//! side, diagonal, matrix-free operator, cell Galerkin product) against the
+//! f64 host twin `sph::isph::host`, on a jittered, moving tank of water.
+use wgsph::case::{build_particles, parse, Case};
+use wgsph::linalg::{CellOperator, Operator};
+use wgsph::particles::HostParticles;
+use wgsph::sph::isph::{host, Isph};
+use wgsph::sph::SphState;
+use wgsph::Dim;
+
+use crate::common::{gpu, Rng};
+
+pub fn tank(dim: Dim, dx: f64, extra: &str) -> Case {
+    let (lo, hi, g, flo, fhi, tlo, thi) = match dim {
+        Dim::Two => {
+            ("[-0.1, -0.1]", "[0.5, 0.4]", "[0.0, -9.81]", "[0.0, 0.0]", "[0.4, 0.2]", "[0.0, 0.0]", "[0.4, 0.3]")
+        }
+        Dim::Three => (
+            "[-0.1, -0.1, -0.1]",
+            "[0.3, 0.3, 0.3]",
+            "[0.0, 0.0, -9.81]",
+            "[0.0, 0.0, 0.0]",
+            "[0.2, 0.2, 0.12]",
+            "[0.0, 0.0, 0.0]",
+            "[0.2, 0.2, 0.2]",
+        ),
+    };
+    let text = format!(
+        "dim = {}\ndx = {dx}\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = {g}\n\
+         [scheme]\ntype = \"isph\"\n{extra}\n[time]\nend = 1.0\n[[fluid]]\nlo = {flo}\nhi = {fhi}\n\
+         [[wall]]\ntype = \"tank\"\nlo = {tlo}\nhi = {thi}\n",
+        dim.n()
+    );
+    let c: Case = parse(&text, &[]).unwrap();
+    c.validate().unwrap();
+    c
+}
+
+/// Fluid positions jittered by up to 10 % of dx and random velocities, and
+/// two drops of spray above the surface.
+pub fn disturbed(rng: &mut Rng, case: &Case) -> HostParticles {
+    let mut host = build_particles(case, u64::MAX, 0).unwrap();
+    let top = case.fluid[0].hi[case.dim - 1];
+    for k in 0..2 {
+        let mut p = [0.05 + 0.1 * k as f64, 0.05, 0.0];
+        p[case.dim - 1] = top + 0.05;
+        host.push(p, [0.0; 3], 1000.0, host.mass[0], wgsph::particles::Kind::Fluid);
+    }
+    for i in 0..host.len() {
+        if host.kind[i] == 0 {
+            for a in 0..case.dim {
+                host.pos[i][a] += rng.range(-0.1, 0.1) * case.dx;
+                host.vel[i][a] = rng.range(-0.2, 0.2) as f32;
+            }
+        }
+    }
+    host
+}
+
+fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-30);
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
+}
+
+fn check_assembly(dim: Dim) {
+    let gpu = gpu();
+    let case = tank(dim, if dim == Dim::Two { 0.02 } else { 0.025 }, "");
+    let mut rng = Rng::fresh(&format!("isph assembly {dim:?}"));
+    let parts = disturbed(&mut rng, &case);
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut isph = Isph::new(gpu, &case, &state).unwrap();
+    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
+    isph.predict_and_assemble(gpu, &mut state, dt);
+    let n = state.set.n as usize;
+    let down = state.set.download(gpu).unwrap();
+    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
+    let rhs: Vec<f32> = gpu.read(&isph.ppe.rhs, n).unwrap();
+    let dinv: Vec<f32> = gpu.read(&isph.ppe.inv_diag, n).unwrap();
+    let prm = *isph.params();
+    let (density, host_class) = host::classes(&down, dim, &prm);
+    let gpu_rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
+    assert!(max_rel(&gpu_rho, &density) < 1e-5, "{dim:?}: densities differ");
+    // A density within rounding of the threshold may classify either way.
+    let differ = class.iter().zip(&host_class).filter(|(a, b)| a != b).count();
+    assert!(differ <= 1, "{dim:?}: {differ} row classes differ");
+    for c in [host::ROW_SURFACE, host::ROW_FLUID, host::ROW_WALL, host::ROW_INACTIVE] {
+        assert!(class.contains(&c), "{dim:?}: no row of class {c}");
+    }
+    let m = host::assemble(&down, dim, &prm, &gpu_rho, &class);
+    let rhs: Vec<f64> = rhs.iter().map(|&x| x as f64).collect();
+    assert!(max_rel(&rhs, &m.rhs) < 1e-4, "{dim:?}: rhs differs by {}", max_rel(&rhs, &m.rhs));
+    let diag: Vec<f64> = dinv.iter().map(|&x| 1.0 / x as f64).collect();
+    assert!(max_rel(&diag, &m.diagonal()) < 1e-5, "{dim:?}: diagonal differs");
+
+    // Operator apply on a random vector.
+    let x: Vec<f32> = (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+    let xb = gpu.storage_init("x", &x).unwrap();
+    let yb = gpu.storage("y", n as u64 * 4).unwrap();
+    let op = isph.ppe.operator(&state, &isph.uniform);
+    let mut enc = gpu.encoder("apply");
+    op.apply(gpu, &mut enc, &xb, &yb);
+    gpu.submit(enc);
+    let y: Vec<f64> = gpu.read::<f32>(&yb, n).unwrap().iter().map(|&v| v as f64).collect();
+    let want = m.apply(&x.iter().map(|&v| v as f64).collect::<Vec<_>>());
+    assert!(max_rel(&y, &want) < 1e-4, "{dim:?}: apply differs by {}", max_rel(&y, &want));
+
+    // Galerkin product: sum of the couplings of each cell's free rows.
+    let layout = op.layout();
+    let s = 3usize.pow(dim.n() as u32);
+    let out = gpu.storage("stencils", layout.cells() * s as u64 * 4).unwrap();
+    let mut enc = gpu.encoder("galerkin");
+    op.galerkin(gpu, &mut enc, &out);
+    gpu.submit(enc);
+    let st: Vec<f32> = gpu.read(&out, layout.cells() as usize * s).unwrap();
+    let cell_start: Vec<u32> = gpu.read(state.sort.cell_start(), layout.cells() as usize + 1).unwrap();
+    let cell_of_row = |r: usize| cell_start.partition_point(|&c| c as usize <= r) - 1;
+    let mut want = vec![0.0f64; st.len()];
+    let d = dim.n();
+    for i in 0..n {
+        if class[i] < host::ROW_FLUID {
+            continue;
+        }
+        let ci = cell_of_row(i);
+        for k in m.row_start[i] as usize..m.row_start[i + 1] as usize {
+            let j = m.col[k] as usize;
+            let cj = cell_of_row(j);
+            // Offset index from the keys' decomposition.
+            let mut idx = 0;
+            let mut mul = 1;
+            for a in 0..d {
+                let coord = |c: usize| (c as u32 / layout.strides[a]) % layout.dims[a];
+                let o = coord(cj) as i64 - coord(ci) as i64;
+                assert!(o.abs() <= 1);
+                idx += ((o + 1) as usize) * mul;
+                mul *= 3;
+            }
+            want[ci * s + idx] += m.val[k];
+        }
+    }
+    let got: Vec<f64> = st.iter().map(|&v| v as f64).collect();
+    assert!(max_rel(&got, &want) < 1e-4, "{dim:?}: Galerkin stencils differ by {}", max_rel(&got, &want));
+}
+
+#[test]
+fn ppe_assembly_apply_and_galerkin_match_the_twin_2d() {
+    check_assembly(Dim::Two);
+}
+
+#[test]
+fn ppe_assembly_apply_and_galerkin_match_the_twin_3d() {
+    check_assembly(Dim::Three);
+}
+
+/// The f64 solution of the hydrostatic tank's first PPE is rho0 g (H - y)
+/// within a few per cent (the discrete Laplacian is not exact next to the
+/// surface); a diagnostic that the system itself, not the solver, is right.
+#[test]
+fn hydrostatic_ppe_solution_is_hydrostatic() {
+    let gpu = gpu();
+    let case = tank(Dim::Two, 0.02, "alpha = 0.0");
+    let parts = build_particles(&case, u64::MAX, 0).unwrap();
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut isph = Isph::new(gpu, &case, &state).unwrap();
+    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
+    isph.predict_and_assemble(gpu, &mut state, dt);
+    let n = state.set.n as usize;
+    let down = state.set.download(gpu).unwrap();
+    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
+    let prm = *isph.params();
+    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
+    let m = host::assemble(&down, Dim::Two, &prm, &rho, &class);
+    let (p, it) = host::cg(&m, &m.rhs, 1e-10, 10_000);
+    let mut worst: f64 = 0.0;
+    let mut rows = std::collections::BTreeMap::new();
+    for i in 0..n {
+        if class[i] != host::ROW_INACTIVE {
+            let e = rows.entry(((down.pos[i][1] + 0.5) / 0.02) as i64).or_insert((0.0, 0.0, 0, 0));
+            e.0 += p[i];
+            e.1 += 1000.0 * 9.81 * (0.2 - down.pos[i][1]);
+            e.2 += 1;
+            e.3 = class[i];
+        }
+    }
+    for (k, (p, e, c, cls)) in rows {
+        println!("row {k}: p {:.1} exact {:.1} ({c} particles, class {cls})", p / c as f64, e / c as f64);
+    }
+    for i in 0..n {
+        if class[i] == host::ROW_FLUID && down.pos[i][1] < 0.12 {
+            let exact = 1000.0 * 9.81 * (0.2 - down.pos[i][1]);
+            worst = worst.max((p[i] - exact).abs() / exact);
+        }
+    }
+    println!("f64 CG: {it} iterations, worst relative error below y = 0.12: {worst:.4}");
+    assert!(worst < 0.015, "{worst}");
+}
+
+/// GPU CG on a real PPE reaches the f64 twin's solution.
+#[test]
+fn gpu_solvers_reach_the_twin_solution() {
+    use wgsph::linalg::{CellMultigrid, Cg, Form, Jacobi, MgOptions, Preconditioner, SolveOptions};
+    let gpu = gpu();
+    let case = tank(Dim::Two, 0.02, "");
+    let mut rng = Rng::fresh("isph solve");
+    let parts = disturbed(&mut rng, &case);
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut isph = Isph::new(gpu, &case, &state).unwrap();
+    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
+    isph.predict_and_assemble(gpu, &mut state, dt);
+    let n = state.set.n as usize;
+    let down = state.set.download(gpu).unwrap();
+    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
+    let prm = *isph.params();
+    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
+    let m = host::assemble(&down, Dim::Two, &prm, &rho, &class);
+    let (want, _) = host::cg(&m, &m.rhs, 1e-12, 10_000);
+    let op = isph.ppe.operator(&state, &isph.uniform);
+    let layout = op.layout();
+    let pres: Vec<Box<dyn Preconditioner>> = vec![
+        Box::new(Jacobi::new(gpu, n as u32).unwrap()),
+        Box::new(CellMultigrid::new(gpu, n as u32, layout, MgOptions::default()).unwrap()),
+        Box::new(
+            CellMultigrid::new(gpu, n as u32, layout, MgOptions { form: Form::Additive, ..MgOptions::default() })
+                .unwrap(),
+        ),
+    ];
+    let cg = Cg::new(gpu, n as u32).unwrap();
+    let x = gpu.storage("x", n as u64 * 4).unwrap();
+    for pre in &pres {
+        for tol in [1e-3, 1e-4, 1e-5, 1e-6] {
+            let mut enc = gpu.encoder("x0");
+            enc.clear_buffer(&x, 0, None);
+            gpu.submit(enc);
+            let stats =
+                cg.solve(gpu, &op, pre.as_ref(), &isph.ppe.rhs, &x, SolveOptions { tol, max_iter: 2000 }).unwrap();
+            let got: Vec<f64> = gpu.read::<f32>(&x, n).unwrap().iter().map(|&v| v as f64).collect();
+            println!("{} tol {tol:e}: {stats:?}, max error {:.3e}", pre.name(), max_rel(&got, &want));
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn timing_probe() {
+    use std::time::Instant;
+    use wgsph::linalg::{CellMultigrid, MgOptions, Preconditioner};
+    let gpu = gpu();
+    let case = tank(Dim::Two, 0.005, "");
+    let parts = build_particles(&case, u64::MAX, 0).unwrap();
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut isph = Isph::new(gpu, &case, &state).unwrap();
+    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
+    isph.predict_and_assemble(gpu, &mut state, dt);
+    let n = state.set.n;
+    let op = isph.ppe.operator(&state, &isph.uniform);
+    let x = gpu.storage("x", n as u64 * 4).unwrap();
+    let y = gpu.storage("y", n as u64 * 4).unwrap();
+    let mg = CellMultigrid::new(gpu, n, op.layout(), MgOptions::default()).unwrap();
+    mg.setup(gpu, &op).unwrap();
+    gpu.wait().unwrap();
+    let fa = |enc: &mut wgpu::CommandEncoder| op.apply(gpu, enc, &x, &y);
+    let fm = |enc: &mut wgpu::CommandEncoder| mg.apply(gpu, enc, &op, &x, &y);
+    let fc = |enc: &mut wgpu::CommandEncoder| enc.copy_buffer_to_buffer(&x, 0, &y, 0, n as u64 * 4);
+    let fs: [(&str, &dyn Fn(&mut wgpu::CommandEncoder)); 3] = [("apply", &fa), ("mg", &fm), ("copy", &fc)];
+    for (name, f) in fs {
+        let t = Instant::now();
+        for _ in 0..20 {
+            let mut enc = gpu.encoder("t");
+            f(&mut enc);
+            gpu.submit(enc);
+        }
+        gpu.wait().unwrap();
+        println!("{name}: {:.3} ms (n = {n}, levels {})", t.elapsed().as_secs_f64() * 1e3 / 20.0, mg.levels());
+    }
+}

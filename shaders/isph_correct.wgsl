@@ -1,0 +1,116 @@
+// ISPH corrector for each fluid particle, at x^n:
+//   v^{n+1} = v* - dt/rho0 grad p,  x^{n+1} = x^n + dt v^{n+1} + dr,
+// grad p_i = B_i^-1 sum_j V_j (p_j - p_i) grad W_ij with the kernel-gradient
+// correction B_i = sum_j V_j grad W_ij (x) (x_j - x_i), exact for a linear
+// pressure even where the support is cut (free surface), and Lind's shifting
+// dr = -A h |v| dt grad C (C = sum_j V_j W_ij), tangential only next to
+// the free surface and none on it, capped at 0.2 dx. The displacement goes
+// to `disp` (positions are read by neighbours in this pass).
+
+#import dispatch
+#import particle
+#import ds
+#import neighbours
+#import wendland
+#import isph
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<uniform> count: Count;
+@group(0) @binding(2) var<uniform> prm: Isph;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(6) var<storage, read> pressure: array<f32>;
+@group(0) @binding(7) var<storage, read> mass: array<f32>;
+@group(0) @binding(8) var<storage, read> row_class: array<u32>;
+@group(0) @binding(9) var<storage, read_write> vel: array<vecd>;
+@group(0) @binding(10) var<storage, read_write> disp: array<vecd>;
+
+// B^-1 g for a symmetric B (2D: padded to 3x3 with B_zz = 1), or g itself
+// when B is near singular (a particle with almost no neighbours).
+fn corrected(b0: vec3<f32>, b1: vec3<f32>, b2: vec3<f32>, g: vec3<f32>) -> vec3<f32> {
+    let c0 = cross(b1, b2);
+    let c1 = cross(b2, b0);
+    let c2 = cross(b0, b1);
+    let det = dot(b0, c0);
+    let tr = (b0.x + b1.y + b2.z) / 3.0;
+    if !(abs(det) > 1e-3 * tr * tr * tr) {
+        return g;
+    }
+    return (c0 * g.x + c1 * g.y + c2 * g.z) / det;
+}
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n {
+        return;
+    }
+    let cls_i = row_class[i];
+    if cls_i != ROW_FLUID && cls_i != ROW_SURFACE {
+        disp[i] = vecd(0.0);
+        return;
+    }
+    let hi = pos_hi[i];
+    let lo = pos_lo[i];
+    let p_i = pressure[i];
+    let c = cell_of(hi + lo);
+    var b0 = vec3<f32>(0.0);
+    var b1 = vec3<f32>(0.0);
+    var b2 = vec3<f32>(0.0, 0.0, select(0.0, 1.0, DIM == 2u));
+    var g = vec3<f32>(0.0);
+    var grad_c = vecd(0.0);
+    var to_surface = vecd(0.0);
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            let cls = row_class[j];
+            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let r2 = dot(d, d);
+            if r2 >= prm.support2 || r2 == 0.0 {
+                continue;
+            }
+            let f = wendland_grad(sqrt(r2), prm.inv_h, prm.norm);
+            let vj = mass[j] / prm.rho0;
+            let gw = vec3_of(f * d);
+            grad_c += vj * f * d;
+            if cls == ROW_INACTIVE {
+                continue;
+            }
+            // x_j - x_i = -d
+            let xji = -vec3_of(d);
+            b0 += vj * gw.x * xji;
+            b1 += vj * gw.y * xji;
+            b2 += vj * gw.z * xji;
+            g += vj * (pressure[j] - p_i) * gw;
+            if cls == ROW_SURFACE {
+                to_surface += wendland(sqrt(r2), prm.inv_h, prm.norm) * (-d);
+            }
+        }
+    }
+    var grad_p = corrected(b0, b1, b2, g);
+    var gp: vecd;
+    for (var a = 0u; a < DIM; a++) {
+        gp[a] = grad_p[a];
+    }
+    let dt = prm.dt;
+    let v_star = vel[i];
+    let v_new = v_star - dt / prm.rho0 * gp;
+    vel[i] = v_new;
+    var shift = vecd(0.0);
+    if cls_i == ROW_FLUID && prm.shift > 0.0 {
+        shift = -prm.shift * prm.h * length(v_new) * dt * grad_c;
+        let ls = length(to_surface);
+        if ls > 0.0 {
+            let n = to_surface / ls;
+            shift -= dot(shift, n) * n;
+        }
+        let cap = 0.2 * prm.dx;
+        let len = length(shift);
+        if len > cap {
+            shift *= cap / len;
+        }
+    }
+    disp[i] = dt * v_new + shift;
+}

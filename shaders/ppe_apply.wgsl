@@ -1,0 +1,58 @@
+// Matrix-free PPE operator y = K x (see `ppe_rhs`): free rows
+//   y_i = sum_j K_ij (x_i - x^_j), x^_j = x_j for free j, 0 for surface j,
+// summed over active neighbours in difference form (no cancellation of
+// large diagonal and off-diagonal products in f32); fixed rows y_i = x_i.
+// plus the vacuum coupling of surface-band rows (`vacuum`, from `ppe_rhs`).
+// K_ij is recomputed from the positions: no matrix is stored.
+
+#import dispatch
+#import particle
+#import ds
+#import neighbours
+#import wendland
+#import isph
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<uniform> count: Count;
+@group(0) @binding(2) var<uniform> prm: Isph;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(6) var<storage, read> mass: array<f32>;
+@group(0) @binding(7) var<storage, read> row_class: array<u32>;
+@group(0) @binding(8) var<storage, read> x: array<f32>;
+@group(0) @binding(9) var<storage, read> vacuum: array<f32>;
+@group(0) @binding(10) var<storage, read_write> y: array<f32>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n {
+        return;
+    }
+    let x_i = x[i];
+    if row_class[i] < ROW_FLUID {
+        y[i] = x_i;
+        return;
+    }
+    let hi = pos_hi[i];
+    let lo = pos_lo[i];
+    let m_i = mass[i];
+    let c = cell_of(hi + lo);
+    var sum = vacuum[i] * x_i;
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            let cls = row_class[j];
+            if cls == ROW_INACTIVE {
+                continue;
+            }
+            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let k = ppe_coupling(dot(d, d), m_i, mass[j]);
+            let x_j = select(0.0, x[j], cls >= ROW_FLUID);
+            sum += k * (x_i - x_j);
+        }
+    }
+    y[i] = sum;
+}

@@ -1,0 +1,73 @@
+// Projection ISPH: parameters and the pressure Poisson equation's
+// coupling, shared by the ISPH kernels. Mirrors `sph::isph::Params`.
+
+#import wendland
+
+struct Isph {
+    gravity: vec4<f32>,
+    inv_h: f32,
+    norm: f32,
+    support2: f32,
+    h: f32,
+    rho0: f32,
+    // Summation density of the initial lattice (the density-invariance target).
+    rho_ref: f32,
+    nu: f32,
+    eta2: f32,
+    dt: f32,
+    // Weight of the density-invariance source (0: divergence only).
+    alpha: f32,
+    // Fluid rows with rho*/rho_ref below this are Dirichlet p = 0 (spray:
+    // too few neighbours to place the surface).
+    surface: f32,
+    // Shifting coefficient A in dr = -A h |v| dt grad C (0: off).
+    shift: f32,
+    max_speed: f32,
+    dx: f32,
+    // The step the flow allows (dt may be shorter, to land on the end
+    // time): the time scale of the density-invariance source.
+    dt_flow: f32,
+    // rho*/rho_ref of the first and second lattice rows under a flat free
+    // surface: they place the surface (see `surface_distance`).
+    c_top: f32,
+    c_second: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
+}
+
+// Row classes of the PPE (`linalg::multigrid::FREE_ROW` is 2): fixed rows
+// are identities with a zero right-hand side.
+const ROW_INACTIVE: u32 = 0u;
+const ROW_SURFACE: u32 = 1u;
+const ROW_FLUID: u32 = 2u;
+const ROW_WALL: u32 = 3u;
+
+// Free surface as a Dirichlet boundary p = 0 between the particles: a fluid
+// row missing part of its support (rho*/rho_ref < c_band) couples to the
+// vacuum as if ghost particles beyond the surface carried the linear
+// extrapolation through p = 0 at distance delta above it; their sum is
+// |m1| p_i / delta, with m1 = sum_j K_ij (x_i - x_j) the first moment of the
+// couplings the particle has (zero for a full support). delta runs from
+// dx/2 (first row, C = c_top) to 3 dx/2 (second row, C = c_second), so a
+// tank at rest holds rho0 g (H - y) with the surface half a spacing above
+// the top row, not on it.
+fn surface_distance(c: f32) -> f32 {
+    let t = clamp((c - prm.c_top) / (prm.c_second - prm.c_top), 0.0, 1.0);
+    return prm.dx * (0.5 + t);
+}
+
+fn in_surface_band(c: f32) -> bool {
+    return c < 0.5 * (prm.c_second + 1.0);
+}
+
+// -grad^2 p_i ~= sum_j K_ij (p_i - p_j): the Morris / Shao-Lo Laplacian with
+// rho = rho0, symmetric in i and j (the particle volumes are averaged),
+// positive; zero for r = 0 and outside the support.
+fn ppe_coupling(r2: f32, m_i: f32, m_j: f32) -> f32 {
+    if r2 >= prm.support2 {
+        return 0.0;
+    }
+    let f = wendland_grad(sqrt(r2), prm.inv_h, prm.norm);
+    return -(m_i + m_j) / prm.rho0 * f * r2 / (r2 + prm.eta2);
+}

@@ -1,0 +1,157 @@
+//! The cell hierarchy: level 0 is the background grid, each further level
+//! halves every axis (Galerkin coarsening with piecewise-constant
+//! transfers) until at most `DENSE_MAX` cells are left, which are solved
+//! exactly. `v_cycle` approximates A_0^-1 b with damped Jacobi smoothing;
+//! with equal pre- and post-sweeps it is a symmetric operator, so CG may use
+//! it.
+use anyhow::{ensure, Result};
+use bytemuck::{Pod, Zeroable};
+
+use super::CellLayout;
+use crate::gpu::{Gpu, Kernel};
+
+const WG: u32 = 64;
+/// Cells of the coarsest level, solved by a dense inverse.
+pub const DENSE_MAX: u32 = 64;
+
+/// Matches `Level` in `shaders/shared/stencil.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct LevelUniform {
+    pub dims: [i32; 4],
+    pub strides: [u32; 4],
+    pub n: u32,
+    pub omega: f32,
+    pub scale: f32,
+    pub stencil: u32,
+}
+
+/// The layouts of every level, finest first (host side, shared with the twins).
+pub fn level_layouts(base: CellLayout) -> Vec<CellLayout> {
+    let d = base.dim.n();
+    let mut order: Vec<usize> = (0..d).collect();
+    order.sort_by(|&a, &b| base.strides[b].cmp(&base.strides[a]));
+    let mut levels = vec![base];
+    while levels.last().unwrap().cells() > DENSE_MAX as u64 {
+        let prev = *levels.last().unwrap();
+        let mut next = prev;
+        for a in 0..d {
+            next.dims[a] = prev.dims[a].div_ceil(2);
+        }
+        let mut s = 1;
+        for &a in order.iter().rev() {
+            next.strides[a] = s;
+            s *= next.dims[a];
+        }
+        levels.push(next);
+    }
+    levels
+}
+
+pub struct Level {
+    pub n: u32,
+    pub uniform: wgpu::Buffer,
+    pub stencil: wgpu::Buffer,
+    /// Right-hand side and solution of this level's V-cycle.
+    pub b: wgpu::Buffer,
+    pub x: wgpu::Buffer,
+    /// Residual / Jacobi target.
+    pub tmp: wgpu::Buffer,
+}
+
+pub struct Hierarchy {
+    pub levels: Vec<Level>,
+    stencil_len: u32,
+    sweeps: u32,
+    jacobi: Kernel,
+    residual: Kernel,
+    coarsen: Kernel,
+    restrict: Kernel,
+    prolong: Kernel,
+    factor: Kernel,
+    solve: Kernel,
+    inverse: wgpu::Buffer,
+}
+
+impl Hierarchy {
+    pub fn new(gpu: &Gpu, base: CellLayout, sweeps: u32, omega: f32, scale: f32) -> Result<Self> {
+        let dim = base.dim;
+        let stencil_len = 3u32.pow(dim.n() as u32);
+        let mut levels = Vec::new();
+        for l in level_layouts(base) {
+            let cells = l.cells();
+            ensure!(cells < u32::MAX as u64 / stencil_len as u64, "{cells} cells are too many for the multigrid");
+            let n = cells as u32;
+            let mut dims = [1i32; 4];
+            let mut strides = [0u32; 4];
+            for a in 0..dim.n() {
+                dims[a] = l.dims[a] as i32;
+                strides[a] = l.strides[a];
+            }
+            let u = LevelUniform { dims, strides, n, omega, scale, stencil: stencil_len };
+            let v = |label: &str| gpu.storage(label, n as u64 * 4);
+            levels.push(Level {
+                n,
+                uniform: gpu.uniform("mg level", &u),
+                stencil: gpu.storage("mg stencil", n as u64 * stencil_len as u64 * 4)?,
+                b: v("mg b")?,
+                x: v("mg x")?,
+                tmp: v("mg tmp")?,
+            });
+        }
+        let bottom = levels.last().unwrap().n as u64;
+        let k = |file: &str, entry: &str, wg: u32| Kernel::new(gpu, file, entry, dim, wg, &[]);
+        Ok(Self {
+            levels,
+            stencil_len,
+            sweeps,
+            jacobi: k("mg_smooth", "jacobi", WG)?,
+            residual: k("mg_smooth", "residual", WG)?,
+            coarsen: k("mg_coarsen", "main", WG)?,
+            restrict: k("mg_transfer", "restrict_sum", WG)?,
+            prolong: k("mg_transfer", "prolong", WG)?,
+            factor: k("mg_dense_factor", "main", 1)?,
+            solve: k("mg_dense_solve", "main", WG)?,
+            inverse: gpu.storage("mg dense inverse", bottom * bottom * 4)?,
+        })
+    }
+
+    pub fn stencil_len(&self) -> u32 {
+        self.stencil_len
+    }
+
+    /// Records the coarse operators and the bottom inverse from level 0's
+    /// stencils (already written).
+    pub fn record_setup(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder) {
+        for w in self.levels.windows(2) {
+            self.coarsen.run(gpu, enc, &[&w[0].uniform, &w[1].uniform, &w[0].stencil, &w[1].stencil], w[1].n);
+        }
+        let last = self.levels.last().unwrap();
+        self.factor.run_groups(gpu, enc, &[&last.uniform, &last.stencil, &self.inverse], 1);
+    }
+
+    /// Records x_l ~= A_l^-1 b_l for level `l` (b in `levels[l].b`, result
+    /// in `levels[l].x`).
+    pub fn v_cycle(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, l: usize) {
+        let lv = &self.levels[l];
+        if l + 1 == self.levels.len() {
+            self.solve.run(gpu, enc, &[&lv.uniform, &self.inverse, &lv.b, &lv.x], lv.n);
+            return;
+        }
+        enc.clear_buffer(&lv.x, 0, None);
+        self.smooth(gpu, enc, lv);
+        let next = &self.levels[l + 1];
+        self.residual.run(gpu, enc, &[&lv.uniform, &lv.stencil, &lv.b, &lv.x, &lv.tmp], lv.n);
+        self.restrict.run(gpu, enc, &[&lv.uniform, &next.uniform, &lv.tmp, &next.b], next.n);
+        self.v_cycle(gpu, enc, l + 1);
+        self.prolong.run(gpu, enc, &[&lv.uniform, &next.uniform, &next.x, &lv.x], lv.n);
+        self.smooth(gpu, enc, lv);
+    }
+
+    fn smooth(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, lv: &Level) {
+        for _ in 0..self.sweeps {
+            self.jacobi.run(gpu, enc, &[&lv.uniform, &lv.stencil, &lv.b, &lv.x, &lv.tmp], lv.n);
+            enc.copy_buffer_to_buffer(&lv.tmp, 0, &lv.x, 0, lv.n as u64 * 4);
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! The element-wise vector kernels of the solvers (`shaders/vec_ops.wgsl`):
+//! scaled updates whose scalar is read from a GPU buffer slot, and
+//! element-wise products with a coefficient vector.
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+use crate::gpu::{Gpu, Kernel};
+use crate::Dim;
+
+const WG: u32 = 256;
+
+/// Matches `Op` in `shaders/vec_ops.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Pod, Zeroable)]
+struct OpUniform {
+    n: u32,
+    slot: u32,
+    _pad: [u32; 2],
+}
+
+pub struct VecOps {
+    pub n: u32,
+    axpy: Kernel,
+    axmy: Kernel,
+    xpby: Kernel,
+    diag: Kernel,
+    diag_add: Kernel,
+    len: wgpu::Buffer,
+}
+
+impl VecOps {
+    pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
+        let k = |entry: &str| Kernel::new(gpu, "vec_ops", entry, Dim::Two, WG, &[]);
+        Ok(Self {
+            n,
+            axpy: k("axpy")?,
+            axmy: k("axmy")?,
+            xpby: k("xpby")?,
+            diag: k("diag")?,
+            diag_add: k("diag_add")?,
+            len: gpu.uniform("vector length", &OpUniform { n, slot: 0, _pad: [0; 2] }),
+        })
+    }
+
+    /// The uniform that makes the scaled updates use `scalars[slot]`.
+    pub fn slot(&self, gpu: &Gpu, slot: u32) -> wgpu::Buffer {
+        gpu.uniform("vector op", &OpUniform { n: self.n, slot, _pad: [0; 2] })
+    }
+
+    /// y += s x, s = scalars[slot of `op`]
+    pub fn axpy(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        op: &wgpu::Buffer,
+        scalars: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.axpy.run(gpu, enc, &[op, scalars, x, y], self.n);
+    }
+
+    /// y -= s x
+    pub fn axmy(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        op: &wgpu::Buffer,
+        scalars: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.axmy.run(gpu, enc, &[op, scalars, x, y], self.n);
+    }
+
+    /// y = x + s y
+    pub fn xpby(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        op: &wgpu::Buffer,
+        scalars: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.xpby.run(gpu, enc, &[op, scalars, x, y], self.n);
+    }
+
+    /// y = c x element-wise
+    pub fn diag(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        c: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.diag.run(gpu, enc, &[&self.len, c, x, y], self.n);
+    }
+
+    /// y += c x element-wise
+    pub fn diag_add(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        c: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) {
+        self.diag_add.run(gpu, enc, &[&self.len, c, x, y], self.n);
+    }
+
+    pub fn copy(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer) {
+        enc.copy_buffer_to_buffer(from, 0, to, 0, self.n as u64 * 4);
+    }
+}

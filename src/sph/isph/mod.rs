@@ -1,0 +1,427 @@
+//! Projection ISPH (Cummins & Rudman / Shao & Lo, stabilised): a viscous
+//! predictor without pressure, a pressure Poisson equation at x^n with the
+//! source relaxed towards density invariance, solved on the GPU by CG or BiCGStab with the cell multigrid, and a corrector with
+//! a kernel-gradient-corrected pressure gradient and Lind's shifting. Walls
+//! are dummy particles whose pressures are unknowns of the same system
+//! (their rows are an implicit Adami extrapolation, see `ppe_rhs.wgsl`);
+//! the free surface is Dirichlet p = 0. The time step follows the flow
+//! (CFL), not a sound speed.
+pub mod host;
+mod ppe;
+
+use anyhow::{bail, Context as _, Result};
+use bytemuck::{Pod, Zeroable};
+use serde::Serialize;
+
+pub use ppe::{cell_layout, Ppe, PpeOperator};
+
+use super::{Diverged, Scheme, SphState};
+use crate::case::{self, Case};
+use crate::gpu::{Gpu, Kernel};
+use crate::linalg::{
+    BiCgStab, CellMultigrid, Cg, Form, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction, SolveOptions,
+    SolveStats,
+};
+use crate::particles::Drift;
+use crate::Dim;
+
+const WG: u32 = 64;
+
+/// Matches `Isph` in `shaders/shared/isph.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct Params {
+    pub gravity: [f32; 4],
+    pub inv_h: f32,
+    pub norm: f32,
+    pub support2: f32,
+    pub h: f32,
+    pub rho0: f32,
+    pub rho_ref: f32,
+    pub nu: f32,
+    pub eta2: f32,
+    pub dt: f32,
+    pub alpha: f32,
+    pub surface: f32,
+    pub shift: f32,
+    pub max_speed: f32,
+    pub dx: f32,
+    pub dt_flow: f32,
+    pub c_top: f32,
+    pub c_second: f32,
+    pub _pad: [f32; 3],
+}
+
+/// Summation density of a regular lattice of spacing dx at h = h_ratio dx,
+/// over rho0: the rest state the density-invariance source aims at.
+pub fn lattice_density(dim: Dim, h_ratio: f64) -> f64 {
+    let m = (2.0 * h_ratio).ceil() as i64;
+    let h = h_ratio;
+    let ks = if dim == Dim::Three { -m..=m } else { 0..=0 };
+    let mut sum = 0.0;
+    for i in -m..=m {
+        for j in -m..=m {
+            for k in ks.clone() {
+                sum += super::wendland(dim, ((i * i + j * j + k * k) as f64).sqrt(), h);
+            }
+        }
+    }
+    sum
+}
+
+/// As `lattice_density`, for the lattice row `row` below a flat surface
+/// (0: the top row).
+pub fn surface_density(dim: Dim, h_ratio: f64, row: i64) -> f64 {
+    let m = (2.0 * h_ratio).ceil() as i64;
+    let ks = if dim == Dim::Three { -m..=m } else { 0..=0 };
+    let mut sum = 0.0;
+    for i in -m..=m {
+        for j in -m..=row {
+            for k in ks.clone() {
+                sum += super::wendland(dim, ((i * i + j * j + k * k) as f64).sqrt(), h_ratio);
+            }
+        }
+    }
+    sum
+}
+
+/// The linear solver and preconditioner of the pressure solve.
+pub enum Krylov {
+    Cg(Cg),
+    BiCgStab(BiCgStab),
+}
+
+impl Krylov {
+    pub fn new(gpu: &Gpu, method: &str, n: u32) -> Result<Self> {
+        Ok(match method {
+            "cg" => Krylov::Cg(Cg::new(gpu, n)?),
+            "bicgstab" => Krylov::BiCgStab(BiCgStab::new(gpu, n)?),
+            other => bail!("unknown solver method {other:?}: use \"cg\" or \"bicgstab\""),
+        })
+    }
+
+    pub fn solve(
+        &self,
+        gpu: &Gpu,
+        a: &dyn crate::linalg::Operator,
+        pre: &dyn Preconditioner,
+        b: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        opts: SolveOptions,
+    ) -> Result<SolveStats> {
+        match self {
+            Krylov::Cg(s) => s.solve(gpu, a, pre, b, x, opts),
+            Krylov::BiCgStab(s) => s.solve(gpu, a, pre, b, x, opts),
+        }
+    }
+}
+
+/// A preconditioner by its case-file name for the PPE of `state`.
+pub fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) -> Result<Box<dyn Preconditioner>> {
+    let n = state.set.n;
+    Ok(match name {
+        "none" => Box::new(Identity::new(n)),
+        "jacobi" => Box::new(Jacobi::new(gpu, n)?),
+        "mg" => {
+            Box::new(CellMultigrid::new(gpu, n, cell_layout(state), MgOptions { form: Form::Multiplicative, ..mg })?)
+        }
+        "mg-additive" => {
+            Box::new(CellMultigrid::new(gpu, n, cell_layout(state), MgOptions { form: Form::Additive, ..mg })?)
+        }
+        other => bail!("unknown preconditioner {other:?}: use one of {:?}", case::PRECONDITIONERS),
+    })
+}
+
+/// What summary.json says of a run's pressure solves.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct SolverReport {
+    pub method: String,
+    pub preconditioner: String,
+    pub tol: f64,
+    pub solves: u64,
+    pub iterations: IterationStats,
+    pub residual: ResidualStats,
+    /// Solves that stopped above `tol` (at max_iter or stalled).
+    pub unconverged: u64,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct IterationStats {
+    pub mean: f64,
+    pub max: u32,
+    pub total: u64,
+}
+
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ResidualStats {
+    /// Largest final recursive residual |r|/|b| (what `tol` is judged on).
+    pub max: f64,
+    /// Largest final true residual |b - A x|/|b|.
+    pub true_max: f64,
+}
+
+impl SolverReport {
+    fn add(&mut self, s: &SolveStats) {
+        self.solves += 1;
+        self.iterations.total += s.iterations as u64;
+        self.iterations.max = self.iterations.max.max(s.iterations);
+        self.iterations.mean = self.iterations.total as f64 / self.solves as f64;
+        self.residual.max = self.residual.max.max(s.residual as f64);
+        self.residual.true_max = self.residual.true_max.max(s.true_residual as f64);
+        if !s.converged {
+            self.unconverged += 1;
+        }
+    }
+}
+
+pub struct Isph {
+    viscous: Kernel,
+    advance: Kernel,
+    correct: Kernel,
+    drift: Drift,
+    pub ppe: Ppe,
+    params: Params,
+    pub uniform: wgpu::Buffer,
+    acc: wgpu::Buffer,
+    dt_bound: wgpu::Buffer,
+    reducer: Reducer,
+    krylov: Krylov,
+    pre: Box<dyn Preconditioner>,
+    opts: SolveOptions,
+    cfl: f64,
+    dt_cap: f64,
+    report: SolverReport,
+    last: Option<SolveStats>,
+}
+
+impl Isph {
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
+        let case::Scheme::Isph(cfg) = &case.scheme else {
+            bail!("the ISPH scheme needs `scheme.type = \"isph\"`");
+        };
+        let dim = case.dimension();
+        let h = case.h();
+        let rho0 = case.physics.rho0;
+        let mut gravity = [0f32; 4];
+        for (a, g) in case.physics.gravity.iter().enumerate() {
+            gravity[a] = *g as f32;
+        }
+        let max_speed = cfg.max_speed.unwrap_or_else(|| 20.0 * (2.0 * case.g() * case.fluid_height()).sqrt());
+        let full = lattice_density(dim, case.h_ratio);
+        let (c_top, c_second) =
+            (surface_density(dim, case.h_ratio, 0) / full, surface_density(dim, case.h_ratio, 1) / full);
+        let params = Params {
+            gravity,
+            inv_h: (1.0 / h) as f32,
+            norm: super::kernel_norm(dim, h) as f32,
+            support2: (4.0 * h * h) as f32,
+            h: h as f32,
+            rho0: rho0 as f32,
+            rho_ref: (rho0 * full) as f32,
+            nu: case.physics.nu as f32,
+            eta2: (0.01 * h * h) as f32,
+            dt: 0.0,
+            alpha: cfg.alpha as f32,
+            surface: cfg.surface as f32,
+            shift: cfg.shifting as f32,
+            max_speed: max_speed as f32,
+            dx: case.dx as f32,
+            dt_flow: 0.0,
+            c_top: c_top as f32,
+            c_second: c_second as f32,
+            _pad: [0.0; 3],
+        };
+        if cfg.laplacian == case::Laplacian::Corrected {
+            bail!("`scheme.laplacian = \"corrected\"` is not available yet: use \"shao-lo\"");
+        }
+        let n = state.set.n as u64;
+        let vec_bytes = n * dim.vec_words() as u64 * 4;
+        let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
+        let s = &cfg.solver;
+        let mg = MgOptions {
+            form: Form::Multiplicative,
+            sweeps: s.mg_sweeps,
+            omega: s.mg_omega as f32,
+            scale: s.mg_scale as f32,
+        };
+        let drift = Drift::new(gpu, dim)?;
+        drift.set_dt(gpu, 1.0);
+        let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
+        Ok(Self {
+            viscous: k("isph_viscous")?,
+            advance: k("isph_advance")?,
+            correct: k("isph_correct")?,
+            drift,
+            ppe: Ppe::new(gpu, state)?,
+            params,
+            uniform: gpu.uniform("isph params", &params),
+            acc: gpu.storage("isph acceleration / displacement", vec_bytes)?,
+            dt_bound: gpu.storage("isph dt bound", n * 4)?,
+            reducer: Reducer::new(gpu, state.set.n)?,
+            krylov: Krylov::new(gpu, &s.method, state.set.n)?,
+            pre: preconditioner(gpu, &s.preconditioner, state, mg).context("the pressure preconditioner")?,
+            opts: SolveOptions { tol: s.tol as f32, max_iter: s.max_iter },
+            cfl: cfg.cfl,
+            dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
+            report: SolverReport {
+                method: s.method.clone(),
+                preconditioner: s.preconditioner.clone(),
+                tol: s.tol,
+                ..Default::default()
+            },
+            last: None,
+        })
+    }
+
+    /// Transient bytes per particle this scheme adds on the device (the
+    /// Krylov and multigrid vectors included).
+    pub fn bytes_per_particle(dim: Dim, method: &str) -> u64 {
+        let krylov = if method == "bicgstab" { 8 } else { 4 } + 2;
+        (dim.vec_words() as u64 + 4 + krylov + 4) * 4
+    }
+
+    /// The last pressure solve's statistics.
+    pub fn last_solve(&self) -> Option<SolveStats> {
+        self.last
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Records the sort, the predictor rates and the time-step bound, and
+    /// returns dt (the step's only read-back besides the solver's checks).
+    pub fn time_step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        let mut enc = gpu.encoder("isph: predictor rates");
+        state.sort.record(gpu, &mut enc, &state.grid, &mut state.set);
+        let s = &state.set;
+        let b = &s.bufs;
+        let g = &state.grid;
+        self.viscous.run(
+            gpu,
+            &mut enc,
+            &[
+                &g.uniform,
+                &s.count,
+                &self.uniform,
+                state.sort.cell_start(),
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.vel,
+                &b.mass,
+                &b.kind,
+                &self.acc,
+                &self.dt_bound,
+            ],
+            s.n,
+        );
+        self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
+        gpu.submit(enc);
+        let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
+        if bound == -1.0 {
+            return Err(Diverged("a particle has a non-finite velocity or acceleration".into()).into());
+        }
+        if bound == -2.0 {
+            return Err(Diverged(format!(
+                "a particle is faster than scheme.max_speed = {} m/s (raise it, lower dt, or check the case)",
+                self.params.max_speed
+            ))
+            .into());
+        }
+        let flow = (self.cfl * bound).min(self.dt_cap);
+        if flow.is_nan() || flow <= 0.0 {
+            return Err(Diverged(format!("time step collapsed to {flow:e} s")).into());
+        }
+        self.params.dt_flow = flow as f32;
+        Ok(flow.min(dt_limit))
+    }
+
+    /// The predictor v* with step dt and the PPE at x^n (what the solver
+    /// bench and `--dump-ppe` take).
+    pub fn predict_and_assemble(&mut self, gpu: &Gpu, state: &mut SphState, dt: f64) {
+        self.params.dt = dt as f32;
+        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+        let mut enc = gpu.encoder("isph: predictor and PPE");
+        {
+            let s = &state.set;
+            let b = &s.bufs;
+            self.advance.run(gpu, &mut enc, &[&s.count, &self.uniform, &b.kind, &self.acc, &b.vel], s.n);
+        }
+        self.ppe.assemble(gpu, &mut enc, state, &self.uniform);
+        gpu.submit(enc);
+    }
+
+    /// Solves the assembled PPE into the pressure array (warm start: the
+    /// previous pressures, carried along by the sort).
+    fn solve(&mut self, gpu: &Gpu, state: &SphState) -> Result<SolveStats> {
+        let op = self.ppe.operator(state, &self.uniform);
+        let stats = self
+            .krylov
+            .solve(gpu, &op, self.pre.as_ref(), &self.ppe.rhs, &state.set.bufs.pressure, self.opts)
+            .map_err(|e| Diverged(format!("the pressure solve failed: {e:#}")))?;
+        if !(stats.residual.is_finite() && stats.true_residual.is_finite()) {
+            return Err(Diverged("the pressure solve produced a non-finite residual".into()).into());
+        }
+        self.report.add(&stats);
+        self.last = Some(stats);
+        if !stats.converged {
+            let k = self.report.unconverged;
+            if k <= 5 || k % 100 == 0 {
+                tracing::warn!(
+                    iterations = stats.iterations,
+                    residual = stats.residual,
+                    true_residual = stats.true_residual,
+                    tol = self.opts.tol,
+                    unconverged = k,
+                    "pressure solve did not converge (raise scheme.solver.max_iter, or use preconditioner = \"mg\")"
+                );
+            }
+        }
+        Ok(stats)
+    }
+
+    fn correct_positions(&self, gpu: &Gpu, state: &SphState) {
+        let s = &state.set;
+        let b = &s.bufs;
+        let g = &state.grid;
+        let mut enc = gpu.encoder("isph: corrector");
+        self.correct.run(
+            gpu,
+            &mut enc,
+            &[
+                &g.uniform,
+                &s.count,
+                &self.uniform,
+                state.sort.cell_start(),
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.pressure,
+                &b.mass,
+                &self.ppe.row_class,
+                &b.vel,
+                &self.acc,
+            ],
+            s.n,
+        );
+        self.drift.record_by(gpu, &mut enc, s, &self.acc, 1);
+        gpu.submit(enc);
+    }
+}
+
+impl Scheme for Isph {
+    fn name(&self) -> &'static str {
+        "isph"
+    }
+
+    fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        let dt = self.time_step(gpu, state, dt_limit)?;
+        self.predict_and_assemble(gpu, state, dt);
+        self.solve(gpu, state)?;
+        self.correct_positions(gpu, state);
+        Ok(self.params.dt as f64)
+    }
+
+    fn solver_report(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(&self.report).ok()
+    }
+}
