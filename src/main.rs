@@ -34,6 +34,10 @@ enum Command {
         /// No progress bar.
         #[arg(long)]
         quiet: bool,
+        /// Write step STEP's pressure system (matrix, right-hand side,
+        /// solution) to OUT/ppe/ in Matrix Market format (implicit schemes).
+        #[arg(long, value_name = "STEP")]
+        dump_ppe: Option<u64>,
     },
     /// Build a water block in a tank, sort it into cells, compute density and
     /// print neighbour statistics.
@@ -84,7 +88,8 @@ enum Command {
         #[arg(long)]
         data: Option<PathBuf>,
     },
-    /// Kernel throughput table (copy bandwidth, sort, density).
+    /// Kernel throughput table (copy bandwidth, sort, density, steps, render)
+    /// and the pressure-solver table.
     Bench {
         /// Also write the report as JSON here.
         #[arg(long)]
@@ -98,6 +103,12 @@ enum Command {
         /// Timed repeats per bench (the median is reported).
         #[arg(long, default_value_t = 10)]
         repeats: usize,
+        /// Particle counts of the solver table's 2D dam breaks.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![1_000usize, 4_000, 9_000, 16_000])]
+        solver_sizes: Vec<usize>,
+        /// Particle counts of the solver table's 3D dam breaks.
+        #[arg(long, value_delimiter = ',', default_values_t = vec![20_000usize])]
+        solver_sizes_3d: Vec<usize>,
     },
 }
 
@@ -125,11 +136,12 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<()> {
     match command {
         Command::Info => info(),
-        Command::Run { case, out, sets, quiet } => {
+        Command::Run { case, out, sets, quiet, dump_ppe } => {
             let parsed = wgsph::case::load_case(&case, &sets)?;
             let gpu = Gpu::new()?;
             let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let s = wgsph::run::run(&gpu, &parsed, &name, &out, !quiet)?;
+            let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe };
+            let s = wgsph::run::run_with(&gpu, &parsed, &name, &out, opts)?;
             println!(
                 "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), dt {:.2e}..{:.2e} s, {} particles ({} fluid)",
                 s.case, s.steps, s.sim_time, s.wall_time_s, s.particle_steps_per_s, s.dt_min, s.dt_max, s.particles.total, s.particles.fluid
@@ -196,9 +208,9 @@ fn run(command: Command) -> Result<()> {
             println!("wrote         {}/summary.json, {}/particles.csv", out.display(), out.display());
             Ok(())
         }
-        Command::Bench { json, filter, sizes, repeats } => {
+        Command::Bench { json, filter, sizes, repeats, solver_sizes, solver_sizes_3d } => {
             let gpu = Gpu::new()?;
-            let opts = wgsph::bench::BenchOptions { filter, sizes, repeats, json, ..Default::default() };
+            let opts = wgsph::bench::BenchOptions { filter, sizes, repeats, json, solver_sizes, solver_sizes_3d };
             let report = wgsph::bench::run(&gpu, &opts)?;
             println!("{}", wgsph::bench::table(&report));
             Ok(())

@@ -94,7 +94,20 @@ pub fn frame_for(case: &Case, spec: &RenderOutput, t: f64) -> Frame {
     }
 }
 
+/// How `run_with` runs, beyond the case.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    pub progress: bool,
+    /// Write this step's pressure system to `out/ppe/` (implicit schemes).
+    pub dump_ppe: Option<u64>,
+}
+
 pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {
+    run_with(gpu, case, case_name, out, RunOptions { progress, dump_ppe: None })
+}
+
+pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOptions) -> Result<RunSummary> {
+    let progress = opts.progress;
     let dim = case.dimension();
     let per = device_bytes_per_particle(case);
     // The largest single array is a vector array; it must fit one binding.
@@ -112,6 +125,9 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
         SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
         SchemeKind::Isph(_) => Box::new(Isph::new(gpu, case, &state)?),
     };
+    if let Some(step) = opts.dump_ppe {
+        scheme.dump_system_at(step, &out.join("ppe"))?;
+    }
     let probes = Probes::new(gpu, case, &state)?;
     let mut csv = ProbeCsv::create(&out.join("probes.csv"), &probes.names)?;
     let mut series = Series::new(out.join("vtk").join("series.pvd"));

@@ -32,13 +32,21 @@ pub struct BenchOptions {
     pub sizes: Vec<u32>,
     pub repeats: usize,
     pub json: Option<PathBuf>,
-    /// Grid sides of the solver table's Poisson matrices.
-    pub solver_sides: Vec<usize>,
+    /// Particle counts of the solver table's 2D and 3D dam breaks.
+    pub solver_sizes: Vec<usize>,
+    pub solver_sizes_3d: Vec<usize>,
 }
 
 impl Default for BenchOptions {
     fn default() -> Self {
-        Self { filter: None, sizes: vec![100_000, 1_000_000], repeats: 10, json: None, solver_sides: vec![32, 64, 128] }
+        Self {
+            filter: None,
+            sizes: vec![100_000, 1_000_000],
+            repeats: 10,
+            json: None,
+            solver_sizes: vec![1_000, 4_000, 9_000, 16_000],
+            solver_sizes_3d: vec![20_000],
+        }
     }
 }
 
@@ -62,7 +70,7 @@ pub struct Report {
     /// Driver buffer copy, the 100 % of `pct_of_copy`.
     pub copy_gb_per_s: f64,
     pub rows: Vec<Row>,
-    /// Iterations of the Krylov solvers on the Poisson matrix.
+    /// Iterations and times of the pressure solves of ISPH dam breaks.
     pub solvers: Vec<SolverRow>,
 }
 
@@ -279,7 +287,8 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
             });
         }
     }
-    let solvers = if wanted("solver") { solver_table(gpu, &opts.solver_sides, 1e-4)? } else { Vec::new() };
+    let solvers =
+        if wanted("solver") { solver_table(gpu, &opts.solver_sizes, &opts.solver_sizes_3d, 1e-6)? } else { Vec::new() };
     let report = Report {
         device: gpu.report(),
         timing: prof.method().into(),
@@ -334,12 +343,14 @@ pub fn table(report: &Report) -> String {
         }
     }
     if !report.solvers.is_empty() {
-        s.push_str("\n| solver | preconditioner | unknowns | iterations | residual | converged | ms |\n");
-        s.push_str("|---|---|---|---|---|---|---|\n");
+        s.push_str(
+            "\n| dim | dx | particles | solver | preconditioner | iterations | true residual | converged | ms |\n",
+        );
+        s.push_str("|---|---|---|---|---|---|---|---|---|\n");
         for r in &report.solvers {
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
-                r.solver, r.preconditioner, r.unknowns, r.iterations, r.residual, r.converged, r.ms
+                "| {}D | {:.4} | {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
+                r.dim, r.dx, r.particles, r.solver, r.preconditioner, r.iterations, r.true_residual, r.converged, r.ms
             ));
         }
     }

@@ -1,93 +1,85 @@
-//! The solver table: iterations and time of CG and BiCGStab, with and
-//! without Jacobi, on the 5-point Poisson matrix (Dirichlet, a smooth fixed
-//! right-hand side) at growing sizes, to |r|/|b| < 1e-4: with this
-//! right-hand side f32 floors the true residual near 4e-5 already at 32². The cell-multigrid rows join
-//! when the ISPH preconditioner lands; Jacobi-CG's growth like 1/dx is the
-//! baseline they are measured against.
+//! The solver table: the ISPH pressure Poisson equation of a dam break a
+//! few steps after release (a real PPE: free surface, wall rows, moving
+//! fluid), at growing resolutions, solved from zero to |r|/|b| < tol by
+//! CG and BiCGStab with Jacobi and with the cell multigrid (both forms).
+//! Jacobi-PCG's iterations grow like 1/dx; the multigrid's should not.
 use std::time::Instant;
 
 use anyhow::Result;
 use serde::Serialize;
 
+use super::dam_break_case;
+use crate::case::build_particles;
 use crate::gpu::Gpu;
-use crate::linalg::{BiCgStab, Cg, CsrMatrix, Identity, Jacobi, Preconditioner, SolveOptions};
+use crate::linalg::{MgOptions, SolveOptions};
+use crate::sph::isph::{preconditioner, Isph, Krylov};
+use crate::sph::{Scheme, SphState};
+use crate::Dim;
+
+/// (method, preconditioner) pairs of the table.
+pub const COMBOS: [(&str, &str); 5] =
+    [("cg", "jacobi"), ("cg", "mg"), ("cg", "mg-additive"), ("bicgstab", "jacobi"), ("bicgstab", "mg")];
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SolverRow {
+    pub dim: usize,
+    pub dx: f64,
+    pub particles: u32,
     pub solver: String,
     pub preconditioner: String,
-    pub unknowns: u32,
     pub iterations: u32,
-    pub residual: f32,
+    pub true_residual: f32,
     pub converged: bool,
     pub ms: f64,
 }
 
-/// CSR arrays of the 5-point Laplacian on an m x m grid.
-fn poisson(m: usize) -> (Vec<u32>, Vec<u32>, Vec<f32>) {
-    let (mut row_start, mut col, mut val) = (vec![0u32], Vec::new(), Vec::new());
-    for i in 0..m {
-        for j in 0..m {
-            let r = i * m + j;
-            let mut push = |c: usize, v: f32| {
-                col.push(c as u32);
-                val.push(v);
-            };
-            if i > 0 {
-                push(r - m, -1.0);
-            }
-            if j > 0 {
-                push(r - 1, -1.0);
-            }
-            push(r, 4.0);
-            if j + 1 < m {
-                push(r + 1, -1.0);
-            }
-            if i + 1 < m {
-                push(r + m, -1.0);
-            }
-            row_start.push(col.len() as u32);
-        }
-    }
-    (row_start, col, val)
-}
-
-pub fn solver_table(gpu: &Gpu, sides: &[usize], tol: f32) -> Result<Vec<SolverRow>> {
+/// Rows for dam breaks of about `sizes` particles (2D) and `sizes_3d` (3D).
+pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) -> Result<Vec<SolverRow>> {
     let mut rows = Vec::new();
-    for &m in sides {
-        let n = (m * m) as u32;
-        let (rs, col, val) = poisson(m);
-        let a = CsrMatrix::new(gpu, &rs, &col, &val)?;
-        // A smooth right-hand side: the slowest modes dominate, as in a PPE.
-        let b: Vec<f32> = (0..m * m).map(|k| (((k / m) as f32 + 0.5) / m as f32 * 3.0).sin()).collect();
-        let bb = gpu.storage_init("solver bench b", &b)?;
-        let x = gpu.storage("solver bench x", n as u64 * 4)?;
-        let cg = Cg::new(gpu, n)?;
-        let bicg = BiCgStab::new(gpu, n)?;
-        let pres: [Box<dyn Preconditioner>; 2] = [Box::new(Identity::new(n)), Box::new(Jacobi::new(gpu, n)?)];
-        for solver in ["cg", "bicgstab"] {
-            for pre in &pres {
-                let mut enc = gpu.encoder("x0");
-                enc.clear_buffer(&x, 0, None);
-                gpu.submit(enc);
-                gpu.wait()?;
-                let opts = SolveOptions { tol, max_iter: 20 * m as u32 + 100 };
-                let t0 = Instant::now();
-                let stats = match solver {
-                    "cg" => cg.solve(gpu, &a, pre.as_ref(), &bb, &x, opts)?,
-                    _ => bicg.solve(gpu, &a, pre.as_ref(), &bb, &x, opts)?,
-                };
-                gpu.wait()?;
-                rows.push(SolverRow {
-                    solver: solver.into(),
-                    preconditioner: pre.name().into(),
-                    unknowns: n,
-                    iterations: stats.iterations,
-                    residual: stats.residual,
-                    converged: stats.converged,
-                    ms: t0.elapsed().as_secs_f64() * 1e3,
-                });
-            }
+    for (dim, &n) in sizes.iter().map(|n| (Dim::Two, n)).chain(sizes_3d.iter().map(|n| (Dim::Three, n))) {
+        let case = dam_break_case(dim, n, "type = \"isph\"")?;
+        let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
+        let mut state = SphState::new(gpu, &case, &host)?;
+        let mut isph = Isph::new(gpu, &case, &state)?;
+        for _ in 0..5 {
+            isph.step(gpu, &mut state, 1.0)?;
+        }
+        let dt = isph.time_step(gpu, &mut state, 1.0)?;
+        isph.predict_and_assemble(gpu, &mut state, dt);
+        let op = isph.ppe.operator(&state, &isph.uniform);
+        let x = gpu.storage("solver bench x", state.set.n as u64 * 4)?;
+        for (method, pre_name) in COMBOS {
+            let krylov = Krylov::new(gpu, method, state.set.n)?;
+            let pre = preconditioner(gpu, pre_name, &state, MgOptions::default())?;
+            let mut enc = gpu.encoder("x0");
+            enc.clear_buffer(&x, 0, None);
+            gpu.submit(enc);
+            gpu.wait()?;
+            let t0 = Instant::now();
+            let stats =
+                krylov.solve(gpu, &op, pre.as_ref(), &isph.ppe.rhs, &x, SolveOptions { tol, max_iter: 5000 })?;
+            gpu.wait()?;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            tracing::info!(
+                dim = dim.n(),
+                n = state.set.n,
+                method,
+                pre_name,
+                iterations = stats.iterations,
+                ms,
+                "solve"
+            );
+            rows.push(SolverRow {
+                dim: dim.n(),
+                dx: case.dx,
+                particles: state.set.n,
+                solver: method.into(),
+                preconditioner: pre_name.into(),
+                iterations: stats.iterations,
+                true_residual: stats.true_residual,
+                converged: stats.converged,
+                ms,
+            });
         }
     }
     Ok(rows)

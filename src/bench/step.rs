@@ -15,8 +15,12 @@ use crate::Dim;
 const PROBES: &str = "[[probe]]\ntype = \"pressure\"\nname = \"p\"\nat = AT_P\n\
                       [[probe]]\ntype = \"level\"\nname = \"h\"\nat = AT_H\n";
 
-/// A dam-break case with about `n` particles in all.
-pub fn dam_break_case(dim: Dim, n: usize) -> Result<Case> {
+/// The `[scheme]` table of the WCSPH whole-step bench.
+pub const WCSPH: &str = "type = \"wcsph\"\nalpha = 0.02";
+
+/// A dam-break case with about `n` particles in all and `scheme` as the
+/// body of its `[scheme]` table.
+pub fn dam_break_case(dim: Dim, n: usize, scheme: &str) -> Result<Case> {
     // Fluid 2 x 1 (x 1) of the spacing's units plus walls: solve for dx.
     let d = dim.n() as f64;
     let dx = (2.0 * 0.3f64.powf(d) / n as f64 * 1.6).powf(1.0 / d);
@@ -24,14 +28,14 @@ pub fn dam_break_case(dim: Dim, n: usize) -> Result<Case> {
         Dim::Two => format!(
             "dim = 2\ndx = {dx}\n[domain]\nlo = [-0.2, -0.2]\nhi = [1.4, 0.8]\n\
              [physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = [0.0, -9.81]\n\
-             [scheme]\ntype = \"wcsph\"\nalpha = 0.02\n[time]\nend = 1.0\n\
+             [scheme]\n{scheme}\n[time]\nend = 1.0\n\
              [[fluid]]\nlo = [0.0, 0.0]\nhi = [0.6, 0.3]\n\
              [[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0]\nhi = [1.2, 0.6]\n"
         ),
         Dim::Three => format!(
             "dim = 3\ndx = {dx}\n[domain]\nlo = [-0.2, -0.2, -0.2]\nhi = [1.4, 0.5, 0.8]\n\
              [physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = [0.0, 0.0, -9.81]\n\
-             [scheme]\ntype = \"wcsph\"\nalpha = 0.02\n[time]\nend = 1.0\n\
+             [scheme]\n{scheme}\n[time]\nend = 1.0\n\
              [[fluid]]\nlo = [0.0, 0.0, 0.0]\nhi = [0.6, 0.3, 0.3]\n\
              [[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0, 0.0]\nhi = [1.2, 0.3, 0.6]\n"
         ),
@@ -47,7 +51,7 @@ pub fn dam_break_case(dim: Dim, n: usize) -> Result<Case> {
 
 /// (particles, median seconds per step) of WCSPH on `dam_break_case`.
 pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32, f64)> {
-    let case = dam_break_case(dim, n)?;
+    let case = dam_break_case(dim, n, WCSPH)?;
     let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
     let mut state = SphState::new(gpu, &case, &host)?;
     let mut scheme = Wcsph::new(gpu, &case, &state)?;
@@ -74,7 +78,7 @@ pub fn wcsph_kernels(
     n: usize,
     repeats: usize,
 ) -> Result<(u32, Vec<(&'static str, f64)>)> {
-    let case = dam_break_case(dim, n)?;
+    let case = dam_break_case(dim, n, WCSPH)?;
     let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
     let state = SphState::new(gpu, &case, &host)?;
     let scheme = Wcsph::new(gpu, &case, &state)?;

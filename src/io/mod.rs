@@ -1,8 +1,9 @@
 //! What a run writes: VTK snapshots with their ParaView series, the probe
-//! CSV, and the summary. Each file is complete on disk as soon as it is
+//! CSV, exported linear systems (Matrix Market), and the summary. Each file is complete on disk as soon as it is
 //! written, so a run that stops early keeps everything written so far.
 mod font;
 mod image;
+pub mod matrix_market;
 pub mod plot;
 mod probes_csv;
 mod vtk;

@@ -61,6 +61,15 @@ pub trait Scheme {
     fn solver_report(&self) -> Option<serde_json::Value> {
         None
     }
+    /// Asks for the linear system of step `step` (1-based) to be written to
+    /// `dir` in Matrix Market format.
+    fn dump_system_at(&mut self, step: u64, dir: &std::path::Path) -> Result<()> {
+        let _ = dir;
+        anyhow::bail!(
+            "the {} scheme solves no linear system to dump at step {step}: use scheme.type = \"isph\"",
+            self.name()
+        )
+    }
 }
 
 /// Wendland C2 normalisation a_d for smoothing length h (support 2h).

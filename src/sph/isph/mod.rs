@@ -192,6 +192,8 @@ pub struct Isph {
     dt_cap: f64,
     report: SolverReport,
     last: Option<SolveStats>,
+    steps: u64,
+    dump: Option<(u64, std::path::PathBuf)>,
 }
 
 impl Isph {
@@ -270,6 +272,8 @@ impl Isph {
                 ..Default::default()
             },
             last: None,
+            steps: 0,
+            dump: None,
         })
     }
 
@@ -380,6 +384,34 @@ impl Isph {
         Ok(stats)
     }
 
+    /// Writes the step's PPE (the host twin of the matrix the GPU applied,
+    /// with the GPU's row classes), its right-hand side and the GPU's
+    /// solution as Matrix Market files.
+    fn write_system(&self, gpu: &Gpu, state: &SphState, step: u64, dir: &std::path::Path) -> Result<()> {
+        use crate::io::matrix_market::{write_matrix, write_vector};
+        let n = state.set.n as usize;
+        let parts = state.set.download(gpu)?;
+        let class: Vec<u32> = gpu.read(&self.ppe.row_class, n)?;
+        let rho: Vec<f64> = parts.density.iter().map(|&x| x as f64).collect();
+        let m = host::assemble(&parts, state.set.dim, &self.params, &rho, &class);
+        let rhs: Vec<f64> = gpu.read::<f32>(&self.ppe.rhs, n)?.iter().map(|&x| x as f64).collect();
+        let x: Vec<f64> = parts.pressure.iter().map(|&x| x as f64).collect();
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let note = format!(
+            "wgsph ISPH pressure Poisson equation K p = b, step {step}, t-step dt = {:e} s, {n} rows (particles in \
+             sorted order; fixed rows are identities)\nrow classes: 0 inactive, 1 spray (p = 0), 2 fluid, 3 wall",
+            self.params.dt
+        );
+        let stem = dir.join(format!("ppe_step{step:06}"));
+        write_matrix(&stem.with_extension("A.mtx"), &m.row_start, &m.col, &m.val, &note)?;
+        write_vector(&stem.with_extension("b.mtx"), &rhs, &note)?;
+        write_vector(&stem.with_extension("x.mtx"), &x, "the GPU solver's solution")?;
+        let classes: Vec<f64> = class.iter().map(|&c| c as f64).collect();
+        write_vector(&stem.with_extension("class.mtx"), &classes, "row classes")?;
+        tracing::info!(step, dir = %dir.display(), "wrote the PPE in Matrix Market format");
+        Ok(())
+    }
+
     fn correct_positions(&self, gpu: &Gpu, state: &SphState) {
         let s = &state.set;
         let b = &s.bufs;
@@ -414,11 +446,21 @@ impl Scheme for Isph {
     }
 
     fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        self.steps += 1;
         let dt = self.time_step(gpu, state, dt_limit)?;
         self.predict_and_assemble(gpu, state, dt);
         self.solve(gpu, state)?;
+        if let Some((step, dir)) = self.dump.clone().filter(|(s, _)| *s == self.steps) {
+            self.write_system(gpu, state, step, &dir)?;
+        }
         self.correct_positions(gpu, state);
         Ok(self.params.dt as f64)
+    }
+
+    fn dump_system_at(&mut self, step: u64, dir: &std::path::Path) -> Result<()> {
+        anyhow::ensure!(step >= 1, "--dump-ppe counts steps from 1");
+        self.dump = Some((step, dir.to_path_buf()));
+        Ok(())
     }
 
     fn solver_report(&self) -> Option<serde_json::Value> {
