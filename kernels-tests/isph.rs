@@ -194,12 +194,14 @@ fn hydrostatic_ppe_solution_is_hydrostatic() {
     assert!(worst < 0.015, "{worst}");
 }
 
-/// GPU CG on a real PPE reaches the f64 twin's solution.
+/// On a real PPE (jittered, moving tank with spray), CG with Jacobi and
+/// with both forms of the cell multigrid, and BiCGStab with the multigrid,
+/// reach the f64 twin's solution; the multigrid needs fewer iterations.
 #[test]
-fn gpu_solvers_reach_the_twin_solution() {
-    use wgsph::linalg::{CellMultigrid, Cg, Form, Jacobi, MgOptions, Preconditioner, SolveOptions};
+fn multigrid_pcg_beats_jacobi_and_reaches_the_twin_solution() {
+    use wgsph::linalg::{BiCgStab, CellMultigrid, Cg, Form, Jacobi, MgOptions, Preconditioner, SolveOptions};
     let gpu = gpu();
-    let case = tank(Dim::Two, 0.02, "");
+    let case = tank(Dim::Two, 0.01, "");
     let mut rng = Rng::fresh("isph solve");
     let parts = disturbed(&mut rng, &case);
     let mut state = SphState::new(gpu, &case, &parts).unwrap();
@@ -212,63 +214,62 @@ fn gpu_solvers_reach_the_twin_solution() {
     let prm = *isph.params();
     let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
     let m = host::assemble(&down, Dim::Two, &prm, &rho, &class);
-    let (want, _) = host::cg(&m, &m.rhs, 1e-12, 10_000);
+    let (want, _) = host::cg(&m, &m.rhs, 1e-12, 20_000);
     let op = isph.ppe.operator(&state, &isph.uniform);
     let layout = op.layout();
+    let mg = |form| CellMultigrid::new(gpu, n as u32, layout, MgOptions { form, ..MgOptions::default() }).unwrap();
     let pres: Vec<Box<dyn Preconditioner>> = vec![
         Box::new(Jacobi::new(gpu, n as u32).unwrap()),
-        Box::new(CellMultigrid::new(gpu, n as u32, layout, MgOptions::default()).unwrap()),
-        Box::new(
-            CellMultigrid::new(gpu, n as u32, layout, MgOptions { form: Form::Additive, ..MgOptions::default() })
-                .unwrap(),
-        ),
+        Box::new(mg(Form::Multiplicative)),
+        Box::new(mg(Form::Additive)),
     ];
     let cg = Cg::new(gpu, n as u32).unwrap();
+    let bicg = BiCgStab::new(gpu, n as u32).unwrap();
     let x = gpu.storage("x", n as u64 * 4).unwrap();
-    for pre in &pres {
-        for tol in [1e-3, 1e-4, 1e-5, 1e-6] {
+    let opts = SolveOptions { tol: 1e-6, max_iter: 3000 };
+    let mut iterations = Vec::new();
+    for (k, pre) in pres.iter().enumerate() {
+        for bi in [false, true] {
+            if bi && k != 1 {
+                continue;
+            }
             let mut enc = gpu.encoder("x0");
             enc.clear_buffer(&x, 0, None);
             gpu.submit(enc);
-            let stats =
-                cg.solve(gpu, &op, pre.as_ref(), &isph.ppe.rhs, &x, SolveOptions { tol, max_iter: 2000 }).unwrap();
+            let stats = if bi {
+                bicg.solve(gpu, &op, pre.as_ref(), &isph.ppe.rhs, &x, opts)
+            } else {
+                cg.solve(gpu, &op, pre.as_ref(), &isph.ppe.rhs, &x, opts)
+            }
+            .unwrap();
             let got: Vec<f64> = gpu.read::<f32>(&x, n).unwrap().iter().map(|&v| v as f64).collect();
-            println!("{} tol {tol:e}: {stats:?}, max error {:.3e}", pre.name(), max_rel(&got, &want));
+            let err = max_rel(&got, &want);
+            println!("{} (bicgstab {bi}): {stats:?}, max error {err:.3e}", pre.name());
+            assert!(stats.converged, "{}: {stats:?}", pre.name());
+            assert!(err < 1e-4, "{}: solution differs from the f64 twin by {err:e}", pre.name());
+            if !bi {
+                iterations.push(stats.iterations);
+            }
         }
     }
+    assert!(iterations[1] * 2 <= iterations[0] && iterations[2] * 2 <= iterations[0], "{iterations:?}");
 }
 
+/// A tank closed on every side and full to the lid has no free surface:
+/// the pressure is fixed only up to a constant, and the run says so.
 #[test]
-#[ignore]
-fn timing_probe() {
-    use std::time::Instant;
-    use wgsph::linalg::{CellMultigrid, MgOptions, Preconditioner};
+fn a_pressure_system_without_free_surface_is_refused() {
+    use wgsph::sph::Scheme;
     let gpu = gpu();
-    let case = tank(Dim::Two, 0.005, "");
+    let text =
+        "dim = 2\ndx = 0.02\n[domain]\nlo = [-0.1, -0.1]\nhi = [0.5, 0.4]\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
+                gravity = [0.0, -9.81]\n[scheme]\ntype = \"isph\"\n[time]\nend = 1.0\n[[fluid]]\nlo = [0.0, 0.0]\n\
+                hi = [0.4, 0.2]\n[[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0]\nhi = [0.4, 0.2]\nopen_top = false\n";
+    let case: Case = parse(text, &[]).unwrap();
+    case.validate().unwrap();
     let parts = build_particles(&case, u64::MAX, 0).unwrap();
     let mut state = SphState::new(gpu, &case, &parts).unwrap();
     let mut isph = Isph::new(gpu, &case, &state).unwrap();
-    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
-    isph.predict_and_assemble(gpu, &mut state, dt);
-    let n = state.set.n;
-    let op = isph.ppe.operator(&state, &isph.uniform);
-    let x = gpu.storage("x", n as u64 * 4).unwrap();
-    let y = gpu.storage("y", n as u64 * 4).unwrap();
-    let mg = CellMultigrid::new(gpu, n, op.layout(), MgOptions::default()).unwrap();
-    mg.setup(gpu, &op).unwrap();
-    gpu.wait().unwrap();
-    let fa = |enc: &mut wgpu::CommandEncoder| op.apply(gpu, enc, &x, &y);
-    let fm = |enc: &mut wgpu::CommandEncoder| mg.apply(gpu, enc, &op, &x, &y);
-    let fc = |enc: &mut wgpu::CommandEncoder| enc.copy_buffer_to_buffer(&x, 0, &y, 0, n as u64 * 4);
-    let fs: [(&str, &dyn Fn(&mut wgpu::CommandEncoder)); 3] = [("apply", &fa), ("mg", &fm), ("copy", &fc)];
-    for (name, f) in fs {
-        let t = Instant::now();
-        for _ in 0..20 {
-            let mut enc = gpu.encoder("t");
-            f(&mut enc);
-            gpu.submit(enc);
-        }
-        gpu.wait().unwrap();
-        println!("{name}: {:.3} ms (n = {n}, levels {})", t.elapsed().as_secs_f64() * 1e3 / 20.0, mg.levels());
-    }
+    let err = isph.step(gpu, &mut state, 1.0).unwrap_err().to_string();
+    assert!(err.contains("no free surface") && err.contains("open_top"), "{err}");
 }

@@ -5,6 +5,7 @@ mod cg;
 mod common;
 mod density;
 mod isph;
+mod multigrid;
 mod precision;
 mod probes;
 mod reduce;

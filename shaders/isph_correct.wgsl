@@ -3,8 +3,9 @@
 // grad p_i = B_i^-1 sum_j V_j (p_j - p_i) grad W_ij with the kernel-gradient
 // correction B_i = sum_j V_j grad W_ij (x) (x_j - x_i), exact for a linear
 // pressure even where the support is cut (free surface), and Lind's shifting
-// dr = -A h |v| dt grad C (C = sum_j V_j W_ij), tangential only next to
-// the free surface and none on it, capped at 0.2 dx. The displacement goes
+// dr = -A h |v| dt grad C (C = sum_j V_j W_ij), capped at 0.2 dx, and
+// none in the free-surface band: there grad C points out of the fluid and
+// its tangential part vanishes, so shifting would only inflate the surface. The displacement goes
 // to `disp` (positions are read by neighbours in this pass).
 
 #import dispatch
@@ -23,8 +24,9 @@
 @group(0) @binding(6) var<storage, read> pressure: array<f32>;
 @group(0) @binding(7) var<storage, read> mass: array<f32>;
 @group(0) @binding(8) var<storage, read> row_class: array<u32>;
-@group(0) @binding(9) var<storage, read_write> vel: array<vecd>;
-@group(0) @binding(10) var<storage, read_write> disp: array<vecd>;
+@group(0) @binding(9) var<storage, read> density: array<f32>;
+@group(0) @binding(10) var<storage, read_write> vel: array<vecd>;
+@group(0) @binding(11) var<storage, read_write> disp: array<vecd>;
 
 // B^-1 g for a symmetric B (2D: padded to 3x3 with B_zz = 1), or g itself
 // when B is near singular (a particle with almost no neighbours).
@@ -61,7 +63,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var b2 = vec3<f32>(0.0, 0.0, select(0.0, 1.0, DIM == 2u));
     var g = vec3<f32>(0.0);
     var grad_c = vecd(0.0);
-    var to_surface = vecd(0.0);
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -84,9 +85,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             b1 += vj * gw.y * xji;
             b2 += vj * gw.z * xji;
             g += vj * (pressure[j] - p_i) * gw;
-            if cls == ROW_SURFACE {
-                to_surface += wendland(sqrt(r2), prm.inv_h, prm.norm) * (-d);
-            }
         }
     }
     var grad_p = corrected(b0, b1, b2, g);
@@ -99,13 +97,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let v_new = v_star - dt / prm.rho0 * gp;
     vel[i] = v_new;
     var shift = vecd(0.0);
-    if cls_i == ROW_FLUID && prm.shift > 0.0 {
+    if cls_i == ROW_FLUID && prm.shift > 0.0 && !in_surface_band(density[i] / prm.rho_ref) {
         shift = -prm.shift * prm.h * length(v_new) * dt * grad_c;
-        let ls = length(to_surface);
-        if ls > 0.0 {
-            let n = to_surface / ls;
-            shift -= dot(shift, n) * n;
-        }
         let cap = 0.2 * prm.dx;
         let len = length(shift);
         if len > cap {

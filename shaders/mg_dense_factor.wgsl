@@ -1,4 +1,4 @@
-// The bottom of the cell multigrid: the coarsest level (at most 64 cells)
+// The bottom of the cell multigrid: the coarsest level (at most 16 cells)
 // as a dense matrix, inverted in place by Gauss-Jordan without pivoting (it
 // is symmetric positive semi-definite). A pivot that has vanished
 // (an empty cell, or a cell group with no Dirichlet row below it) drops

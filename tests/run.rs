@@ -328,3 +328,71 @@ fn fluid_overlapping_a_wall_is_refused() {
 fn case_too_large_for_the_device_is_refused_with_the_estimate() {
     rule(&["dx=0.00002"], &["particles (", "bytes on the device", "--set dx="]);
 }
+
+/// ISPH holds a tank at rest: the probes stay within 1 % of
+/// rho0 g (H - y) for 0.5 s at dx = 0.02 (H = 0.5 m, 25 layers; it is
+/// within 0.5 % here, and 0.1 % at dx = 0.01), the level stays put, and
+/// summary.json reports the pressure solves, all converged.
+#[test]
+fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
+    let c = config("hydrostatic_isph_2d.toml", &["dx=0.02", "time.end=0.5", "output.probe_interval=0.02"]);
+    let out = out_dir("isph_hydrostatic");
+    let s = wgsph::run::run(gpu(), &c, "isph tank", &out, false).unwrap();
+    assert_eq!(s.scheme, "isph");
+    let (header, rows) = read_csv(&out.join("probes.csv"));
+    assert_eq!(header, ["time", "p_bottom", "p_mid", "level"]);
+    for r in &rows {
+        for (k, y) in [(1, 0.05), (2, 0.25)] {
+            let want = 1000.0 * 9.81 * (0.5 - y);
+            assert!((r[k] - want).abs() < 0.01 * want, "t={}: {} = {} Pa, want {want:.1}", r[0], header[k], r[k]);
+        }
+        assert!((r[3] - 0.5).abs() < 0.011, "t={}: level {}", r[0], r[3]);
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let solver = &summary["solver"];
+    assert_eq!(solver["preconditioner"], "mg");
+    assert_eq!(solver["solves"].as_u64(), Some(s.steps));
+    assert_eq!(solver["unconverged"].as_u64(), Some(0), "{solver}");
+    let (mean, max) = (solver["iterations"]["mean"].as_f64().unwrap(), solver["iterations"]["max"].as_u64().unwrap());
+    assert!(mean > 0.0 && max >= mean as u64 && max < 100, "{solver}");
+    assert!(solver["residual"]["max"].as_f64().unwrap() < 1e-6, "{solver}");
+}
+
+/// `--dump-ppe 3` writes that step's system; read back independently, the
+/// GPU's solution solves it to the solver's tolerance (in f64), and the
+/// matrix is symmetric (Shao-Lo with CG).
+#[test]
+fn dumped_ppe_is_the_system_the_gpu_solved() {
+    let c = config("hydrostatic_isph_2d.toml", &["dx=0.025", "time.end=0.05"]);
+    let out = out_dir("isph_dump");
+    let opts = wgsph::run::RunOptions { progress: false, dump_ppe: Some(3) };
+    wgsph::run::run_with(gpu(), &c, "dump", &out, opts).unwrap();
+    use wgsph::io::matrix_market::{read_matrix, read_vector};
+    let (n, entries) = read_matrix(&out.join("ppe/ppe_step000003.A.mtx")).unwrap();
+    let b = read_vector(&out.join("ppe/ppe_step000003.b.mtx")).unwrap();
+    let x = read_vector(&out.join("ppe/ppe_step000003.x.mtx")).unwrap();
+    assert_eq!((b.len(), x.len()), (n, n));
+    let mut ax = vec![0.0; n];
+    let mut map = std::collections::HashMap::new();
+    for &(i, j, v) in &entries {
+        ax[i] += v * x[j];
+        map.insert((i, j), v);
+    }
+    let res = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt()
+        / b.iter().map(|v| v * v).sum::<f64>().sqrt();
+    assert!(res < 1e-4, "|b - A x| / |b| = {res:e} with the dumped matrix");
+    for (&(i, j), &v) in &map {
+        let w = map.get(&(j, i)).copied().unwrap_or(0.0);
+        assert!((v - w).abs() <= 1e-9 * v.abs().max(1.0), "A[{i},{j}] = {v} but A[{j},{i}] = {w}");
+    }
+}
+
+/// A WCSPH run has no linear system to dump, and says so before running.
+#[test]
+fn dump_ppe_needs_an_implicit_scheme() {
+    let c = case(TANK_2D, &[]).unwrap();
+    let opts = wgsph::run::RunOptions { progress: false, dump_ppe: Some(1) };
+    let e = format!("{:#}", wgsph::run::run_with(gpu(), &c, "x", &out_dir("dump_wcsph"), opts).unwrap_err());
+    assert!(e.contains("no linear system") && e.contains("isph"), "{e}");
+}

@@ -12,7 +12,7 @@ use crate::gpu::{Gpu, Kernel};
 
 const WG: u32 = 64;
 /// Cells of the coarsest level, solved by a dense inverse.
-pub const DENSE_MAX: u32 = 64;
+pub const DENSE_MAX: u32 = 16;
 
 /// Matches `Level` in `shaders/shared/stencil.wgsl`.
 #[repr(C)]

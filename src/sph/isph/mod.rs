@@ -384,6 +384,25 @@ impl Isph {
         Ok(stats)
     }
 
+    /// A system with neither a free-surface (vacuum) coupling nor a spray
+    /// row fixes the pressure only up to a constant: refused at the first
+    /// step, with the fix.
+    fn check_free_surface(&self, gpu: &Gpu, state: &SphState) -> Result<()> {
+        let n = state.set.n as usize;
+        let class: Vec<u32> = gpu.read(&self.ppe.row_class, n)?;
+        let vacuum: Vec<f32> = gpu.read(&self.ppe.vacuum, n)?;
+        let diag: Vec<f32> = gpu.read(&self.ppe.inv_diag, n)?;
+        // Vacuum couplings of a full support are rounding noise.
+        let anchored =
+            class.iter().any(|&c| c == host::ROW_SURFACE) || vacuum.iter().zip(&diag).any(|(&v, &d)| v * d > 1e-3);
+        anyhow::ensure!(
+            anchored,
+            "the pressure equation has no free surface (no fluid particle next to empty space), so the \
+             pressure is undetermined: leave room above the fluid, or open the tank (`open_top = true`)"
+        );
+        Ok(())
+    }
+
     /// Writes the step's PPE (the host twin of the matrix the GPU applied,
     /// with the GPU's row classes), its right-hand side and the GPU's
     /// solution as Matrix Market files.
@@ -430,6 +449,7 @@ impl Isph {
                 &b.pressure,
                 &b.mass,
                 &self.ppe.row_class,
+                &b.density,
                 &b.vel,
                 &self.acc,
             ],
@@ -449,6 +469,9 @@ impl Scheme for Isph {
         self.steps += 1;
         let dt = self.time_step(gpu, state, dt_limit)?;
         self.predict_and_assemble(gpu, state, dt);
+        if self.steps == 1 {
+            self.check_free_surface(gpu, state)?;
+        }
         self.solve(gpu, state)?;
         if let Some((step, dir)) = self.dump.clone().filter(|(s, _)| *s == self.steps) {
             self.write_system(gpu, state, step, &dir)?;
