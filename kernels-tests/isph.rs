@@ -1,6 +1,7 @@
 //! The ISPH pressure Poisson equation on the GPU (row classes, right-hand
 //! side, diagonal, matrix-free operator, cell Galerkin product) against the
 //! f64 host twin `sph::isph::host`, on a jittered, moving tank of water.
+#![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::case::{build_particles, parse, Case};
 use wgsph::linalg::{CellOperator, Operator};
 use wgsph::particles::HostParticles;

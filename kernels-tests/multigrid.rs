@@ -2,6 +2,7 @@
 //! coarsening, Jacobi smoothing, dense bottom solve, prolongation, both
 //! forms) against a plain-Rust V-cycle on the same level-0 stencils, and a
 //! singular system reported rather than looped on.
+#![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::linalg::multigrid::{level_layouts, FREE_ROW};
 use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Form, Jacobi, MgOptions, Operator};
 use wgsph::linalg::{Preconditioner, SolveOptions};

@@ -40,8 +40,11 @@ pub fn write_vector(path: &Path, v: &[f64], comment: &str) -> Result<()> {
     w.flush().with_context(|| format!("writing {}", path.display()))
 }
 
-/// Reads a coordinate matrix back as (n, entries (row, col, value)), 0-based.
-pub fn read_matrix(path: &Path) -> Result<(usize, Vec<(usize, usize, f64)>)> {
+/// A matrix entry (row, column, value), 0-based.
+pub type Entry = (usize, usize, f64);
+
+/// Reads a coordinate matrix back as (n, entries), 0-based.
+pub fn read_matrix(path: &Path) -> Result<(usize, Vec<Entry>)> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let mut lines = text.lines().filter(|l| !l.starts_with('%'));
     let header: Vec<usize> =

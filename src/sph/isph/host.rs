@@ -84,8 +84,8 @@ pub fn neighbours(p: &HostParticles, dim: Dim, support: f64) -> Vec<Vec<(usize, 
                 let nb = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
                 for &j in bins.get(&nb).map(|v| v.as_slice()).unwrap_or(&[]) {
                     let mut dv = [0.0; 3];
-                    for a in 0..d {
-                        dv[a] = p.pos[i][a] - p.pos[j][a];
+                    for (a, v) in dv.iter_mut().enumerate().take(d) {
+                        *v = p.pos[i][a] - p.pos[j][a];
                     }
                     let r2 = dv.iter().map(|x| x * x).sum::<f64>();
                     if r2 < support * support {

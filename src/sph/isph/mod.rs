@@ -87,15 +87,15 @@ pub fn surface_density(dim: Dim, h_ratio: f64, row: i64) -> f64 {
 
 /// The linear solver and preconditioner of the pressure solve.
 pub enum Krylov {
-    Cg(Cg),
-    BiCgStab(BiCgStab),
+    Cg(Box<Cg>),
+    BiCgStab(Box<BiCgStab>),
 }
 
 impl Krylov {
     pub fn new(gpu: &Gpu, method: &str, n: u32) -> Result<Self> {
         Ok(match method {
-            "cg" => Krylov::Cg(Cg::new(gpu, n)?),
-            "bicgstab" => Krylov::BiCgStab(BiCgStab::new(gpu, n)?),
+            "cg" => Krylov::Cg(Box::new(Cg::new(gpu, n)?)),
+            "bicgstab" => Krylov::BiCgStab(Box::new(BiCgStab::new(gpu, n)?)),
             other => bail!("unknown solver method {other:?}: use \"cg\" or \"bicgstab\""),
         })
     }
@@ -393,8 +393,7 @@ impl Isph {
         let vacuum: Vec<f32> = gpu.read(&self.ppe.vacuum, n)?;
         let diag: Vec<f32> = gpu.read(&self.ppe.inv_diag, n)?;
         // Vacuum couplings of a full support are rounding noise.
-        let anchored =
-            class.iter().any(|&c| c == host::ROW_SURFACE) || vacuum.iter().zip(&diag).any(|(&v, &d)| v * d > 1e-3);
+        let anchored = class.contains(&host::ROW_SURFACE) || vacuum.iter().zip(&diag).any(|(&v, &d)| v * d > 1e-3);
         anyhow::ensure!(
             anchored,
             "the pressure equation has no free surface (no fluid particle next to empty space), so the \
