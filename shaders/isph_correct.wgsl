@@ -2,10 +2,17 @@
 //   v^{n+1} = v* - dt/rho0 grad p,  x^{n+1} = x^n + dt v^{n+1} + dr,
 // grad p_i = B_i^-1 sum_j V_j (p_j - p_i) grad W_ij with the kernel-gradient
 // correction B_i = sum_j V_j grad W_ij (x) (x_j - x_i), exact for a linear
-// pressure even where the support is cut (free surface), and Lind's shifting
+// pressure even where the support is cut (free surface), with fluid
+// pressures taken as max(p, 0) (a free-surface flow cannot pull; wall
+// pressures keep their sign, as above the water line they are the
+// hydrostatic extension); and Lind's shifting
 // dr = -A h |v| dt grad C (C = sum_j V_j W_ij), capped at 0.2 dx, and
 // none in the free-surface band: there grad C points out of the fluid and
-// its tangential part vanishes, so shifting would only inflate the surface. The displacement goes
+// its tangential part vanishes, so shifting would only inflate the surface.
+// Last, no penetration: a particle closer than dx to wall particles (on a
+// lattice it is never closer) loses the velocity component into them, along
+// their weighted normal. The pressure alone does not stop a thin, fast
+// film, whose Neumann wall rows only balance gravity. The displacement goes
 // to `disp` (positions are read by neighbours in this pass).
 
 #import dispatch
@@ -25,8 +32,9 @@
 @group(0) @binding(7) var<storage, read> mass: array<f32>;
 @group(0) @binding(8) var<storage, read> row_class: array<u32>;
 @group(0) @binding(9) var<storage, read> density: array<f32>;
-@group(0) @binding(10) var<storage, read_write> vel: array<vecd>;
-@group(0) @binding(11) var<storage, read_write> disp: array<vecd>;
+@group(0) @binding(10) var<storage, read> kind: array<u32>;
+@group(0) @binding(11) var<storage, read_write> vel: array<vecd>;
+@group(0) @binding(12) var<storage, read_write> disp: array<vecd>;
 
 // B^-1 g for a symmetric B (2D: padded to 3x3 with B_zz = 1), or g itself
 // when B is near singular (a particle with almost no neighbours).
@@ -56,13 +64,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let hi = pos_hi[i];
     let lo = pos_lo[i];
-    let p_i = pressure[i];
+    let p_i = max(pressure[i], 0.0);
     let c = cell_of(hi + lo);
     var b0 = vec3<f32>(0.0);
     var b1 = vec3<f32>(0.0);
     var b2 = vec3<f32>(0.0, 0.0, select(0.0, 1.0, DIM == 2u));
     var g = vec3<f32>(0.0);
     var grad_c = vecd(0.0);
+    var wall_normal = vecd(0.0);
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -76,6 +85,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             let vj = mass[j] / prm.rho0;
             let gw = vec3_of(f * d);
             grad_c += vj * f * d;
+            if kind[j] != KIND_FLUID {
+                let r = sqrt(r2);
+                wall_normal += max(1.0 - r / prm.dx, 0.0) / r * d;
+            }
             if cls == ROW_INACTIVE {
                 continue;
             }
@@ -84,7 +97,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             b0 += vj * gw.x * xji;
             b1 += vj * gw.y * xji;
             b2 += vj * gw.z * xji;
-            g += vj * (pressure[j] - p_i) * gw;
+            var p_j = pressure[j];
+            if kind[j] == KIND_FLUID {
+                p_j = max(p_j, 0.0);
+            }
+            g += vj * (p_j - p_i) * gw;
         }
     }
     var grad_p = corrected(b0, b1, b2, g);
@@ -94,7 +111,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let dt = prm.dt;
     let v_star = vel[i];
-    let v_new = v_star - dt / prm.rho0 * gp;
+    var v_new = v_star - dt / prm.rho0 * gp;
+    let lw = length(wall_normal);
+    if lw > 0.0 {
+        let n = wall_normal / lw;
+        v_new -= min(dot(v_new, n), 0.0) * n;
+    }
     vel[i] = v_new;
     var shift = vecd(0.0);
     if cls_i == ROW_FLUID && prm.shift > 0.0 && !in_surface_band(density[i] / prm.rho_ref) {

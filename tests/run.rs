@@ -396,3 +396,31 @@ fn dump_ppe_needs_an_implicit_scheme() {
     let e = format!("{:#}", wgsph::run::run_with(gpu(), &c, "x", &out_dir("dump_wcsph"), opts).unwrap_err());
     assert!(e.contains("no linear system") && e.contains("isph"), "{e}");
 }
+
+/// The ISPH dam break at dx = H/15 through the first impact: fronts at H2-H4
+/// within 8 % of the experiment (as for WCSPH; here -0.8, -7.5, -2.3 %),
+/// sensor 1's post-impact pressure inside the experiment's band, every
+/// pressure solve converged, no particle lost through the walls.
+#[test]
+fn isph_dam_break_front_and_impact() {
+    let c = config(
+        "dam_break_lobovsky_isph_2d.toml",
+        &["dx=0.02", "time.end=0.9", "output.vtk_interval=0.9", "output.probe_interval=0.002"],
+    );
+    let out = out_dir("isph_dam_break");
+    let s = wgsph::run::run(gpu(), &c, "isph dam", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/lobovsky2014");
+    let f = wgsph::validate::validate_lobovsky(&out, &data).unwrap();
+    assert!(f.sensor1_post_within_band, "{}", f.report());
+    let (header, rows) = read_csv(&out.join("probes.csv"));
+    let scale = (9.81f64 / 0.3).sqrt();
+    for (gauge, want) in [("H2", 1.03), ("H3", 1.66), ("H4", 2.17)] {
+        let col = header.iter().position(|h| h == gauge).unwrap();
+        let t = rows.iter().find(|r| r[col] / 0.3 > 0.02).map(|r| r[0] * scale).unwrap_or(f64::INFINITY);
+        assert!((t - want).abs() < 0.08 * want, "{gauge}: front at t*sqrt(g/H) = {t:.3}, experiment {want}");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["solver"]["unconverged"].as_u64(), Some(0), "{}", summary["solver"]);
+}

@@ -449,6 +449,7 @@ impl Isph {
                 &b.mass,
                 &self.ppe.row_class,
                 &b.density,
+                &b.kind,
                 &b.vel,
                 &self.acc,
             ],
