@@ -328,7 +328,7 @@ fn solvers_report_the_true_residual_below_the_f32_floor() {
     let bi = BiCgStab::new(gpu, n as u32).unwrap().solve(gpu, &mat, &jacobi, &bb, &x, opts).unwrap();
     for s in [cg, bi] {
         assert!(s.iterations < 5000 && s.true_residual.is_finite() && s.true_residual < 1e-3, "{s:?}");
-        assert!(!s.converged || s.true_residual < wgsph::linalg::TRUE_FLOOR, "{s:?}");
+        assert!(!s.converged || s.true_residual < s.floor.max(1e-9), "{s:?}");
         assert!(s.true_residual > 1e-7, "a true residual below the f32 floor is not believable: {s:?}");
     }
 }

@@ -104,7 +104,7 @@ enum Command {
         #[arg(long, default_value_t = 10)]
         repeats: usize,
         /// Particle counts of the solver table's 2D dam breaks.
-        #[arg(long, value_delimiter = ',', default_values_t = vec![1_000usize, 4_000, 9_000, 16_000])]
+        #[arg(long, value_delimiter = ',', default_values_t = vec![1_000usize, 4_000, 10_000, 24_000])]
         solver_sizes: Vec<usize>,
         /// Particle counts of the solver table's 3D dam breaks.
         #[arg(long, value_delimiter = ',', default_values_t = vec![20_000usize])]

@@ -44,7 +44,7 @@ impl Default for BenchOptions {
             sizes: vec![100_000, 1_000_000],
             repeats: 10,
             json: None,
-            solver_sizes: vec![1_000, 4_000, 9_000, 16_000],
+            solver_sizes: vec![1_000, 4_000, 10_000, 24_000],
             solver_sizes_3d: vec![20_000],
         }
     }

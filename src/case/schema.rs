@@ -193,7 +193,7 @@ fn default_omega() -> f64 {
 }
 
 fn default_mg_scale() -> f64 {
-    1.0
+    1.5
 }
 
 fn default_delta() -> f64 {

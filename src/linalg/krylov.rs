@@ -49,16 +49,21 @@ pub struct SolveStats {
     pub residual: f32,
     /// |b - A x| / |b| recomputed at the end.
     pub true_residual: f32,
+    /// What f32 can attain for this system: `FLOOR_FACTOR` eps |A| |x| / |b|,
+    /// |A| estimated as twice the largest diagonal (Gershgorin, for the
+    /// diagonally dominant operators here).
+    pub floor: f32,
     /// The recursion reached `tol` and the true residual is below
-    /// max(tol, `TRUE_FLOOR`).
+    /// max(tol, floor).
     pub converged: bool,
 }
 
-/// x stored in f32 (~6e-8 relative) floors |b - A x| / |b| near 1e-5 on
-/// PPE-like systems however far the recursion goes, so the true residual is
-/// held to max(tol, this): above it the recursion has drifted from the
-/// truth and the solve is reported as not converged.
-pub const TRUE_FLOOR: f32 = 1e-4;
+/// x stored in f32 (~6e-8 relative) floors |b - A x| / |b| however far the
+/// recursion goes, and the floor grows with the system's size and
+/// conditioning (1e-5 on a 10³-row PPE, 1e-4 on 10⁴ rows). The true residual
+/// is held to max(tol, the backward-error floor): above it the recursion has
+/// drifted from the truth and the solve is reported as not converged.
+pub const FLOOR_FACTOR: f32 = 10.0;
 
 /// The system a solve works on: A x = b, x holding the initial guess.
 #[derive(Clone, Copy)]
@@ -87,6 +92,7 @@ pub(super) struct Workspace {
     one: wgpu::Buffer,
     ax: wgpu::Buffer,
     res: wgpu::Buffer,
+    dinv: wgpu::Buffer,
     /// Iterations between convergence checks (each check reads 4 bytes back).
     check_every: u32,
 }
@@ -104,6 +110,7 @@ impl Workspace {
             one: ops.slot(gpu, ONE),
             ax: v("krylov A x")?,
             res: v("krylov true residual")?,
+            dinv: v("krylov inverse diagonal")?,
             check_every: 5,
             ops,
         })
@@ -240,10 +247,23 @@ impl Workspace {
             }
         }
         let true_residual = self.true_residual(gpu, a, b, x)? / b_norm;
-        let converged = residual < tol && true_residual < tol.max(TRUE_FLOOR);
-        Ok(SolveStats { iterations: it, residual, true_residual, converged })
+        let floor = self.floor(gpu, a, x, b_norm)?;
+        let converged = residual < tol && true_residual < tol.max(floor);
+        Ok(SolveStats { iterations: it, residual, true_residual, floor, converged })
+    }
+
+    /// `FLOOR_FACTOR` eps 2 max(diag A) |x| / |b|.
+    fn floor(&self, gpu: &Gpu, a: &dyn Operator, x: &wgpu::Buffer, b_norm: f32) -> Result<f32> {
+        let mut enc = gpu.encoder("krylov floor");
+        a.inverse_diagonal(gpu, &mut enc, &self.dinv);
+        self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dinv, None);
+        gpu.submit(enc);
+        let min_dinv = gpu.read::<f32>(self.reducer.result(), 1)?[0];
+        let x_norm = self.read_norm(gpu, gpu.encoder("krylov |x|"), x)?;
+        Ok(FLOOR_FACTOR * f32::EPSILON * 2.0 / min_dinv.abs().max(f32::MIN_POSITIVE) * x_norm / b_norm)
     }
 }
 
 /// The stats of a solve whose right-hand side is zero.
-pub(super) const EXACT: SolveStats = SolveStats { iterations: 0, residual: 0.0, true_residual: 0.0, converged: true };
+pub(super) const EXACT: SolveStats =
+    SolveStats { iterations: 0, residual: 0.0, true_residual: 0.0, floor: 0.0, converged: true };

@@ -14,7 +14,7 @@ mod vec_ops;
 pub use bicgstab::BiCgStab;
 pub use cg::Cg;
 pub use csr::CsrMatrix;
-pub use krylov::{Operator, SolveOptions, SolveStats, TRUE_FLOOR};
+pub use krylov::{Operator, SolveOptions, SolveStats, FLOOR_FACTOR};
 pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Form, MgOptions};
 pub use precondition::{Identity, Jacobi, Preconditioner};
 pub use reduce::{Reducer, Reduction};

@@ -67,13 +67,16 @@ pub struct MgOptions {
     /// Jacobi damping on the cell levels and (multiplicative) the particles.
     pub omega: f32,
     /// Scale of every prolonged correction: piecewise-constant aggregates
-    /// make the Galerkin operators too stiff, so a scale above 1 helps.
+    /// make the Galerkin operators too stiff (by about 2 per level), so the
+    /// V-cycle under-corrects more as levels are added; 1.5 keeps the
+    /// iteration counts flat across resolutions (20 at dx = 0.02 and 0.005
+    /// on the dam break's PPE, where 1.0 gives 17 and 28).
     pub scale: f32,
 }
 
 impl Default for MgOptions {
     fn default() -> Self {
-        Self { form: Form::Multiplicative, sweeps: 2, omega: 0.7, scale: 1.0 }
+        Self { form: Form::Multiplicative, sweeps: 2, omega: 0.7, scale: 1.5 }
     }
 }
 
