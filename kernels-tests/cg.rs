@@ -132,7 +132,7 @@ fn cg_converges_like_the_twin_and_reports_failure_honestly() {
         let mut enc = gpu.encoder("x0");
         enc.clear_buffer(&x, 0, None);
         gpu.submit(enc);
-        let stats = cg.solve(gpu, &mat, pre, &bb, &x, SolveOptions { tol: tol as f32, max_iter: 5000 }).unwrap();
+        let stats = cg.solve(gpu, &mat, pre, &bb, &x, SolveOptions::new(tol as f32, 5000)).unwrap();
         let (x_ref, it_ref) = cg_twin(&a, &b, tol, jacobi);
         assert!(stats.converged && stats.true_residual < tol as f32, "{}: {stats:?}", pre.name());
         // Same algorithm: iteration counts agree up to f32 rounding and the
@@ -161,7 +161,7 @@ fn cg_converges_like_the_twin_and_reports_failure_honestly() {
     let mut enc = gpu.encoder("x0");
     enc.clear_buffer(&x, 0, None);
     gpu.submit(enc);
-    let opts = SolveOptions { tol: 1e-6, max_iter: 3 };
+    let opts = SolveOptions::new(1e-6, 3);
     let stats = cg.solve(gpu, &mat, pres[1].0.as_ref(), &bb, &x, opts).unwrap();
     assert!(!stats.converged && stats.iterations == 3 && stats.residual > 1e-6, "{stats:?}");
 }
@@ -268,7 +268,7 @@ fn bicgstab_solves_a_non_symmetric_system_like_the_twin() {
         let mut enc = gpu.encoder("x0");
         enc.clear_buffer(&x, 0, None);
         gpu.submit(enc);
-        let stats = solver.solve(gpu, &mat, pre, &bb, &x, SolveOptions { tol: tol as f32, max_iter: 5000 }).unwrap();
+        let stats = solver.solve(gpu, &mat, pre, &bb, &x, SolveOptions::new(tol as f32, 5000)).unwrap();
         let (x_ref, it_ref) = bicgstab_twin(&a, &b, tol, jacobi);
         assert!(stats.converged, "{}: {stats:?}", pre.name());
         // BiCGStab's path is sensitive to rounding: counts agree loosely,
@@ -289,7 +289,7 @@ fn bicgstab_solves_a_non_symmetric_system_like_the_twin() {
     let mut enc = gpu.encoder("x0");
     enc.clear_buffer(&x, 0, None);
     gpu.submit(enc);
-    let stats = solver.solve(gpu, &mat, pres[0].0.as_ref(), &bb, &x, SolveOptions { tol: 1e-6, max_iter: 2 }).unwrap();
+    let stats = solver.solve(gpu, &mat, pres[0].0.as_ref(), &bb, &x, SolveOptions::new(1e-6, 2)).unwrap();
     assert!(!stats.converged && stats.iterations == 2, "{stats:?}");
 }
 
@@ -319,7 +319,7 @@ fn solvers_report_the_true_residual_below_the_f32_floor() {
     let b: Vec<f32> = (0..n).map(|k| (((k / m) as f32 + 0.5) / m as f32 * 3.0).sin()).collect();
     let bb = gpu.storage_init("b", &b).unwrap();
     let x = gpu.storage("x", 4 * n as u64).unwrap();
-    let opts = SolveOptions { tol: 1e-9, max_iter: 5000 };
+    let opts = SolveOptions::new(1e-9, 5000);
     let jacobi = Jacobi::new(gpu, n as u32).unwrap();
     let cg = Cg::new(gpu, n as u32).unwrap().solve(gpu, &mat, &jacobi, &bb, &x, opts).unwrap();
     let mut enc = gpu.encoder("x0");

@@ -227,7 +227,7 @@ fn multigrid_pcg_beats_jacobi_and_reaches_the_twin_solution() {
     let cg = Cg::new(gpu, n as u32).unwrap();
     let bicg = BiCgStab::new(gpu, n as u32).unwrap();
     let x = gpu.storage("x", n as u64 * 4).unwrap();
-    let opts = SolveOptions { tol: 1e-6, max_iter: 3000 };
+    let opts = SolveOptions::new(1e-6, 3000);
     let mut iterations = Vec::new();
     for (k, pre) in pres.iter().enumerate() {
         for bi in [false, true] {

@@ -293,10 +293,8 @@ fn a_singular_inconsistent_system_is_reported_not_looped_on() {
     let b = gpu.storage_init("b", &vec![1.0f32; n]).unwrap();
     let x = gpu.storage("x", n as u64 * 4).unwrap();
     let jacobi = Jacobi::new(gpu, n as u32).unwrap();
-    let stats = Cg::new(gpu, n as u32)
-        .unwrap()
-        .solve(gpu, &a, &jacobi, &b, &x, SolveOptions { tol: 1e-6, max_iter: 20_000 })
-        .unwrap();
+    let stats =
+        Cg::new(gpu, n as u32).unwrap().solve(gpu, &a, &jacobi, &b, &x, SolveOptions::new(1e-6, 20_000)).unwrap();
     assert!(!stats.converged && stats.iterations < 20_000 && stats.true_residual.is_finite(), "{stats:?}");
     assert!(stats.true_residual > 0.5, "a residual below |b| would mean a solution exists: {stats:?}");
 }

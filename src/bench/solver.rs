@@ -16,9 +16,18 @@ use crate::sph::isph::{preconditioner, Isph, Krylov};
 use crate::sph::{Scheme, SphState};
 use crate::Dim;
 
-/// (method, preconditioner) pairs of the table.
-pub const COMBOS: [(&str, &str); 5] =
-    [("cg", "jacobi"), ("cg", "mg"), ("cg", "mg-additive"), ("bicgstab", "jacobi"), ("bicgstab", "mg")];
+/// (method, preconditioner, iterations between convergence checks) of the
+/// table: every pair checked each iteration (exact counts), and the two CG
+/// rows again with the default check every 5 (what the round trips cost).
+pub const COMBOS: [(&str, &str, u32); 7] = [
+    ("cg", "jacobi", 1),
+    ("cg", "mg", 1),
+    ("cg", "mg-additive", 1),
+    ("bicgstab", "jacobi", 1),
+    ("bicgstab", "mg", 1),
+    ("cg", "jacobi", 5),
+    ("cg", "mg", 5),
+];
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SolverRow {
@@ -27,6 +36,7 @@ pub struct SolverRow {
     pub particles: u32,
     pub solver: String,
     pub preconditioner: String,
+    pub check_every: u32,
     pub iterations: u32,
     pub true_residual: f32,
     pub converged: bool,
@@ -48,7 +58,7 @@ pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) ->
         isph.predict_and_assemble(gpu, &mut state, dt);
         let op = isph.ppe.operator(&state, &isph.uniform);
         let x = gpu.storage("solver bench x", state.set.n as u64 * 4)?;
-        for (method, pre_name) in COMBOS {
+        for (method, pre_name, check_every) in COMBOS {
             let krylov = Krylov::new(gpu, method, state.set.n)?;
             let pre = preconditioner(gpu, pre_name, &state, MgOptions::default())?;
             let mut enc = gpu.encoder("x0");
@@ -56,8 +66,14 @@ pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) ->
             gpu.submit(enc);
             gpu.wait()?;
             let t0 = Instant::now();
-            let stats =
-                krylov.solve(gpu, &op, pre.as_ref(), &isph.ppe.rhs, &x, SolveOptions { tol, max_iter: 5000 })?;
+            let stats = krylov.solve(
+                gpu,
+                &op,
+                pre.as_ref(),
+                &isph.ppe.rhs,
+                &x,
+                SolveOptions { tol, max_iter: 5000, check_every },
+            )?;
             gpu.wait()?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             tracing::info!(
@@ -75,6 +91,7 @@ pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) ->
                 particles: state.set.n,
                 solver: method.into(),
                 preconditioner: pre_name.into(),
+                check_every,
                 iterations: stats.iterations,
                 true_residual: stats.true_residual,
                 converged: stats.converged,

@@ -136,6 +136,9 @@ pub struct Solver {
     pub tol: f64,
     #[serde(default = "default_max_iter")]
     pub max_iter: u32,
+    /// Iterations between convergence checks (each one host round trip).
+    #[serde(default = "default_check_every")]
+    pub check_every: u32,
     /// Jacobi sweeps per cell level before and after the coarse correction.
     #[serde(default = "default_sweeps")]
     pub mg_sweeps: u32,
@@ -182,6 +185,10 @@ fn default_tol() -> f64 {
 
 fn default_max_iter() -> u32 {
     500
+}
+
+fn default_check_every() -> u32 {
+    5
 }
 
 fn default_sweeps() -> u32 {
@@ -382,7 +389,10 @@ impl Isph {
             s.preconditioner
         );
         ensure!(s.tol > 0.0 && s.tol < 1.0, "`scheme.solver.tol` must lie between 0 and 1, got {}", s.tol);
-        ensure!(s.max_iter >= 1 && s.mg_sweeps >= 1, "`scheme.solver.max_iter` and `mg_sweeps` must be at least 1");
+        ensure!(
+            s.max_iter >= 1 && s.mg_sweeps >= 1 && s.check_every >= 1,
+            "`scheme.solver.max_iter`, `check_every` and `mg_sweeps` must be at least 1"
+        );
         ensure!(s.mg_omega > 0.0 && s.mg_omega <= 1.0, "`scheme.solver.mg_omega` must lie in (0, 1]");
         positive("scheme.solver.mg_scale", s.mg_scale)?;
         if self.laplacian == Laplacian::Corrected && s.method == "cg" {

@@ -39,6 +39,16 @@ pub trait Operator {
 pub struct SolveOptions {
     pub tol: f32,
     pub max_iter: u32,
+    /// Iterations between convergence checks; each check is one 4-byte
+    /// read-back (a host round trip), so counts come in steps of this.
+    pub check_every: u32,
+}
+
+impl SolveOptions {
+    /// Tolerance and iteration cap, checked every 5 iterations.
+    pub fn new(tol: f32, max_iter: u32) -> Self {
+        Self { tol, max_iter, check_every: 5 }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,8 +103,6 @@ pub(super) struct Workspace {
     ax: wgpu::Buffer,
     res: wgpu::Buffer,
     dinv: wgpu::Buffer,
-    /// Iterations between convergence checks (each check reads 4 bytes back).
-    check_every: u32,
 }
 
 impl Workspace {
@@ -111,7 +119,6 @@ impl Workspace {
             ax: v("krylov A x")?,
             res: v("krylov true residual")?,
             dinv: v("krylov inverse diagonal")?,
-            check_every: 5,
             ops,
         })
     }
@@ -214,7 +221,7 @@ impl Workspace {
         Ok(None)
     }
 
-    /// The outer loop: records `iteration` `check_every` times per
+    /// The outer loop: records `iteration` `opts.check_every` times per
     /// submission, then judges the true residual; stops at `tol`,
     /// `max_iter`, or after `STALL_CHECKS` checks without a new best.
     pub fn iterate(
@@ -226,13 +233,13 @@ impl Workspace {
         opts: SolveOptions,
         mut iteration: impl FnMut(&mut wgpu::CommandEncoder),
     ) -> Result<SolveStats> {
-        let SolveOptions { tol, max_iter } = opts;
+        let SolveOptions { tol, max_iter, check_every } = opts;
         let System { a, b, x } = sys;
         let mut residual = self.read_norm(gpu, gpu.encoder("krylov |r0|"), r)? / b_norm;
         let (mut best, mut stalled, mut it) = (residual, 0, 0);
         while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
             let mut enc = gpu.encoder("krylov iterations");
-            for _ in 0..self.check_every.min(max_iter - it) {
+            for _ in 0..check_every.max(1).min(max_iter - it) {
                 iteration(&mut enc);
                 it += 1;
             }

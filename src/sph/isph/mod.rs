@@ -262,7 +262,7 @@ impl Isph {
             reducer: Reducer::new(gpu, state.set.n)?,
             krylov: Krylov::new(gpu, &s.method, state.set.n)?,
             pre: preconditioner(gpu, &s.preconditioner, state, mg).context("the pressure preconditioner")?,
-            opts: SolveOptions { tol: s.tol as f32, max_iter: s.max_iter },
+            opts: SolveOptions { tol: s.tol as f32, max_iter: s.max_iter, check_every: s.check_every },
             cfl: cfg.cfl,
             dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
             report: SolverReport {
