@@ -343,14 +343,21 @@ pub fn table(report: &Report) -> String {
         }
     }
     if !report.solvers.is_empty() {
-        s.push_str(
-            "\n| dim | dx | particles | solver | preconditioner | iterations | true residual | converged | ms |\n",
-        );
-        s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+        s.push_str("\n| dim | dx | particles | solver | preconditioner | check every | iterations | true residual | converged | ms |\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
         for r in &report.solvers {
             s.push_str(&format!(
-                "| {}D | {:.4} | {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
-                r.dim, r.dx, r.particles, r.solver, r.preconditioner, r.iterations, r.true_residual, r.converged, r.ms
+                "| {}D | {:.4} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
+                r.dim,
+                r.dx,
+                r.particles,
+                r.solver,
+                r.preconditioner,
+                r.check_every,
+                r.iterations,
+                r.true_residual,
+                r.converged,
+                r.ms
             ));
         }
     }
