@@ -6,7 +6,13 @@ use crate::common::gpu;
 
 #[test]
 fn bench_reports_every_kernel() {
-    let opts = BenchOptions { sizes: vec![3000], repeats: 1, ..Default::default() };
+    let opts = BenchOptions {
+        sizes: vec![3000],
+        repeats: 1,
+        solver_sizes: vec![400],
+        solver_sizes_3d: vec![],
+        ..Default::default()
+    };
     let report = run(gpu(), &opts).unwrap();
     let names: Vec<&str> = report.rows.iter().map(|r| r.name.trim()).collect();
     for want in [
@@ -37,6 +43,9 @@ fn bench_reports_every_kernel() {
     }
     // Both dimensions for particle kernels.
     assert!(report.rows.iter().any(|r| r.dim == 3 && r.name == "wcsph step"));
+    // The solver table: every (method, preconditioner, check interval) row.
+    assert_eq!(report.solvers.len(), wgsph::bench::COMBOS.len());
+    assert!(report.solvers.iter().all(|s| s.converged && s.iterations > 0 && s.ms > 0.0), "{:?}", report.solvers);
     let t = table(&report);
     assert!(t.contains("% of copy") && t.contains(&report.device.name));
 }

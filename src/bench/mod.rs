@@ -15,7 +15,7 @@ use serde::Serialize;
 
 pub use copy::CopyKernel;
 pub use lattice::block_lattice;
-pub use solver::{solver_table, SolverRow};
+pub use solver::{solver_table, SolverRow, COMBOS};
 pub use step::{dam_break_case, wcsph_kernels, wcsph_step};
 
 use crate::gpu::{DeviceReport, Gpu, Profiler};
