@@ -58,6 +58,30 @@ pub fn disturbed(rng: &mut Rng, case: &Case) -> HostParticles {
     host
 }
 
+/// A case's first PPE, assembled on the GPU, with its f64 host twin built
+/// from the downloaded particles and the GPU's row classes.
+pub struct Assembled {
+    pub state: SphState,
+    pub isph: Isph,
+    pub down: HostParticles,
+    pub class: Vec<u32>,
+    pub host: host::HostPpe,
+}
+
+pub fn assembled(case: &Case, parts: &HostParticles) -> Assembled {
+    let gpu = gpu();
+    let mut state = SphState::new(gpu, case, parts).unwrap();
+    let mut isph = Isph::new(gpu, case, &state).unwrap();
+    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
+    isph.predict_and_assemble(gpu, &mut state, dt);
+    let n = state.set.n as usize;
+    let down = state.set.download(gpu).unwrap();
+    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
+    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
+    let host = host::assemble(&down, case.dimension(), isph.params(), &rho, &class);
+    Assembled { state, isph, down, class, host }
+}
+
 fn max_rel(a: &[f64], b: &[f64]) -> f64 {
     let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-30);
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
@@ -68,13 +92,8 @@ fn check_assembly(dim: Dim) {
     let case = tank(dim, if dim == Dim::Two { 0.02 } else { 0.025 }, "");
     let mut rng = Rng::fresh(&format!("isph assembly {dim:?}"));
     let parts = disturbed(&mut rng, &case);
-    let mut state = SphState::new(gpu, &case, &parts).unwrap();
-    let mut isph = Isph::new(gpu, &case, &state).unwrap();
-    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
-    isph.predict_and_assemble(gpu, &mut state, dt);
+    let Assembled { state, isph, down, class, host: m } = assembled(&case, &parts);
     let n = state.set.n as usize;
-    let down = state.set.download(gpu).unwrap();
-    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
     let rhs: Vec<f32> = gpu.read(&isph.ppe.rhs, n).unwrap();
     let dinv: Vec<f32> = gpu.read(&isph.ppe.inv_diag, n).unwrap();
     let prm = *isph.params();
@@ -87,7 +106,6 @@ fn check_assembly(dim: Dim) {
     for c in [host::ROW_SURFACE, host::ROW_FLUID, host::ROW_WALL, host::ROW_INACTIVE] {
         assert!(class.contains(&c), "{dim:?}: no row of class {c}");
     }
-    let m = host::assemble(&down, dim, &prm, &gpu_rho, &class);
     let rhs: Vec<f64> = rhs.iter().map(|&x| x as f64).collect();
     assert!(max_rel(&rhs, &m.rhs) < 1e-4, "{dim:?}: rhs differs by {}", max_rel(&rhs, &m.rhs));
     let diag: Vec<f64> = dinv.iter().map(|&x| 1.0 / x as f64).collect();
@@ -157,19 +175,10 @@ fn ppe_assembly_apply_and_galerkin_match_the_twin_3d() {
 /// surface); a diagnostic that the system itself, not the solver, is right.
 #[test]
 fn hydrostatic_ppe_solution_is_hydrostatic() {
-    let gpu = gpu();
     let case = tank(Dim::Two, 0.02, "alpha = 0.0");
     let parts = build_particles(&case, u64::MAX, 0).unwrap();
-    let mut state = SphState::new(gpu, &case, &parts).unwrap();
-    let mut isph = Isph::new(gpu, &case, &state).unwrap();
-    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
-    isph.predict_and_assemble(gpu, &mut state, dt);
+    let Assembled { state, down, class, host: m, .. } = assembled(&case, &parts);
     let n = state.set.n as usize;
-    let down = state.set.download(gpu).unwrap();
-    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
-    let prm = *isph.params();
-    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
-    let m = host::assemble(&down, Dim::Two, &prm, &rho, &class);
     let (p, it) = host::cg(&m, &m.rhs, 1e-10, 10_000);
     let mut worst: f64 = 0.0;
     let mut rows = std::collections::BTreeMap::new();
@@ -205,16 +214,8 @@ fn multigrid_pcg_beats_jacobi_and_reaches_the_twin_solution() {
     let case = tank(Dim::Two, 0.01, "");
     let mut rng = Rng::fresh("isph solve");
     let parts = disturbed(&mut rng, &case);
-    let mut state = SphState::new(gpu, &case, &parts).unwrap();
-    let mut isph = Isph::new(gpu, &case, &state).unwrap();
-    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
-    isph.predict_and_assemble(gpu, &mut state, dt);
+    let Assembled { state, isph, host: m, .. } = assembled(&case, &parts);
     let n = state.set.n as usize;
-    let down = state.set.download(gpu).unwrap();
-    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
-    let prm = *isph.params();
-    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
-    let m = host::assemble(&down, Dim::Two, &prm, &rho, &class);
     let (want, _) = host::cg(&m, &m.rhs, 1e-12, 20_000);
     let op = isph.ppe.operator(&state, &isph.uniform);
     let layout = op.layout();

@@ -6,12 +6,10 @@
 use wgsph::linalg::multigrid::{level_layouts, FREE_ROW};
 use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Form, Jacobi, MgOptions, Operator};
 use wgsph::linalg::{Preconditioner, SolveOptions};
-use wgsph::sph::isph::Isph;
-use wgsph::sph::SphState;
 use wgsph::Dim;
 
 use crate::common::{gpu, Rng};
-use crate::isph::{disturbed, tank};
+use crate::isph::{assembled, disturbed, tank, Assembled};
 
 struct Levels {
     layouts: Vec<CellLayout>,
@@ -186,14 +184,10 @@ fn cell_multigrid_matches_a_plain_rust_v_cycle() {
     {
         let mut rng = Rng::fresh(&format!("multigrid {dim:?}"));
         let parts = disturbed(&mut rng, &case);
-        let mut state = SphState::new(gpu, &case, &parts).unwrap();
-        let mut isph = Isph::new(gpu, &case, &state).unwrap();
-        let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
-        isph.predict_and_assemble(gpu, &mut state, dt);
+        let Assembled { state, isph, class, .. } = assembled(&case, &parts);
         let n = state.set.n as usize;
         let op = isph.ppe.operator(&state, &isph.uniform);
         let layout = op.layout();
-        let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
         let dinv: Vec<f64> = gpu.read::<f32>(&isph.ppe.inv_diag, n).unwrap().iter().map(|&v| v as f64).collect();
         let cells = layout.cells() as usize;
         let cell_start: Vec<u32> = gpu.read(state.sort.cell_start(), cells + 1).unwrap();

@@ -55,28 +55,17 @@ pub struct Params {
 /// Summation density of a regular lattice of spacing dx at h = h_ratio dx,
 /// over rho0: the rest state the density-invariance source aims at.
 pub fn lattice_density(dim: Dim, h_ratio: f64) -> f64 {
-    let m = (2.0 * h_ratio).ceil() as i64;
-    let h = h_ratio;
-    let ks = if dim == Dim::Three { -m..=m } else { 0..=0 };
-    let mut sum = 0.0;
-    for i in -m..=m {
-        for j in -m..=m {
-            for k in ks.clone() {
-                sum += super::wendland(dim, ((i * i + j * j + k * k) as f64).sqrt(), h);
-            }
-        }
-    }
-    sum
+    surface_density(dim, h_ratio, (2.0 * h_ratio).ceil() as i64)
 }
 
 /// As `lattice_density`, for the lattice row `row` below a flat surface
-/// (0: the top row).
+/// (0: the top row; rows beyond the support see the full lattice).
 pub fn surface_density(dim: Dim, h_ratio: f64, row: i64) -> f64 {
     let m = (2.0 * h_ratio).ceil() as i64;
     let ks = if dim == Dim::Three { -m..=m } else { 0..=0 };
     let mut sum = 0.0;
     for i in -m..=m {
-        for j in -m..=row {
+        for j in -m..=row.min(m) {
             for k in ks.clone() {
                 sum += super::wendland(dim, ((i * i + j * j + k * k) as f64).sqrt(), h_ratio);
             }
