@@ -24,10 +24,6 @@
 @group(0) @binding(9) var<storage, read_write> acc: array<vecd>;
 @group(0) @binding(10) var<storage, read_write> dt_bound: array<f32>;
 
-fn finite(x: f32) -> bool {
-    return x == x && abs(x) <= 3.0e38;
-}
-
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {

@@ -12,3 +12,8 @@ struct Count {
     // Runtime 1.0: see `ds.wgsl`.
     one: f32,
 }
+
+// Neither NaN nor infinite: the divergence test of the time-step bounds.
+fn finite(x: f32) -> bool {
+    return x == x && abs(x) <= 3.0e38;
+}
