@@ -87,9 +87,11 @@ fn max_rel(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
 }
 
-fn check_assembly(dim: Dim) {
+const CORRECTED: &str = "laplacian = \"corrected\"\n[scheme.solver]\nmethod = \"bicgstab\"";
+
+fn check_assembly(dim: Dim, corrected: bool) {
     let gpu = gpu();
-    let case = tank(dim, if dim == Dim::Two { 0.02 } else { 0.025 }, "");
+    let case = tank(dim, if dim == Dim::Two { 0.02 } else { 0.025 }, if corrected { CORRECTED } else { "" });
     let mut rng = Rng::fresh(&format!("isph assembly {dim:?}"));
     let parts = disturbed(&mut rng, &case);
     let Assembled { state, isph, down, class, host: m } = assembled(&case, &parts);
@@ -122,6 +124,14 @@ fn check_assembly(dim: Dim) {
     let y: Vec<f64> = gpu.read::<f32>(&yb, n).unwrap().iter().map(|&v| v as f64).collect();
     let want = m.apply(&x.iter().map(|&v| v as f64).collect::<Vec<_>>());
     assert!(max_rel(&y, &want) < 1e-4, "{dim:?}: apply differs by {}", max_rel(&y, &want));
+    if corrected {
+        let ls: Vec<f32> = gpu.read(&isph.ppe.ls, n * 10).unwrap();
+        let rows = (0..n).filter(|&i| class[i] == host::ROW_FLUID).count();
+        let built = (0..n).filter(|&i| ls[i * 10 + 9] > 0.5).count();
+        assert!(built * 10 >= rows * 9, "{dim:?}: only {built} of {rows} fluid rows are corrected");
+        // The cell operator stays the Shao-Lo one (the twin above is not).
+        return;
+    }
 
     // Galerkin product: sum of the couplings of each cell's free rows.
     let layout = op.layout();
@@ -162,12 +172,83 @@ fn check_assembly(dim: Dim) {
 
 #[test]
 fn ppe_assembly_apply_and_galerkin_match_the_twin_2d() {
-    check_assembly(Dim::Two);
+    check_assembly(Dim::Two, false);
 }
 
 #[test]
 fn ppe_assembly_apply_and_galerkin_match_the_twin_3d() {
-    check_assembly(Dim::Three);
+    check_assembly(Dim::Three, false);
+}
+
+#[test]
+fn corrected_ppe_assembly_and_apply_match_the_twin_2d() {
+    check_assembly(Dim::Two, true);
+}
+
+#[test]
+fn corrected_ppe_assembly_and_apply_match_the_twin_3d() {
+    check_assembly(Dim::Three, true);
+}
+
+/// The corrected Laplacian is exact for quadratic fields on the jittered
+/// tank (analytic reference: -grad^2 phi = -2 tr C for phi = x^T C x + b.x)
+/// at every fluid row away from the free surface, where the Shao-Lo one
+/// misses by tens of per cent.
+fn check_quadratic(dim: Dim) {
+    let gpu = gpu();
+    let d = dim.n();
+    let mut errors = Vec::new();
+    for corrected in [false, true] {
+        let case = tank(dim, if dim == Dim::Two { 0.02 } else { 0.025 }, if corrected { CORRECTED } else { "" });
+        let mut rng = Rng::fresh(&format!("isph quadratic {dim:?}"));
+        let parts = disturbed(&mut rng, &case);
+        let Assembled { state, isph, down, class, .. } = assembled(&case, &parts);
+        let n = state.set.n as usize;
+        let c = [[3.0, -0.5, 0.25], [-0.5, 2.0, 0.75], [0.25, 0.75, 1.5]];
+        let trace: f64 = (0..d).map(|a| c[a][a]).sum();
+        let phi = |x: &[f64; 3]| -> f64 {
+            (0..d).map(|a| (0..d).map(|b| x[a] * c[a][b] * x[b]).sum::<f64>() + (a as f64 + 1.0) * x[a]).sum()
+        };
+        let x: Vec<f32> = (0..n).map(|i| phi(&down.pos[i]) as f32).collect();
+        let xb = gpu.storage_init("x", &x).unwrap();
+        let yb = gpu.storage("y", n as u64 * 4).unwrap();
+        let op = isph.ppe.operator(&state, &isph.uniform);
+        let mut enc = gpu.encoder("apply");
+        op.apply(gpu, &mut enc, &xb, &yb);
+        gpu.submit(enc);
+        let y: Vec<f32> = gpu.read(&yb, n).unwrap();
+        // Interior rows: every fluid row whose support holds no surface or
+        // spray row and no vacuum term.
+        let vacuum: Vec<f32> = gpu.read(&isph.ppe.vacuum, n).unwrap();
+        let h = case.h();
+        let interior: Vec<usize> = (0..n)
+            .filter(|&i| {
+                class[i] == host::ROW_FLUID
+                    && vacuum[i] == 0.0
+                    && (0..n).all(|j| {
+                        let r2: f64 = (0..d).map(|a| (down.pos[i][a] - down.pos[j][a]).powi(2)).sum();
+                        r2 >= 4.0 * h * h || class[j] >= host::ROW_FLUID
+                    })
+            })
+            .collect();
+        let fluid = class.iter().filter(|&&c| c == host::ROW_FLUID).count();
+        assert!(interior.len() > fluid / 4, "{dim:?}: only {} of {fluid} fluid rows are interior", interior.len());
+        let worst = interior.iter().map(|&i| (y[i] as f64 + 2.0 * trace).abs() / (2.0 * trace)).fold(0.0, f64::max);
+        errors.push(worst);
+    }
+    println!("{dim:?}: worst relative error of -grad^2 phi: Shao-Lo {:.3e}, corrected {:.3e}", errors[0], errors[1]);
+    assert!(errors[1] < 2e-3, "{dim:?}: the corrected Laplacian misses a quadratic by {:.2e}", errors[1]);
+    assert!(errors[0] > 10.0 * errors[1], "{dim:?}: Shao-Lo is as exact as the correction ({errors:?})");
+}
+
+#[test]
+fn corrected_laplacian_is_exact_for_quadratics_2d() {
+    check_quadratic(Dim::Two);
+}
+
+#[test]
+fn corrected_laplacian_is_exact_for_quadratics_3d() {
+    check_quadratic(Dim::Three);
 }
 
 /// The f64 solution of the hydrostatic tank's first PPE is rho0 g (H - y)

@@ -1,10 +1,10 @@
 //! The cell multigrid preconditioner (particle restriction, Galerkin
 //! coarsening, Jacobi smoothing, dense bottom solve, prolongation, both
-//! forms) against a plain-Rust V-cycle on the same level-0 stencils, and a
+//! forms, V- and W-cycles) against a plain-Rust cycle on the same level-0 stencils, and a
 //! singular system reported rather than looped on.
 #![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::linalg::multigrid::{level_layouts, FREE_ROW};
-use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Form, Jacobi, MgOptions, Operator};
+use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Cycle, Form, Jacobi, MgOptions, Operator};
 use wgsph::linalg::{Preconditioner, SolveOptions};
 use wgsph::Dim;
 
@@ -96,7 +96,7 @@ impl Levels {
         Self { layouts, stencils, s }
     }
 
-    fn v_cycle(&self, l: usize, b: &[f64], opts: &MgOptions) -> Vec<f64> {
+    fn cycle(&self, l: usize, b: &[f64], opts: &MgOptions) -> Vec<f64> {
         let lay = &self.layouts[l];
         let st = &self.stencils[l];
         let s = self.s;
@@ -115,15 +115,18 @@ impl Levels {
             }
         };
         smooth(&mut x);
-        let ax = apply(lay, st, s, &x);
         let next = &self.layouts[l + 1];
-        let mut bc = vec![0.0; next.cells() as usize];
-        for i in 0..n {
-            bc[parent(lay, next, i)] += b[i] - ax[i];
-        }
-        let xc = self.v_cycle(l + 1, &bc, opts);
-        for i in 0..n {
-            x[i] += opts.scale as f64 * xc[parent(lay, next, i)];
+        let visits = if l + 2 == self.layouts.len() { 1 } else { opts.cycle.visits() };
+        for _ in 0..visits {
+            let ax = apply(lay, st, s, &x);
+            let mut bc = vec![0.0; next.cells() as usize];
+            for i in 0..n {
+                bc[parent(lay, next, i)] += b[i] - ax[i];
+            }
+            let xc = self.cycle(l + 1, &bc, opts);
+            for i in 0..n {
+                x[i] += opts.scale as f64 * xc[parent(lay, next, i)];
+            }
         }
         smooth(&mut x);
         x
@@ -174,7 +177,7 @@ fn dense_solve(l: &CellLayout, st: &[f64], s: usize, b: &[f64]) -> Vec<f64> {
 }
 
 #[test]
-fn cell_multigrid_matches_a_plain_rust_v_cycle() {
+fn cell_multigrid_matches_a_plain_rust_cycle() {
     let gpu = gpu();
     let cfg =
         std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/hydrostatic_isph_2d.toml")).unwrap();
@@ -195,8 +198,10 @@ fn cell_multigrid_matches_a_plain_rust_v_cycle() {
         let rb = gpu.storage_init("r", &r).unwrap();
         let zb = gpu.storage("z", n as u64 * 4).unwrap();
         let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
-        for form in [Form::Additive, Form::Multiplicative] {
-            let opts = MgOptions { form, sweeps: 2, omega: 0.7, scale: 1.3 };
+        for (form, cycle) in
+            [(Form::Additive, Cycle::V), (Form::Multiplicative, Cycle::V), (Form::Multiplicative, Cycle::W)]
+        {
+            let opts = MgOptions { form, cycle, sweeps: 2, omega: 0.7, scale: 1.3 };
             let mg = CellMultigrid::new(gpu, n as u32, layout, opts).unwrap();
             assert!(mg.levels() >= 2, "{dim:?}: a single level tests no coarsening");
             mg.setup(gpu, &op).unwrap();
@@ -230,7 +235,7 @@ fn cell_multigrid_matches_a_plain_rust_v_cycle() {
                         }
                     }
                 }
-                let e = lv.v_cycle(0, &b, &opts);
+                let e = lv.cycle(0, &b, &opts);
                 for c in 0..cells {
                     for i in cell_start[c] as usize..cell_start[c + 1] as usize {
                         if class[i] >= FREE_ROW {
@@ -255,7 +260,11 @@ fn cell_multigrid_matches_a_plain_rust_v_cycle() {
             }
             let scale = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let err = z.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / scale;
-            assert!(err < 2e-3, "{dim:?} {form:?}: M^-1 r differs from the twin by {err:e} (levels {})", mg.levels());
+            assert!(
+                err < 2e-3,
+                "{dim:?} {form:?} {cycle:?}: M^-1 r differs from the twin by {err:e} (levels {})",
+                mg.levels()
+            );
         }
     }
 }

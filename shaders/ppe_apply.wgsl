@@ -3,7 +3,8 @@
 // summed over active neighbours in difference form (no cancellation of
 // large diagonal and off-diagonal products in f32); fixed rows y_i = x_i.
 // plus the vacuum coupling of surface-band rows (`vacuum`, from `ppe_rhs`).
-// K_ij is recomputed from the positions: no matrix is stored.
+// K_ij is recomputed from the positions: no matrix is stored. Rows that
+// `ppe_corrected` built use its c_ij in place of K_ij.
 
 #import dispatch
 #import particle
@@ -22,7 +23,8 @@
 @group(0) @binding(7) var<storage, read> row_class: array<u32>;
 @group(0) @binding(8) var<storage, read> x: array<f32>;
 @group(0) @binding(9) var<storage, read> vacuum: array<f32>;
-@group(0) @binding(10) var<storage, read_write> y: array<f32>;
+@group(0) @binding(10) var<storage, read> ls: array<f32>;
+@group(0) @binding(11) var<storage, read_write> y: array<f32>;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -41,6 +43,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let m_i = mass[i];
     let c = cell_of(hi + lo);
     var sum = vacuum[i] * x_i;
+    let corrected = prm.corrected != 0u && ls[i * LS_STRIDE + LS_FLAG] > 0.5;
+    var a: array<f32, 9>;
+    if corrected {
+        for (var k = 0u; k < LS_LEN; k++) {
+            a[k] = ls[i * LS_STRIDE + k];
+        }
+    }
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -49,7 +58,20 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 continue;
             }
             let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
-            let k = ppe_coupling(dot(d, d), m_i, mass[j]);
+            let r2 = dot(d, d);
+            var k = 0.0;
+            if corrected {
+                if r2 < prm.support2 {
+                    let q = ls_basis(-d);
+                    var aq = 0.0;
+                    for (var l = 0u; l < LS_LEN; l++) {
+                        aq += a[l] * q[l];
+                    }
+                    k = ls_weight(r2, mass[j]) * aq;
+                }
+            } else {
+                k = ppe_coupling(r2, m_i, mass[j]);
+            }
             let x_j = select(0.0, x[j], cls >= ROW_FLUID);
             sum += k * (x_i - x_j);
         }

@@ -103,11 +103,11 @@ enum Command {
         /// Timed repeats per bench (the median is reported).
         #[arg(long, default_value_t = 10)]
         repeats: usize,
-        /// Particle counts of the solver table's 2D dam breaks.
-        #[arg(long, value_delimiter = ',', default_values_t = vec![1_000usize, 4_000, 10_000, 24_000])]
+        /// Particle counts of the solver table's 2D dam breaks (the flag alone: none).
+        #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = vec![1_000usize, 4_000, 10_000, 24_000])]
         solver_sizes: Vec<usize>,
-        /// Particle counts of the solver table's 3D dam breaks.
-        #[arg(long, value_delimiter = ',', default_values_t = vec![20_000usize])]
+        /// Particle counts of the solver table's 3D dam breaks (the flag alone: none).
+        #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = vec![20_000usize])]
         solver_sizes_3d: Vec<usize>,
     },
 }

@@ -57,7 +57,7 @@ pub fn device_bytes_per_particle(case: &Case) -> u64 {
     let dim = case.dimension();
     let scheme = match case.scheme {
         SchemeKind::Wcsph(_) => Wcsph::bytes_per_particle(dim),
-        SchemeKind::Isph(ref i) => Isph::bytes_per_particle(dim, &i.solver.method),
+        SchemeKind::Isph(ref i) => Isph::bytes_per_particle(dim, i),
     };
     2 * bytes_per_particle(dim) + 16 + scheme
 }

@@ -333,10 +333,11 @@ fn case_too_large_for_the_device_is_refused_with_the_estimate() {
 /// rho0 g (H - y) for 0.5 s at dx = 0.02 (H = 0.5 m, 25 layers; it is
 /// within 0.5 % here, and 0.1 % at dx = 0.01), the level stays put, and
 /// summary.json reports the pressure solves, all converged.
-#[test]
-fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
-    let c = config("hydrostatic_isph_2d.toml", &["dx=0.02", "time.end=0.5", "output.probe_interval=0.02"]);
-    let out = out_dir("isph_hydrostatic");
+fn isph_hydrostatic(name: &str, extra: &[&str], preconditioner: &str) {
+    let mut sets = vec!["dx=0.02", "time.end=0.5", "output.probe_interval=0.02"];
+    sets.extend_from_slice(extra);
+    let c = config("hydrostatic_isph_2d.toml", &sets);
+    let out = out_dir(name);
     let s = wgsph::run::run(gpu(), &c, "isph tank", &out, false).unwrap();
     assert_eq!(s.scheme, "isph");
     let (header, rows) = read_csv(&out.join("probes.csv"));
@@ -351,7 +352,7 @@ fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let solver = &summary["solver"];
-    assert_eq!(solver["preconditioner"], "mg");
+    assert_eq!(solver["preconditioner"], preconditioner);
     assert_eq!(solver["solves"].as_u64(), Some(s.steps));
     assert_eq!(solver["unconverged"].as_u64(), Some(0), "{solver}");
     let (mean, max) = (solver["iterations"]["mean"].as_f64().unwrap(), solver["iterations"]["max"].as_u64().unwrap());
@@ -359,13 +360,27 @@ fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
     assert!(solver["residual"]["max"].as_f64().unwrap() < 1e-6, "{solver}");
 }
 
+#[test]
+fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
+    isph_hydrostatic("isph_hydrostatic", &[], "mg");
+}
+
+/// The same with the corrected Laplacian (BiCGStab, additive multigrid).
+#[test]
+fn corrected_isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
+    let corrected =
+        ["scheme.laplacian=corrected", "scheme.solver.method=bicgstab", "scheme.solver.preconditioner=mg-additive"];
+    isph_hydrostatic("isph_hydrostatic_corrected", &corrected, "mg-additive");
+}
+
 /// `--dump-ppe 3` writes that step's system; read back independently, the
 /// GPU's solution solves it to the solver's tolerance (in f64), and the
-/// matrix is symmetric (Shao-Lo with CG).
-#[test]
-fn dumped_ppe_is_the_system_the_gpu_solved() {
-    let c = config("hydrostatic_isph_2d.toml", &["dx=0.025", "time.end=0.05"]);
-    let out = out_dir("isph_dump");
+/// matrix is symmetric (Shao-Lo with CG) or not (corrected, BiCGStab).
+fn check_dump(name: &str, extra: &[&str], symmetric: bool) {
+    let mut sets = vec!["dx=0.025", "time.end=0.05"];
+    sets.extend_from_slice(extra);
+    let c = config("hydrostatic_isph_2d.toml", &sets);
+    let out = out_dir(name);
     let opts = wgsph::run::RunOptions { progress: false, dump_ppe: Some(3) };
     wgsph::run::run_with(gpu(), &c, "dump", &out, opts).unwrap();
     use wgsph::io::matrix_market::{read_matrix, read_vector};
@@ -382,10 +397,25 @@ fn dumped_ppe_is_the_system_the_gpu_solved() {
     let res = ax.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum::<f64>().sqrt()
         / b.iter().map(|v| v * v).sum::<f64>().sqrt();
     assert!(res < 1e-4, "|b - A x| / |b| = {res:e} with the dumped matrix");
-    for (&(i, j), &v) in &map {
-        let w = map.get(&(j, i)).copied().unwrap_or(0.0);
-        assert!((v - w).abs() <= 1e-9 * v.abs().max(1.0), "A[{i},{j}] = {v} but A[{j},{i}] = {w}");
+    let asymmetric = map
+        .iter()
+        .filter(|&(&(i, j), &v)| (v - map.get(&(j, i)).copied().unwrap_or(0.0)).abs() > 1e-9 * v.abs().max(1.0))
+        .count();
+    if symmetric {
+        assert_eq!(asymmetric, 0, "the Shao-Lo matrix is not symmetric");
+    } else {
+        assert!(asymmetric > entries.len() / 10, "only {asymmetric} entries are asymmetric");
     }
+}
+
+#[test]
+fn dumped_ppe_is_the_system_the_gpu_solved() {
+    check_dump("isph_dump", &[], true);
+}
+
+#[test]
+fn dumped_corrected_ppe_is_the_system_the_gpu_solved() {
+    check_dump("isph_dump_corrected", &["scheme.laplacian=corrected", "scheme.solver.method=bicgstab"], false);
 }
 
 /// A WCSPH run has no linear system to dump, and says so before running.

@@ -31,7 +31,9 @@ struct Isph {
     // surface: they place the surface (see `surface_distance`).
     c_top: f32,
     c_second: f32,
-    _pad0: f32,
+    // 1: fluid rows use the corrected Laplacian (`ls_basis`) where
+    // `ppe_corrected` could build it.
+    corrected: u32,
     _pad1: f32,
     _pad2: f32,
 }
@@ -70,4 +72,51 @@ fn ppe_coupling(r2: f32, m_i: f32, m_j: f32) -> f32 {
     }
     let f = wendland_grad(sqrt(r2), prm.inv_h, prm.norm);
     return -(m_i + m_j) / prm.rho0 * f * r2 / (r2 + prm.eta2);
+}
+
+// The corrected (second-order-consistent) Laplacian: per fluid row a
+// weighted least-squares fit of p_j - p_i ~= g . y + y^T H y / 2 over its
+// neighbours (y = x_j - x_i, weights V_j W_ij), whose trace tr H is exact
+// for every quadratic field. Its coefficients are linear in the p_j:
+//   -grad^2 p_i ~= sum_j c_ij (p_i - p_j),  c_ij = V_j W_ij a_i . q(y_j),
+// where a_i = M_i^-1 e / h^2 (M_i the weighted moment matrix of the basis
+// q, e picking the H_aa) is built once per system by `ppe_corrected`.
+// Layout of a_i in the per-row array: LS_LEN entries, then a flag (1: this
+// row uses them; 0: fall back to `ppe_coupling`).
+const LS_LEN: u32 = DIM + DIM * (DIM + 1u) / 2u;
+const LS_STRIDE: u32 = 10u;
+const LS_FLAG: u32 = 9u;
+
+// Basis q(y / h): the d linear terms, the d halves of squares, the crossed
+// terms (a < b).
+fn ls_basis(y: vecd) -> array<f32, 9> {
+    let s = y * prm.inv_h;
+    var q: array<f32, 9>;
+    for (var k = 0u; k < 9u; k++) {
+        q[k] = 0.0;
+    }
+    var k = 0u;
+    for (var a = 0u; a < DIM; a++) {
+        q[k] = s[a];
+        k++;
+    }
+    for (var a = 0u; a < DIM; a++) {
+        q[k] = 0.5 * s[a] * s[a];
+        k++;
+    }
+    for (var a = 0u; a < DIM; a++) {
+        for (var b = a + 1u; b < DIM; b++) {
+            q[k] = s[a] * s[b];
+            k++;
+        }
+    }
+    return q;
+}
+
+// Weight of neighbour j in the fit (its volume times the kernel).
+fn ls_weight(r2: f32, m_j: f32) -> f32 {
+    if r2 >= prm.support2 {
+        return 0.0;
+    }
+    return m_j / prm.rho0 * wendland(sqrt(r2), prm.inv_h, prm.norm);
 }

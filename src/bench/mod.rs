@@ -15,7 +15,7 @@ use serde::Serialize;
 
 pub use copy::CopyKernel;
 pub use lattice::block_lattice;
-pub use solver::{solver_table, SolverRow, COMBOS};
+pub use solver::{solver_table, Combo, SolverRow, COMBOS};
 pub use step::{dam_break_case, wcsph_kernels, wcsph_step};
 
 use crate::gpu::{DeviceReport, Gpu, Profiler};
@@ -343,16 +343,20 @@ pub fn table(report: &Report) -> String {
         }
     }
     if !report.solvers.is_empty() {
-        s.push_str("\n| dim | dx | particles | solver | preconditioner | check every | iterations | true residual | converged | ms |\n");
-        s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+        s.push_str(
+            "\n| dim | dx | particles | Laplacian | solver | preconditioner | cycle | check every | iterations | true residual | converged | ms |\n",
+        );
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         for r in &report.solvers {
             s.push_str(&format!(
-                "| {}D | {:.4} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
+                "| {}D | {:.4} | {} | {} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
                 r.dim,
                 r.dx,
                 r.particles,
+                r.laplacian,
                 r.solver,
                 r.preconditioner,
+                r.cycle,
                 r.check_every,
                 r.iterations,
                 r.true_residual,

@@ -1,8 +1,10 @@
 //! The solver table: the ISPH pressure Poisson equation of a dam break a
 //! few steps after release (a real PPE: free surface, wall rows, moving
 //! fluid), at growing resolutions, solved from zero to |r|/|b| < tol by
-//! CG and BiCGStab with Jacobi and with the cell multigrid (both forms).
-//! Jacobi-PCG's iterations grow like 1/dx; the multigrid's should not.
+//! CG and BiCGStab with Jacobi and with the cell multigrid (both forms, W-
+//! and V-cycles), and the same step's system with the corrected Laplacian
+//! (non-symmetric: BiCGStab). Jacobi's iterations grow like 1/dx; the
+//! multigrid's should not.
 use std::time::Instant;
 
 use anyhow::Result;
@@ -11,22 +13,46 @@ use serde::Serialize;
 use super::dam_break_case;
 use crate::case::build_particles;
 use crate::gpu::Gpu;
-use crate::linalg::{MgOptions, SolveOptions};
+use crate::linalg::{Cycle, MgOptions, SolveOptions};
 use crate::sph::isph::{preconditioner, Isph, Krylov};
 use crate::sph::{Scheme, SphState};
 use crate::Dim;
 
-/// (method, preconditioner, iterations between convergence checks) of the
-/// table: every pair checked each iteration (exact counts), and the two CG
-/// rows again with the default check every 5 (what the round trips cost).
-pub const COMBOS: [(&str, &str, u32); 7] = [
-    ("cg", "jacobi", 1),
-    ("cg", "mg", 1),
-    ("cg", "mg-additive", 1),
-    ("bicgstab", "jacobi", 1),
-    ("bicgstab", "mg", 1),
-    ("cg", "jacobi", 5),
-    ("cg", "mg", 5),
+/// One row of the table per size.
+#[derive(Debug, Clone, Copy)]
+pub struct Combo {
+    pub laplacian: &'static str,
+    pub method: &'static str,
+    pub preconditioner: &'static str,
+    pub cycle: Cycle,
+    /// Iterations between convergence checks (1: exact counts).
+    pub check_every: u32,
+}
+
+const fn combo(
+    laplacian: &'static str,
+    method: &'static str,
+    preconditioner: &'static str,
+    cycle: Cycle,
+    check_every: u32,
+) -> Combo {
+    Combo { laplacian, method, preconditioner, cycle, check_every }
+}
+
+/// Every pair with exact counts; the V-cycle beside the W-cycle; the two
+/// CG rows again with the default check every 5 (what the round trips
+/// cost); the corrected Laplacian with BiCGStab.
+pub const COMBOS: [Combo; 10] = [
+    combo("shao-lo", "cg", "jacobi", Cycle::W, 1),
+    combo("shao-lo", "cg", "mg", Cycle::W, 1),
+    combo("shao-lo", "cg", "mg", Cycle::V, 1),
+    combo("shao-lo", "cg", "mg-additive", Cycle::W, 1),
+    combo("shao-lo", "bicgstab", "jacobi", Cycle::W, 1),
+    combo("shao-lo", "bicgstab", "mg", Cycle::W, 1),
+    combo("shao-lo", "cg", "jacobi", Cycle::W, 5),
+    combo("shao-lo", "cg", "mg", Cycle::W, 5),
+    combo("corrected", "bicgstab", "jacobi", Cycle::W, 1),
+    combo("corrected", "bicgstab", "mg", Cycle::W, 1),
 ];
 
 #[derive(Debug, Clone, Serialize)]
@@ -34,8 +60,11 @@ pub struct SolverRow {
     pub dim: usize,
     pub dx: f64,
     pub particles: u32,
+    pub laplacian: String,
     pub solver: String,
     pub preconditioner: String,
+    /// "v" or "w" for the multigrid, "-" otherwise.
+    pub cycle: String,
     pub check_every: u32,
     pub iterations: u32,
     pub true_residual: f32,
@@ -56,42 +85,40 @@ pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) ->
         }
         let dt = isph.time_step(gpu, &mut state, 1.0)?;
         isph.predict_and_assemble(gpu, &mut state, dt);
-        let op = isph.ppe.operator(&state, &isph.uniform);
+        let corrected_case = dam_break_case(
+            dim,
+            n,
+            "type = \"isph\"\nlaplacian = \"corrected\"\n[scheme.solver]\nmethod = \"bicgstab\"",
+        )?;
+        let mut corrected = Isph::new(gpu, &corrected_case, &state)?;
+        corrected.assemble_as(gpu, &state, isph.params());
         let x = gpu.storage("solver bench x", state.set.n as u64 * 4)?;
-        for (method, pre_name, check_every) in COMBOS {
-            let krylov = Krylov::new(gpu, method, state.set.n)?;
-            let pre = preconditioner(gpu, pre_name, &state, MgOptions::default())?;
+        for c in COMBOS {
+            let system = if c.laplacian == "corrected" { &corrected } else { &isph };
+            let op = system.ppe.operator(&state, &system.uniform);
+            let krylov = Krylov::new(gpu, c.method, state.set.n)?;
+            let mg = MgOptions { cycle: c.cycle, ..MgOptions::default() };
+            let pre = preconditioner(gpu, c.preconditioner, &state, mg)?;
             let mut enc = gpu.encoder("x0");
             enc.clear_buffer(&x, 0, None);
             gpu.submit(enc);
             gpu.wait()?;
             let t0 = Instant::now();
-            let stats = krylov.solve(
-                gpu,
-                &op,
-                pre.as_ref(),
-                &isph.ppe.rhs,
-                &x,
-                SolveOptions { tol, max_iter: 5000, check_every },
-            )?;
+            let opts = SolveOptions { tol, max_iter: 5000, check_every: c.check_every };
+            let stats = krylov.solve(gpu, &op, pre.as_ref(), &system.ppe.rhs, &x, opts)?;
             gpu.wait()?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
-            tracing::info!(
-                dim = dim.n(),
-                n = state.set.n,
-                method,
-                pre_name,
-                iterations = stats.iterations,
-                ms,
-                "solve"
-            );
+            tracing::info!(dim = dim.n(), n = state.set.n, ?c, iterations = stats.iterations, ms, "solve");
+            let multigrid = c.preconditioner.starts_with("mg");
             rows.push(SolverRow {
                 dim: dim.n(),
                 dx: case.dx,
                 particles: state.set.n,
-                solver: method.into(),
-                preconditioner: pre_name.into(),
-                check_every,
+                laplacian: c.laplacian.into(),
+                solver: c.method.into(),
+                preconditioner: c.preconditioner.into(),
+                cycle: if multigrid { format!("{:?}", c.cycle).to_lowercase() } else { "-".into() },
+                check_every: c.check_every,
                 iterations: stats.iterations,
                 true_residual: stats.true_residual,
                 converged: stats.converged,

@@ -21,6 +21,7 @@ pub const WCSPH: &str = "type = \"wcsph\"\nalpha = 0.02";
 /// A dam-break case with about `n` particles in all and `scheme` as the
 /// body of its `[scheme]` table.
 pub fn dam_break_case(dim: Dim, n: usize, scheme: &str) -> Result<Case> {
+    anyhow::ensure!(n >= 100, "a bench dam break of {n} particles is too small: ask for at least 100");
     // Fluid 2 x 1 (x 1) of the spacing's units plus walls: solve for dx.
     let d = dim.n() as f64;
     let dx = (2.0 * 0.3f64.powf(d) / n as f64 * 1.6).powf(1.0 / d);

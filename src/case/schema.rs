@@ -148,6 +148,18 @@ pub struct Solver {
     /// Scale of the prolonged coarse corrections.
     #[serde(default = "default_mg_scale")]
     pub mg_scale: f64,
+    /// Coarse corrections per cell level: "w" (two, flat iteration counts)
+    /// or "v" (one).
+    #[serde(default)]
+    pub mg_cycle: MgCycle,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MgCycle {
+    V,
+    #[default]
+    W,
 }
 
 impl Default for Solver {

@@ -15,6 +15,6 @@ pub use bicgstab::BiCgStab;
 pub use cg::Cg;
 pub use csr::CsrMatrix;
 pub use krylov::{Operator, SolveOptions, SolveStats, FLOOR_FACTOR};
-pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Form, MgOptions};
+pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Cycle, Form, MgOptions};
 pub use precondition::{Identity, Jacobi, Preconditioner};
 pub use reduce::{Reducer, Reduction};

@@ -1,13 +1,13 @@
 //! The cell hierarchy: level 0 is the background grid, each further level
 //! halves every axis (Galerkin coarsening with piecewise-constant
 //! transfers) until at most `DENSE_MAX` cells are left, which are solved
-//! exactly. `v_cycle` approximates A_0^-1 b with damped Jacobi smoothing;
-//! with equal pre- and post-sweeps it is a symmetric operator, so CG may use
-//! it.
+//! exactly. `cycle` approximates A_0^-1 b with damped Jacobi smoothing and
+//! one (V) or two (W) coarse corrections per level; with equal pre- and
+//! post-sweeps it is a symmetric operator, so CG may use it.
 use anyhow::{ensure, Result};
 use bytemuck::{Pod, Zeroable};
 
-use super::CellLayout;
+use super::{CellLayout, MgOptions};
 use crate::gpu::{Gpu, Kernel};
 
 const WG: u32 = 64;
@@ -63,6 +63,7 @@ pub struct Hierarchy {
     pub levels: Vec<Level>,
     stencil_len: u32,
     sweeps: u32,
+    visits: u32,
     jacobi: Kernel,
     residual: Kernel,
     coarsen: Kernel,
@@ -74,7 +75,8 @@ pub struct Hierarchy {
 }
 
 impl Hierarchy {
-    pub fn new(gpu: &Gpu, base: CellLayout, sweeps: u32, omega: f32, scale: f32) -> Result<Self> {
+    pub fn new(gpu: &Gpu, base: CellLayout, opts: &MgOptions) -> Result<Self> {
+        let (omega, scale) = (opts.omega, opts.scale);
         let dim = base.dim;
         let stencil_len = 3u32.pow(dim.n() as u32);
         let mut levels = Vec::new();
@@ -104,7 +106,8 @@ impl Hierarchy {
         Ok(Self {
             levels,
             stencil_len,
-            sweeps,
+            sweeps: opts.sweeps,
+            visits: opts.cycle.visits(),
             jacobi: k("mg_smooth", "jacobi", WG)?,
             residual: k("mg_smooth", "residual", WG)?,
             coarsen: k("mg_coarsen", "main", WG)?,
@@ -132,7 +135,7 @@ impl Hierarchy {
 
     /// Records x_l ~= A_l^-1 b_l for level `l` (b in `levels[l].b`, result
     /// in `levels[l].x`).
-    pub fn v_cycle(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, l: usize) {
+    pub fn cycle(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, l: usize) {
         let lv = &self.levels[l];
         if l + 1 == self.levels.len() {
             self.solve.run(gpu, enc, &[&lv.uniform, &self.inverse, &lv.b, &lv.x], lv.n);
@@ -141,10 +144,14 @@ impl Hierarchy {
         enc.clear_buffer(&lv.x, 0, None);
         self.smooth(gpu, enc, lv);
         let next = &self.levels[l + 1];
-        self.residual.run(gpu, enc, &[&lv.uniform, &lv.stencil, &lv.b, &lv.x, &lv.tmp], lv.n);
-        self.restrict.run(gpu, enc, &[&lv.uniform, &next.uniform, &lv.tmp, &next.b], next.n);
-        self.v_cycle(gpu, enc, l + 1);
-        self.prolong.run(gpu, enc, &[&lv.uniform, &next.uniform, &next.x, &lv.x], lv.n);
+        // A second exact solve of the bottom would change nothing.
+        let visits = if l + 2 == self.levels.len() { 1 } else { self.visits };
+        for _ in 0..visits {
+            self.residual.run(gpu, enc, &[&lv.uniform, &lv.stencil, &lv.b, &lv.x, &lv.tmp], lv.n);
+            self.restrict.run(gpu, enc, &[&lv.uniform, &next.uniform, &lv.tmp, &next.b], next.n);
+            self.cycle(gpu, enc, l + 1);
+            self.prolong.run(gpu, enc, &[&lv.uniform, &next.uniform, &next.x, &lv.x], lv.n);
+        }
         self.smooth(gpu, enc, lv);
     }
 

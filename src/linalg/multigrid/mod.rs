@@ -1,8 +1,8 @@
 //! The cell multigrid preconditioner M^-1 = D^-1 + P L_1^-1 R: particle
 //! residuals restricted to the background cells (R), the Galerkin cell
 //! operator L_1 = R A P solved approximately by a V-cycle over the cell
-//! hierarchy, the correction prolonged back to the particles (P = R^T,
-//! piecewise constant). Offered additively (Jacobi plus coarse correction)
+//! hierarchy (or a W-cycle), the correction prolonged back to the particles
+//! (P = R^T, piecewise constant). Offered additively (Jacobi plus coarse correction)
 //! and multiplicatively (pre-smooth on the particles, restrict, coarse
 //! correction, prolong, post-smooth); both are symmetric, so CG may use them.
 //!
@@ -20,6 +20,7 @@ use super::vec_ops::VecOps;
 use super::{Operator, Preconditioner};
 use crate::gpu::{Gpu, Kernel};
 use crate::Dim;
+use hierarchy::Hierarchy;
 
 /// Rows whose class is at least this are unknowns the coarse correction may
 /// change; lower classes are fixed rows (identity, e.g. Dirichlet).
@@ -59,9 +60,32 @@ pub enum Form {
     Multiplicative,
 }
 
+/// How often each cell level corrects from the next coarser one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Cycle {
+    /// Once: the cheapest, but piecewise-constant aggregates lose a little
+    /// per level, so its iteration counts creep up as levels are added
+    /// (dam-break PPE, MG-PCG: 13 at 1 071 particles, 20 at 40 844).
+    V,
+    /// Twice: flat counts (14 to 16 over the same range) for about twice
+    /// the cell-level work, which is small beside the particle level.
+    W,
+}
+
+impl Cycle {
+    /// Coarse corrections per visit of a level.
+    pub fn visits(self) -> u32 {
+        match self {
+            Cycle::V => 1,
+            Cycle::W => 2,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MgOptions {
     pub form: Form,
+    pub cycle: Cycle,
     /// Jacobi sweeps before and after the coarse correction on each cell level.
     pub sweeps: u32,
     /// Jacobi damping on the cell levels and (multiplicative) the particles.
@@ -76,7 +100,7 @@ pub struct MgOptions {
 
 impl Default for MgOptions {
     fn default() -> Self {
-        Self { form: Form::Multiplicative, sweeps: 2, omega: 0.7, scale: 1.5 }
+        Self { form: Form::Multiplicative, cycle: Cycle::W, sweeps: 2, omega: 0.7, scale: 1.5 }
     }
 }
 
@@ -94,7 +118,7 @@ pub struct CellMultigrid {
     opts: MgOptions,
     layout: CellLayout,
     ops: VecOps,
-    cells: hierarchy::Hierarchy,
+    cells: Hierarchy,
     restrict: Kernel,
     prolong: Kernel,
     transfer: wgpu::Buffer,
@@ -114,8 +138,7 @@ impl CellMultigrid {
     pub fn new(gpu: &Gpu, n: u32, layout: CellLayout, opts: MgOptions) -> Result<Self> {
         ensure!(opts.sweeps >= 1, "the cell multigrid needs at least one smoothing sweep");
         let dim = layout.dim;
-        let cells = hierarchy::Hierarchy::new(gpu, layout, opts.sweeps, opts.omega, opts.scale)
-            .context("building the cell multigrid")?;
+        let cells = Hierarchy::new(gpu, layout, &opts).context("building the cell multigrid")?;
         let k = |entry: &str| Kernel::new(gpu, "mg_particles", entry, dim, 64, &[]);
         let ops = VecOps::new(gpu, n)?;
         let v = |label: &str| gpu.storage(label, n as u64 * 4);
@@ -168,7 +191,7 @@ impl CellMultigrid {
     ) {
         let top = &self.cells.levels[0];
         self.restrict.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), v, &top.b], top.n);
-        self.cells.v_cycle(gpu, enc, 0);
+        self.cells.cycle(gpu, enc, 0);
         self.prolong.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), &top.x, z], top.n);
     }
 

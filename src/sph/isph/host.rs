@@ -2,6 +2,7 @@
 //! plain-Rust twin the GPU assembly and operator are tested against, and
 //! the matrix `wgsph run --dump-ppe` writes (with the GPU's row classes, so
 //! the file is the system the GPU solved).
+#![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use std::collections::HashMap;
 
 use super::Params;
@@ -197,8 +198,16 @@ pub fn assemble(p: &HostParticles, dim: Dim, prm: &Params, density: &[f64], clas
             -rho0 / dt * div - prm.alpha as f64 * (prm.rho_ref as f64 - density[i]) / (dt * prm.dt_flow as f64)
         });
         let c = density[i] / prm.rho_ref as f64;
-        if class[i] == ROW_FLUID && c < 0.5 * (prm.c_second as f64 + 1.0) {
+        let band = class[i] == ROW_FLUID && c < 0.5 * (prm.c_second as f64 + 1.0);
+        if band {
             diag += m1.iter().map(|x| x * x).sum::<f64>().sqrt() / surface_distance(prm, c);
+        }
+        if class[i] == ROW_FLUID && prm.corrected != 0 {
+            let normal = if band { Some((m1, surface_distance(prm, c))) } else { None };
+            if let Some((cij, vac)) = corrected_row(p, dim, prm, &nb[i], class, normal, diag) {
+                diag = vac + cij.iter().map(|&(_, c)| c).sum::<f64>();
+                offdiag = cij.into_iter().filter(|&(j, _)| class[j] >= ROW_FLUID).map(|(j, c)| (j, -c)).collect();
+            }
         }
         offdiag.push((i, diag));
         offdiag.sort_by_key(|e| e.0);
@@ -209,6 +218,129 @@ pub fn assemble(p: &HostParticles, dim: Dim, prm: &Params, density: &[f64], clas
         m.row_start.push(m.col.len() as u32);
     }
     m
+}
+
+/// `ls_basis` of `shared/isph.wgsl`: q(y / h), `ls_len(dim)` entries.
+pub fn ls_basis(dim: Dim, y: [f64; 3], inv_h: f64) -> [f64; 9] {
+    let d = dim.n();
+    let s: Vec<f64> = (0..d).map(|a| y[a] * inv_h).collect();
+    let mut q = [0.0; 9];
+    let mut k = 0;
+    for a in 0..d {
+        q[k] = s[a];
+        k += 1;
+    }
+    for a in 0..d {
+        q[k] = 0.5 * s[a] * s[a];
+        k += 1;
+    }
+    for a in 0..d {
+        for b in a + 1..d {
+            q[k] = s[a] * s[b];
+            k += 1;
+        }
+    }
+    q
+}
+
+pub fn ls_len(dim: Dim) -> usize {
+    let d = dim.n();
+    d + d * (d + 1) / 2
+}
+
+/// `ppe_corrected` for one fluid row: its c_ij over the active neighbours
+/// and its surface term (`normal`: m1 and delta for rows in the surface
+/// band), or None where the GPU keeps the Shao-Lo row (`shao_lo`: that
+/// row's diagonal).
+fn corrected_row(
+    p: &HostParticles,
+    dim: Dim,
+    prm: &Params,
+    nb: &[(usize, [f64; 3], f64)],
+    class: &[u32],
+    normal: Option<([f64; 3], f64)>,
+    shao_lo: f64,
+) -> Option<(Vec<(usize, f64)>, f64)> {
+    const PIVOT_MIN: f64 = 1e-5;
+    const DIAG_MIN: f64 = 0.25;
+    let n = ls_len(dim);
+    let d = dim.n();
+    let h = prm.h as f64;
+    let inv_h = 1.0 / h;
+    let weight = |j: usize, r2: f64| p.mass[j] as f64 / prm.rho0 as f64 * wendland(dim, r2.sqrt(), h);
+    let pts: Vec<(usize, [f64; 9], f64)> = nb
+        .iter()
+        .filter(|&&(j, _, r2)| class[j] != ROW_INACTIVE && r2 > 0.0 && r2 < 4.0 * h * h)
+        .map(|&(j, dv, r2)| (j, ls_basis(dim, [-dv[0], -dv[1], -dv[2]], inv_h), weight(j, r2)))
+        .collect();
+    let w_sum: f64 = pts.iter().map(|e| e.2).sum();
+    let mut m = vec![vec![0.0; n]; n];
+    let mut add = |q: &[f64; 9], w: f64| {
+        for a in 0..n {
+            for b in 0..n {
+                m[a][b] += w * q[a] * q[b];
+            }
+        }
+    };
+    for (_, q, w) in &pts {
+        add(q, *w);
+    }
+    let virt = normal.and_then(|(m1, delta)| {
+        let len = m1.iter().map(|x| x * x).sum::<f64>().sqrt();
+        (len > 0.0).then(|| {
+            let mut y = [0.0; 3];
+            for a in 0..d {
+                y[a] = delta * m1[a] / len;
+            }
+            ls_basis(dim, y, inv_h)
+        })
+    });
+    if let Some(q) = &virt {
+        add(q, w_sum);
+    }
+    // Scaled Cholesky, as on the GPU.
+    let sc: Vec<f64> = (0..n).map(|a| if m[a][a] > 0.0 { 1.0 / m[a][a].sqrt() } else { f64::NAN }).collect();
+    if sc.iter().any(|s| s.is_nan()) {
+        return None;
+    }
+    let mut l = vec![vec![0.0; n]; n];
+    for a in 0..n {
+        for b in 0..=a {
+            let mut v = m[a][b] * sc[a] * sc[b];
+            for k in 0..b {
+                v -= l[a][k] * l[b][k];
+            }
+            if a == b {
+                if v <= PIVOT_MIN {
+                    return None;
+                }
+                l[a][a] = v.sqrt();
+            } else {
+                l[a][b] = v / l[b][b];
+            }
+        }
+    }
+    let mut u = vec![0.0; n];
+    for a in 0..n {
+        let mut v = if a >= d && a < 2 * d { sc[a] } else { 0.0 };
+        for k in 0..a {
+            v -= l[a][k] * u[k];
+        }
+        u[a] = v / l[a][a];
+    }
+    for r in (0..n).rev() {
+        let mut v = u[r];
+        for k in r + 1..n {
+            v -= l[k][r] * u[k];
+        }
+        u[r] = v / l[r][r];
+    }
+    let coef: Vec<f64> = (0..n).map(|a| sc[a] * u[a] * inv_h * inv_h).collect();
+    let dot = |q: &[f64; 9]| (0..n).map(|a| coef[a] * q[a]).sum::<f64>();
+    let vac = virt.map(|q| w_sum * dot(&q)).unwrap_or(0.0);
+    let cij: Vec<(usize, f64)> = pts.iter().map(|(j, q, w)| (*j, w * dot(q))).collect();
+    let diag = vac + cij.iter().map(|e| e.1).sum::<f64>();
+    (diag > DIAG_MIN * shao_lo).then_some((cij, vac))
 }
 
 /// Conjugate gradients in f64 on the host (the twin tests' reference

@@ -19,8 +19,8 @@ use super::{Diverged, Scheme, SphState};
 use crate::case::{self, Case};
 use crate::gpu::{Gpu, Kernel};
 use crate::linalg::{
-    BiCgStab, CellMultigrid, Cg, Form, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction, SolveOptions,
-    SolveStats,
+    BiCgStab, CellMultigrid, Cg, Cycle, Form, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction,
+    SolveOptions, SolveStats,
 };
 use crate::particles::Drift;
 use crate::Dim;
@@ -49,7 +49,9 @@ pub struct Params {
     pub dt_flow: f32,
     pub c_top: f32,
     pub c_second: f32,
-    pub _pad: [f32; 3],
+    /// 1 when fluid rows use the corrected Laplacian.
+    pub corrected: u32,
+    pub _pad: [f32; 2],
 }
 
 /// Summation density of a regular lattice of spacing dx at h = h_ratio dx,
@@ -220,17 +222,19 @@ impl Isph {
             dt_flow: 0.0,
             c_top: c_top as f32,
             c_second: c_second as f32,
-            _pad: [0.0; 3],
+            corrected: (cfg.laplacian == case::Laplacian::Corrected) as u32,
+            _pad: [0.0; 2],
         };
-        if cfg.laplacian == case::Laplacian::Corrected {
-            bail!("`scheme.laplacian = \"corrected\"` is not available yet: use \"shao-lo\"");
-        }
         let n = state.set.n as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         let s = &cfg.solver;
         let mg = MgOptions {
             form: Form::Multiplicative,
+            cycle: match s.mg_cycle {
+                case::MgCycle::V => Cycle::V,
+                case::MgCycle::W => Cycle::W,
+            },
             sweeps: s.mg_sweeps,
             omega: s.mg_omega as f32,
             scale: s.mg_scale as f32,
@@ -243,7 +247,7 @@ impl Isph {
             advance: k("isph_advance")?,
             correct: k("isph_correct")?,
             drift,
-            ppe: Ppe::new(gpu, state)?,
+            ppe: Ppe::new(gpu, state, params.corrected != 0)?,
             params,
             uniform: gpu.uniform("isph params", &params),
             acc: gpu.storage("isph acceleration / displacement", vec_bytes)?,
@@ -268,9 +272,10 @@ impl Isph {
 
     /// Transient bytes per particle this scheme adds on the device (the
     /// Krylov and multigrid vectors included).
-    pub fn bytes_per_particle(dim: Dim, method: &str) -> u64 {
-        let krylov = if method == "bicgstab" { 8 } else { 4 } + 2;
-        (dim.vec_words() as u64 + 4 + krylov + 4) * 4
+    pub fn bytes_per_particle(dim: Dim, cfg: &case::Isph) -> u64 {
+        let krylov = if cfg.solver.method == "bicgstab" { 8 } else { 4 } + 2;
+        let corrected = if cfg.laplacian == case::Laplacian::Corrected { ppe::LS_STRIDE } else { 0 };
+        (dim.vec_words() as u64 + 4 + krylov + 4 + corrected) * 4
     }
 
     /// The last pressure solve's statistics.
@@ -340,6 +345,17 @@ impl Isph {
             let b = &s.bufs;
             self.advance.run(gpu, &mut enc, &[&s.count, &self.uniform, &b.kind, &self.acc, &b.vel], s.n);
         }
+        self.ppe.assemble(gpu, &mut enc, state, &self.uniform);
+        gpu.submit(enc);
+    }
+
+    /// Assembles this scheme's PPE for the step `other` has predicted (its
+    /// dt and flow time scale, the state's v*): the solver bench poses one
+    /// system with both Laplacians.
+    pub fn assemble_as(&mut self, gpu: &Gpu, state: &SphState, other: &Params) {
+        self.params = Params { corrected: self.params.corrected, ..*other };
+        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+        let mut enc = gpu.encoder("isph: PPE");
         self.ppe.assemble(gpu, &mut enc, state, &self.uniform);
         gpu.submit(enc);
     }

@@ -14,6 +14,8 @@ const WG: u32 = 64;
 pub struct Ppe {
     surface: Kernel,
     rhs_kernel: Kernel,
+    /// The corrected Laplacian's coefficients (when the case asks for it).
+    corrected: Option<Kernel>,
     apply: Kernel,
     galerkin: Kernel,
     pub row_class: wgpu::Buffer,
@@ -21,22 +23,30 @@ pub struct Ppe {
     pub inv_diag: wgpu::Buffer,
     /// Diagonal coupling of surface-band rows to the vacuum.
     pub vacuum: wgpu::Buffer,
+    /// Per row a_i and its flag (`LS_STRIDE` words, see shared/isph.wgsl);
+    /// one unused word for the Shao-Lo Laplacian.
+    pub ls: wgpu::Buffer,
 }
 
+/// Words per row of `Ppe::ls`.
+pub const LS_STRIDE: u64 = 10;
+
 impl Ppe {
-    pub fn new(gpu: &Gpu, state: &SphState) -> Result<Self> {
+    pub fn new(gpu: &Gpu, state: &SphState, corrected: bool) -> Result<Self> {
         let dim = state.set.dim;
         let n = state.set.n as u64;
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         Ok(Self {
             surface: k("ppe_surface")?,
             rhs_kernel: k("ppe_rhs")?,
+            corrected: if corrected { Some(k("ppe_corrected")?) } else { None },
             apply: k("ppe_apply")?,
             galerkin: k("ppe_galerkin")?,
             row_class: gpu.storage("ppe row class", n * 4)?,
             rhs: gpu.storage("ppe rhs", n * 4)?,
             inv_diag: gpu.storage("ppe inverse diagonal", n * 4)?,
             vacuum: gpu.storage("ppe vacuum coupling", n * 4)?,
+            ls: gpu.storage("ppe corrected Laplacian", if corrected { n * LS_STRIDE * 4 } else { 4 })?,
         })
     }
 
@@ -74,6 +84,27 @@ impl Ppe {
             ],
             s.n,
         );
+        if let Some(k) = &self.corrected {
+            k.run(
+                gpu,
+                enc,
+                &[
+                    &g.uniform,
+                    &s.count,
+                    params,
+                    cs,
+                    &b.pos_hi,
+                    &b.pos_lo,
+                    &b.mass,
+                    &b.density,
+                    &self.row_class,
+                    &self.ls,
+                    &self.inv_diag,
+                    &self.vacuum,
+                ],
+                s.n,
+            );
+        }
     }
 
     /// The operator of the assembled system.
@@ -112,6 +143,7 @@ impl Operator for PpeOperator<'_> {
                 &self.ppe.row_class,
                 x,
                 &self.ppe.vacuum,
+                &self.ppe.ls,
                 y,
             ],
             s.n,
