@@ -6,6 +6,7 @@ pub mod bench;
 pub mod case;
 pub mod demo;
 mod dim;
+pub mod dist;
 pub mod gpu;
 pub mod grid;
 pub mod io;

@@ -21,6 +21,9 @@ struct Cli {
 enum Command {
     /// Print the GPU adapters, the one chosen, its features and limits.
     Info,
+    /// Check a multi-rank launch (`mpirun -n R wgsph ranks`): each rank
+    /// prints the GPU it took; the ranks test a reduction and neighbour swaps.
+    Ranks,
     /// Run a case: VTK snapshots, probes.csv and summary.json in --out.
     Run {
         /// Case file (configs/*.toml).
@@ -136,8 +139,24 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<()> {
     match command {
         Command::Info => info(),
+        Command::Ranks => wgsph::dist::on_world(|comm| {
+            let gpu = Gpu::new()?;
+            let (line, verdict) = wgsph::dist::check::check(comm, &gpu.info.name)?;
+            println!("{line}");
+            if let Some(v) = verdict {
+                println!("{v}");
+            }
+            Ok(())
+        }),
         Command::Run { case, out, sets, quiet, dump_ppe } => {
             let parsed = wgsph::case::load_case(&case, &sets)?;
+            let comm = wgsph::dist::world()?;
+            anyhow::ensure!(
+                comm.size() == 1,
+                "started as {} ranks, but `wgsph run` runs a case on one rank so far (the slice \
+                 decomposition is being built: `wgsph ranks` checks a launch); run it without mpirun",
+                comm.size()
+            );
             let gpu = Gpu::new()?;
             let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe };

@@ -454,3 +454,18 @@ fn isph_dam_break_front_and_impact() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["solver"]["unconverged"].as_u64(), Some(0), "{}", summary["solver"]);
 }
+
+/// A launcher's several ranks with a build that has no MPI: refused with
+/// the rebuild command, not run R times over the same outputs.
+#[cfg(not(feature = "mpi"))]
+#[test]
+fn ranks_without_mpi_support_are_refused_with_the_fix() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_wgsph"))
+        .args(["ranks"])
+        .env("OMPI_COMM_WORLD_SIZE", "2")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("built without MPI") && stderr.contains("--features mpi"), "{stderr}");
+}

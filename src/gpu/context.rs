@@ -24,6 +24,24 @@ pub struct DeviceReport {
     pub driver_info: String,
 }
 
+/// This process's rank within its node, as MPI launchers and Slurm set it.
+pub fn local_rank() -> Option<usize> {
+    ["OMPI_COMM_WORLD_LOCAL_RANK", "MPI_LOCALRANKID", "SLURM_LOCALID"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.parse().ok())
+}
+
+/// The adapter index (in preference order) local rank `local` takes: the
+/// adapters as good as the best one, round robin.
+pub fn rank_choice(infos: &[wgpu::AdapterInfo], local: usize) -> usize {
+    let Some(best) = infos.first() else {
+        return 0;
+    };
+    let key = |i: &wgpu::AdapterInfo| (type_rank(i.device_type), backend_rank(i.backend));
+    let peers = infos.iter().take_while(|i| key(i) == key(best)).count();
+    local % peers
+}
+
 /// Lower is preferred: discrete over integrated over virtual over CPU.
 fn type_rank(t: wgpu::DeviceType) -> u32 {
     match t {
@@ -46,13 +64,21 @@ fn backend_rank(b: wgpu::Backend) -> u32 {
 
 impl Gpu {
     /// Opens the preferred adapter. `WGSPH_ADAPTER=<index>` picks another from
-    /// `wgsph info`'s list (several GPUs in one node, or a debugging session).
+    /// `wgsph info`'s list (a debugging session). Under an MPI launcher each
+    /// rank of a node takes the next of the node's best adapters by its local
+    /// rank (ranks share one when there are fewer GPUs than ranks).
     pub fn new() -> Result<Self> {
         let choice = std::env::var("WGSPH_ADAPTER")
             .ok()
             .map(|s| s.parse::<usize>().context("WGSPH_ADAPTER must be an adapter index from `wgsph info`"))
             .transpose()?;
-        Self::open(choice)
+        match (choice, local_rank()) {
+            (None, Some(local)) => {
+                let infos: Vec<_> = Self::adapters().iter().map(|a| a.get_info()).collect();
+                Self::open(Some(rank_choice(&infos, local)))
+            }
+            _ => Self::open(choice),
+        }
     }
 
     /// Adapters in preference order, best first.
