@@ -217,8 +217,8 @@ at = [0.075, 0.075]
 }
 
 fn config(name: &str, sets: &[&str]) -> Case {
-    let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name)).unwrap();
-    case(&text, sets).unwrap()
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    wgsph::case::load_case(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs").join(name), &sets).unwrap()
 }
 
 #[test]
@@ -468,4 +468,127 @@ fn ranks_without_mpi_support_are_refused_with_the_fix() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(stderr.contains("built without MPI") && stderr.contains("--features mpi"), "{stderr}");
+}
+
+/// The last snapshot's fluid particles, each with the ground height under it.
+fn fluid_over_ground(out: &Path, ground: impl Fn(&[f64; 3]) -> f64) -> Vec<(f64, f64)> {
+    let series = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
+    let last = series.rsplit("file=\"").next().unwrap().split('"').next().unwrap().to_string();
+    let v = read_vtu(&out.join("vtk").join(last));
+    v.points.iter().zip(&v.kind).filter(|(_, &k)| k == 0).map(|(p, _)| (p[v_axis(p)], ground(p))).collect()
+}
+
+fn v_axis(p: &[f64; 3]) -> usize {
+    if p[2] == 0.0 {
+        1
+    } else {
+        2
+    }
+}
+
+/// Water at rest in a valley of terrain walls (a profile): after 0.5 s no
+/// particle has gone into the ground or left, the level has settled by
+/// less than 0.75 dx (measured 0.6 dx: the water fills the clearance left
+/// along the banks' staircase of wall particles) and the bed pressure
+/// holds the column: its mean over 0.35-0.5 s within 3 % of
+/// rho0 g (0.2 - 0.05) (measured -1.9 %), each sample within 12 % (the
+/// weakly compressible start rings with sound waves that take a few tenths
+/// of a second to die down).
+#[test]
+fn terrain_profile_holds_water_at_rest() {
+    let c = config("terrain_valley_2d.toml", &["output.probe_interval=0.02"]);
+    let out = out_dir("terrain_valley");
+    let s = wgsph::run::run(gpu(), &c, "valley", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    assert!(s.particles.fluid > 700, "{}", s.particles.fluid);
+    let profile = [[0.0, 0.3], [0.3, 0.0], [0.5, 0.0], [0.8, 0.3]];
+    let parts = fluid_over_ground(&out, |p| wgsph::case::terrain::profile_height(&profile, p[0]));
+    assert_eq!(parts.len(), s.particles.fluid);
+    // The wall particles step along a slope; a particle may sit in a notch
+    // of that staircase, but not deeper than half a spacing.
+    for (z, g) in parts {
+        assert!(z > g - 0.5 * c.dx, "a fluid particle at height {z} is in the ground at {g}");
+    }
+    let (header, rows) = read_csv(&out.join("probes.csv"));
+    let late: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= 0.35).collect();
+    let mean = |k: usize| late.iter().map(|r| r[k]).sum::<f64>() / late.len() as f64;
+    let (p, level) = (mean(1), mean(2));
+    assert!((level - 0.2).abs() < 0.75 * c.dx, "the level settled at {level} m, filled to 0.2 m");
+    let want = 1000.0 * 9.81 * (0.2 - 0.05);
+    assert!((p - want).abs() < 0.03 * want, "{}: mean {p:.0} Pa over 0.35-0.5 s, want {want:.0}", header[1]);
+    for r in late {
+        assert!(
+            (r[1] - want).abs() < 0.12 * want,
+            "{}: {:.0} Pa at {} s, want {want:.0} +- 12 %",
+            header[1],
+            r[1],
+            r[0]
+        );
+    }
+}
+
+/// The same in 3D with the ground from a GIS grid (configs/terrain/bowl.asc):
+/// nothing through the terrain in 0.1 s.
+#[test]
+fn terrain_grid_holds_water_in_3d() {
+    let c = config("terrain_bowl_3d.toml", &["time.end=0.1", "output.vtk_interval=0.1"]);
+    let out = out_dir("terrain_bowl");
+    let s = wgsph::run::run(gpu(), &c, "bowl", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let dem =
+        wgsph::case::terrain::Dem::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain/bowl.asc")))
+            .unwrap();
+    let parts = fluid_over_ground(&out, |p| dem.height(p[0], p[1]));
+    assert!(parts.len() > 1000 && parts.len() == s.particles.fluid, "{} fluid particles", parts.len());
+    // The wall particles step along a slope; a particle may sit in a notch
+    // of that staircase, but not deeper than half a spacing.
+    for (z, g) in parts {
+        assert!(z > g - 0.5 * c.dx, "a fluid particle at height {z} is in the ground at {g}");
+    }
+}
+
+/// Water over a NODATA cell of a terrain grid is refused, naming the fix.
+#[test]
+fn water_over_missing_terrain_is_refused() {
+    let dir = out_dir("terrain_nodata");
+    std::fs::create_dir_all(&dir).unwrap();
+    let grid = dir.join("hole.asc");
+    std::fs::write(&grid, "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\nNODATA_value -1\n0 0\n0 -1\n")
+        .unwrap();
+    let mut c = config("terrain_bowl_3d.toml", &[]);
+    c.wall = vec![wgsph::case::Wall::Terrain { profile: None, grid: Some(grid), layers: None }];
+    c.fluid[0].hi = vec![1.0, 1.0, 0.1];
+    c.domain.hi = vec![1.0, 1.0, 0.5];
+    let e = format!("{:#}", wgsph::run::run(gpu(), &c, "hole", &dir, false).unwrap_err());
+    assert!(e.contains("NODATA") && e.contains("fill the grid"), "{e}");
+}
+
+/// Terrain walls: a profile is 2D, a grid 3D, exactly one of them, x
+/// increasing along a profile, a grid's errors named with file and line.
+#[test]
+fn inconsistent_terrain_is_refused() {
+    let valley = |wall: &str| {
+        let text =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_valley_2d.toml")).unwrap();
+        let start = text.find("[[wall]]").unwrap();
+        let end = text.find("[output]").unwrap();
+        format!("{}[[wall]]\ntype = \"terrain\"\n{wall}\n{}", &text[..start], &text[end..])
+    };
+    for (wall, expect) in [
+        ("profile = [[0.0, 0.3], [0.3, 0.0], [0.2, 0.1]]", "x must increase"),
+        ("grid = \"bowl.asc\"", ".grid` is a 3D terrain"),
+        ("", "exactly one of `profile`"),
+        ("profile = [[0.0, 0.3]]", "at least 2 points"),
+    ] {
+        let e = format!("{:#}", case(&valley(wall), &[]).unwrap_err());
+        assert!(e.contains(expect), "{wall}: `{e}` lacks `{expect}`");
+    }
+    let dir = out_dir("terrain_bad_grid");
+    std::fs::create_dir_all(&dir).unwrap();
+    let grid = dir.join("bad.asc");
+    std::fs::write(&grid, "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\n0 0\n0\n").unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_bowl_3d.toml")).unwrap();
+    let text = text.replace("grid = \"terrain/bowl.asc\"", &format!("grid = {:?}", grid.display().to_string()));
+    let e = format!("{:#}", case(&text, &[]).unwrap_err());
+    assert!(e.contains("bad.asc:7") && e.contains("1 values in this row, ncols = 2"), "{e}");
 }

@@ -4,6 +4,7 @@
 //! big for the device is refused before anything is allocated.
 use anyhow::{bail, Result};
 
+use super::terrain::{profile_height, Dem};
 use super::{Case, Wall};
 use crate::particles::{HostParticles, Kind};
 
@@ -79,6 +80,15 @@ impl Case {
                     let (olo, ohi) = tank_outer(self, lo, hi, *layers, *open_top);
                     volume(n, &olo, &ohi) - volume(n, lo, hi)
                 }
+                Wall::Terrain { layers, .. } => {
+                    // Up to 3x deeper on steep slopes (see build_particles).
+                    let d = &self.domain;
+                    let mut v = 3.0 * self.tank_layers(*layers) as f64 * self.dx;
+                    for a in 0..n - 1 {
+                        v *= d.hi[a] - d.lo[a];
+                    }
+                    v
+                }
                 Wall::Polygon { points } => {
                     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
                     for p in points {
@@ -97,6 +107,9 @@ impl Case {
 
 /// Membership test of one wall's region.
 type Region<'a> = Box<dyn Fn(&[f64; 3]) -> bool + 'a>;
+
+/// Ground height under a point.
+type Height<'a> = Box<dyn Fn(&[f64; 3]) -> f64 + 'a>;
 
 /// Builds the case's particles, refusing more than `max_particles` with the
 /// estimate in bytes (`bytes_per_particle` on the device) and the fix.
@@ -123,7 +136,9 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
     let gv = -case.physics.gravity[v];
     let mut host = HostParticles::default();
     let mut inside_wall: Vec<Region> = Vec::new();
-    for w in &case.wall {
+    // Ground heights at a point's (x[, y]) (NaN: no data), one per terrain.
+    let mut ground: Vec<(usize, Height)> = Vec::new();
+    for (wi, w) in case.wall.iter().enumerate() {
         match w {
             Wall::Box { lo, hi } => {
                 lattice(n, lo, hi, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
@@ -147,11 +162,55 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
                 });
                 inside_wall.push(Box::new(move |p| in_polygon(p, points)));
             }
+            Wall::Terrain { profile, grid, layers } => {
+                let height: Height = match (profile, grid) {
+                    (Some(points), _) => Box::new(move |p| profile_height(points, p[0])),
+                    (_, Some(path)) => {
+                        let dem = Dem::load(path)?;
+                        Box::new(move |p| dem.height(p[0], p[1]))
+                    }
+                    _ => bail!("a terrain wall needs a `profile` or a `grid`"),
+                };
+                // The band is `layers` thick across the ground, not just
+                // downwards: on a slope s that is sqrt(1 + s^2) times deeper,
+                // or steep banks would be too thin for the kernel's support.
+                let depth = case.tank_layers(*layers) as f64 * dx;
+                lattice(n, &case.domain.lo, &case.domain.hi, dx, |p| {
+                    let z = height(&p);
+                    // The domain's lattice may end on its upper faces.
+                    if z.is_nan() || p[v] >= z || !in_box(n, &p, &case.domain.lo, &case.domain.hi) {
+                        return;
+                    }
+                    let mut slope2 = 0.0;
+                    for a in 0..v {
+                        let (mut lo, mut hi) = (p, p);
+                        lo[a] -= 0.5 * dx;
+                        hi[a] += 0.5 * dx;
+                        slope2 += ((height(&hi) - height(&lo)) / dx).powi(2);
+                    }
+                    if z - p[v] <= depth * (1.0 + slope2).sqrt() {
+                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                    }
+                });
+                ground.push((wi, height));
+            }
         }
     }
     for (k, block) in case.fluid.iter().enumerate() {
         let mut overlap = None;
+        let mut no_data = None;
         lattice(n, &block.lo, &block.hi, dx, |p| {
+            for (w, height) in &ground {
+                let z = height(&p);
+                if z.is_nan() {
+                    no_data.get_or_insert((*w, p));
+                    return;
+                }
+                // Half a spacing of clearance above the ground.
+                if p[v] < z + 0.5 * dx * (1.0 - 1e-9) {
+                    return;
+                }
+            }
             if let Some(w) = inside_wall.iter().position(|inside| inside(&p)) {
                 overlap.get_or_insert((w, p));
             }
@@ -161,6 +220,13 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
             host.push(p, [0.0; 3], rho as f32, mass, Kind::Fluid);
             *host.pressure.last_mut().unwrap() = pressure as f32;
         });
+        if let Some((w, p)) = no_data {
+            bail!(
+                "`fluid[{k}]` lies over NODATA cells of `wall[{w}]`'s terrain grid (at {:?}): \
+                 fill the grid there or keep the water off it",
+                &p[..n - 1]
+            );
+        }
         if let Some((w, p)) = overlap {
             bail!(
                 "`fluid[{k}]` overlaps `wall[{w}]` (fluid particle at {:?} lies inside the wall): \

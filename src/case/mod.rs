@@ -1,7 +1,9 @@
 //! Case files: the TOML schema (`schema`), validation with messages that
-//! name the field and the fix, and the particles a case builds (`geometry`).
+//! name the field and the fix, the particles a case builds (`geometry`), and
+//! terrain surfaces from profiles and GIS grids (`terrain`).
 mod geometry;
 mod schema;
+pub mod terrain;
 mod toml_file;
 
 pub use geometry::{build_particles, GAMMA};

@@ -248,6 +248,11 @@ pub enum Wall {
     },
     /// A filled polygon of wall particles (2D), vertices in order.
     Polygon { points: Vec<[f64; 2]> },
+    /// Ground: wall particles `layers` thick (default as for tanks) below a
+    /// surface, a 2D `profile` of [x, z] points (x increasing) or a 3D ESRI
+    /// ASCII `grid` (`.asc`, relative to the case file). Fluid blocks fill
+    /// down to it: their particles below the ground are left out.
+    Terrain { profile: Option<Vec<[f64; 2]>>, grid: Option<std::path::PathBuf>, layers: Option<u32> },
 }
 
 fn yes() -> bool {
@@ -520,6 +525,26 @@ impl Case {
                         vec![xs.iter().copied().fold(f64::MIN, f64::max), ys.iter().copied().fold(f64::MIN, f64::max)];
                     self.inside_domain(&field, &lo, &hi)?;
                 }
+                Wall::Terrain { profile, grid, layers } => {
+                    ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+                    match (profile, grid) {
+                        (Some(points), None) => {
+                            ensure!(n == 2, "`{field}.profile` is a 2D ground line; in 3D give a `grid` (.asc)");
+                            ensure!(points.len() >= 2, "`{field}.profile` needs at least 2 points");
+                            if let Some(k) = points.windows(2).position(|w| w[1][0] <= w[0][0] || w[1][0].is_nan()) {
+                                bail!(
+                                    "`{field}.profile`: x must increase from point to point (points {k} and {})",
+                                    k + 1
+                                );
+                            }
+                        }
+                        (None, Some(path)) => {
+                            ensure!(n == 3, "`{field}.grid` is a 3D terrain; in 2D give a `profile`");
+                            super::terrain::Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
+                        }
+                        _ => bail!("`{field}` needs exactly one of `profile` (2D) or `grid` (3D, an .asc file)"),
+                    }
+                }
             }
         }
         if let Some(v) = self.output.vtk_interval {
@@ -586,7 +611,16 @@ impl Case {
 
 /// Reads, overrides and validates a case file.
 pub fn load_case(path: &std::path::Path, sets: &[String]) -> Result<Case> {
-    let case: Case = super::load(path, sets)?;
+    let mut case: Case = super::load(path, sets)?;
+    // Terrain grids are named relative to the case file.
+    let dir = path.parent().unwrap_or(std::path::Path::new("."));
+    for w in &mut case.wall {
+        if let Wall::Terrain { grid: Some(g), .. } = w {
+            if g.is_relative() {
+                *g = dir.join(&*g);
+            }
+        }
+    }
     case.validate().with_context(|| format!("case file {}", path.display()))?;
     Ok(case)
 }
