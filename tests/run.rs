@@ -592,3 +592,21 @@ fn inconsistent_terrain_is_refused() {
     let e = format!("{:#}", case(&text, &[]).unwrap_err());
     assert!(e.contains("bad.asc:7") && e.contains("1 values in this row, ncols = 2"), "{e}");
 }
+
+/// The BP4 case is laid out as the benchmark says: the shoreline at x = 0
+/// (no water on the dry beach), the crest H = 0.3 d above the still water
+/// at X1 = X0 + L/2 = 6.644 m, the non-breaking wave selectable by its
+/// height alone (the crest moves with it: 8.729 m).
+#[test]
+fn bp4_case_is_laid_out_as_the_benchmark() {
+    for (height, crest) in [(0.09, 6.644), (0.00555, 8.729)] {
+        let c = config("nthmp_bp4_runup_2d.toml", &[&format!("fluid.0.solitary.height={height}")]);
+        let s = c.fluid[0].solitary.clone().unwrap();
+        assert!((s.crest(0.3) - crest).abs() < 1e-3, "crest at {}", s.crest(0.3));
+        let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
+        let fluid: Vec<[f64; 3]> = (0..host.len()).filter(|&i| host.kind[i] == 0).map(|i| host.pos[i]).collect();
+        assert!(fluid.iter().all(|p| p[0] > 0.0), "water on the dry beach");
+        let top = fluid.iter().filter(|p| (p[0] - crest).abs() < 0.02).map(|p| p[1]).fold(f64::MIN, f64::max);
+        assert!((0.3 + height - top).abs() <= c.dx + 1e-9, "crest column tops at {top}");
+    }
+}

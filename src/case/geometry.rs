@@ -72,7 +72,15 @@ impl Case {
     pub fn estimate_particles(&self) -> f64 {
         let n = self.dim;
         let cell = self.dx.powi(n as i32);
-        let mut v: f64 = self.fluid.iter().map(|b| volume(n, &b.lo, &b.hi)).sum();
+        let mut v: f64 = self
+            .fluid
+            .iter()
+            .map(|b| {
+                let mut hi = b.hi.clone();
+                hi[n - 1] += b.solitary.as_ref().map_or(0.0, |s| s.height);
+                volume(n, &b.lo, &hi)
+            })
+            .sum();
         for w in &self.wall {
             v += match w {
                 Wall::Box { lo, hi } => volume(n, lo, hi),
@@ -196,10 +204,22 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
             }
         }
     }
+    let g = case.g();
     for (k, block) in case.fluid.iter().enumerate() {
         let mut overlap = None;
         let mut no_data = None;
-        lattice(n, &block.lo, &block.hi, dx, |p| {
+        let depth = block.hi[v] - block.lo[v];
+        // The lattice reaches the crest; points above the wave's surface
+        // are left out.
+        let mut top = block.hi.clone();
+        if let Some(s) = &block.solitary {
+            top[v] += s.height;
+        }
+        let surface = |p: &[f64; 3]| block.hi[v] + block.solitary.as_ref().map_or(0.0, |s| s.eta(p[0], depth));
+        lattice(n, &block.lo, &top, dx, |p| {
+            if p[v] >= surface(&p) {
+                return;
+            }
             for (w, height) in &ground {
                 let z = height(&p);
                 if z.is_nan() {
@@ -214,10 +234,15 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
             if let Some(w) = inside_wall.iter().position(|inside| inside(&p)) {
                 overlap.get_or_insert((w, p));
             }
-            // Hydrostatic start: p = rho0 g (top - z), rho from the Tait EOS.
-            let pressure = (rho0 * gv * (block.hi[v] - p[v])).max(0.0);
+            // Hydrostatic start under the surface: p = rho0 g (surface - z),
+            // rho from the Tait EOS.
+            let pressure = (rho0 * gv * (surface(&p) - p[v])).max(0.0);
             let rho = tait.map_or(rho0, |b| rho0 * (pressure / b + 1.0).powf(1.0 / GAMMA));
-            host.push(p, [0.0; 3], rho as f32, mass, Kind::Fluid);
+            let mut vel = [0.0f32; 3];
+            if let Some(s) = &block.solitary {
+                vel[0] = s.velocity(p[0], depth, g) as f32;
+            }
+            host.push(p, vel, rho as f32, mass, Kind::Fluid);
             *host.pressure.last_mut().unwrap() = pressure as f32;
         });
         if let Some((w, p)) = no_data {
@@ -241,6 +266,46 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A solitary wave's particles sit under eta(x) with the long-wave
+    /// velocity and the hydrostatic pressure of the displaced surface
+    /// (analytic reference: the formulas of the NTHMP BP4 set-up).
+    #[test]
+    fn solitary_wave_block_follows_the_analytic_wave() {
+        let text = "dim = 2\ndx = 0.01\n[domain]\nlo = [0.0, -0.1]\nhi = [4.0, 0.5]\n\
+                    [physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = [0.0, -9.81]\n\
+                    [scheme]\ntype = \"isph\"\n[time]\nend = 1.0\n\
+                    [[fluid]]\nlo = [0.0, 0.0]\nhi = [4.0, 0.3]\nsolitary = { height = 0.06, toe = 1.15636 }\n";
+        let case: Case = crate::case::parse(text, &[]).unwrap();
+        case.validate().unwrap();
+        let s = case.fluid[0].solitary.clone().unwrap();
+        let host = build_particles(&case, u64::MAX, 0).unwrap();
+        let d = 0.3;
+        let mut top: std::collections::BTreeMap<i64, f64> = Default::default();
+        for i in 0..host.len() {
+            let [x, z, _] = host.pos[i];
+            let surface = d + s.eta(x, d);
+            assert!(z < surface, "a particle at ({x}, {z}) above the wave's surface {surface}");
+            let u = host.vel[i][0] as f64;
+            assert!((u - s.velocity(x, d, 9.81)).abs() < 1e-6, "u = {u} at x = {x}");
+            assert!(u <= 0.0, "the wave runs towards -x");
+            let p = 1000.0 * 9.81 * (surface - z);
+            assert!((host.pressure[i] as f64 - p).abs() < 1e-3 * p.max(1.0), "p at ({x}, {z})");
+            let e = top.entry((x / 0.01) as i64).or_insert(f64::MIN);
+            *e = e.max(z);
+        }
+        // Each column reaches its surface to within one spacing.
+        for (k, z) in top {
+            let x = (k as f64 + 0.5) * 0.01;
+            let surface = d + s.eta(x, d);
+            assert!(surface - z <= 0.01 + 1e-12, "column at x = {x}: top {z}, surface {surface}");
+        }
+        // The crest half a wavelength off the toe: L/2 = (d / gamma)
+        // arccosh(sqrt 20) / 2 = 0.8436 m for H/d = 0.2; it carries H above
+        // the still water, 2 m off about 2 % of it.
+        assert!((s.crest(d) - 2.0).abs() < 1e-3, "crest at {}", s.crest(d));
+        assert!((s.eta(s.crest(d), d) - 0.06).abs() < 1e-12 && s.eta(0.0, d) < 0.03 * 0.06);
+    }
 
     #[test]
     fn polygon_even_odd() {

@@ -24,7 +24,7 @@ pub struct Case {
     pub physics: Physics,
     pub scheme: Scheme,
     pub time: Time,
-    pub fluid: Vec<Aabb>,
+    pub fluid: Vec<Fluid>,
     #[serde(default)]
     pub wall: Vec<Wall>,
     #[serde(default)]
@@ -49,6 +49,81 @@ fn default_h_ratio() -> f64 {
 pub struct Aabb {
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
+}
+
+/// A block of fluid on the lattice filling lo..hi (down to any terrain;
+/// the top is the still-water level), at rest with hydrostatic pressure, or
+/// carrying a solitary wave.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Fluid {
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    pub solitary: Option<Solitary>,
+}
+
+impl Fluid {
+    pub fn aabb(&self) -> Aabb {
+        Aabb { lo: self.lo.clone(), hi: self.hi.clone() }
+    }
+}
+
+/// A solitary wave on the block (first axis): surface
+/// eta = H sech^2(gamma (x - crest) / d), gamma = sqrt(3 H / (4 d)), d the
+/// block's height (the still-water depth over a flat bed), with the
+/// long-wave velocity u = eta sqrt(g / d) towards `toward` and hydrostatic
+/// pressure under the displaced surface.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Solitary {
+    /// Wave height H [m].
+    pub height: f64,
+    /// Crest position X1 [m] along the first axis; or give `toe`.
+    pub crest: Option<f64>,
+    /// Beach toe X0 [m]: the crest then sits half a wavelength off it,
+    /// X1 = X0 + L/2 with L = (d / gamma) arccosh(sqrt(20)) (NTHMP BP4), on
+    /// the offshore side (`toward` says which).
+    pub toe: Option<f64>,
+    /// "-x" (the default: towards a beach at smaller x) or "+x".
+    #[serde(default = "default_toward")]
+    pub toward: String,
+}
+
+fn default_toward() -> String {
+    "-x".into()
+}
+
+impl Solitary {
+    fn gamma(&self, d: f64) -> f64 {
+        (0.75 * self.height / d).sqrt()
+    }
+
+    /// The crest position X1 for depth d.
+    pub fn crest(&self, d: f64) -> f64 {
+        match (self.crest, self.toe) {
+            (Some(c), _) => c,
+            (None, Some(x0)) => {
+                let half = 0.5 * d / self.gamma(d) * 20f64.sqrt().acosh();
+                if self.toward == "+x" {
+                    x0 - half
+                } else {
+                    x0 + half
+                }
+            }
+            (None, None) => f64::NAN,
+        }
+    }
+
+    /// Surface elevation above the still-water level at x, for depth d.
+    pub fn eta(&self, x: f64, d: f64) -> f64 {
+        self.height / (self.gamma(d) * (x - self.crest(d)) / d).cosh().powi(2)
+    }
+
+    /// Horizontal velocity at x (signed by `toward`), for depth d and gravity g.
+    pub fn velocity(&self, x: f64, d: f64, g: f64) -> f64 {
+        let sign = if self.toward == "+x" { 1.0 } else { -1.0 };
+        sign * self.eta(x, d) * (g / d).sqrt()
+    }
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -490,8 +565,33 @@ impl Case {
         ensure!(!self.fluid.is_empty(), "no `[[fluid]]` block: add at least one box of fluid");
         for (k, b) in self.fluid.iter().enumerate() {
             let field = format!("fluid[{k}]");
-            check_box(&field, b, n)?;
+            check_box(&field, &b.aabb(), n)?;
             self.inside_domain(&field, &b.lo, &b.hi)?;
+            if let Some(s) = &b.solitary {
+                let d = b.hi[n - 1] - b.lo[n - 1];
+                positive(&format!("{field}.solitary.height"), s.height)?;
+                ensure!(
+                    s.height / d <= 0.78,
+                    "`{field}.solitary`: H/d = {:.3} is past the highest solitary wave (0.78): \
+                     lower the height or deepen the block",
+                    s.height / d
+                );
+                ensure!(
+                    s.crest.is_some() != s.toe.is_some(),
+                    "`{field}.solitary` needs exactly one of `crest` (X1) or `toe` (X0, the crest then at X0 + L/2)"
+                );
+                ensure!(
+                    s.toward == "-x" || s.toward == "+x",
+                    "`{field}.solitary.toward` must be \"-x\" or \"+x\", got {:?}",
+                    s.toward
+                );
+                let crest_top = b.hi[n - 1] + s.height;
+                ensure!(
+                    crest_top <= self.domain.hi[n - 1],
+                    "`{field}.solitary`: the crest reaches {crest_top} m, above the domain's top {}: raise domain.hi",
+                    self.domain.hi[n - 1]
+                );
+            }
         }
         for (k, wall) in self.wall.iter().enumerate() {
             let field = format!("wall[{k}]");
