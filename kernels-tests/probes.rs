@@ -1,5 +1,6 @@
-//! Pressure points and water-level gauges against an f64 twin (brute-force
-//! neighbours), on a water layer with a wavy surface over a wall.
+//! Pressure points, water-level gauges and runup against an f64 twin
+//! (brute-force neighbours), on a water layer with a wavy surface over a
+//! wall.
 use wgsph::case::{parse, Case};
 use wgsph::particles::{HostParticles, Kind};
 use wgsph::sph::{wendland, Probes, SphState};
@@ -36,6 +37,14 @@ fn probes_match_the_twin() {
             probes.push_str(&format!("[[probe]]\ntype = \"level\"\nname = \"h{k}\"\nat = {la}\n"));
             at.push((x, y, z));
         }
+        // Runup over a strip of the surface, and over a region with no water.
+        let (rlo, rhi, dry_lo, dry_hi) = if d == 2 {
+            ("[0.1]", "[0.17]", "[0.7]", "[0.8]")
+        } else {
+            ("[0.1, 0.05]", "[0.17, 0.2]", "[0.7, 0.0]", "[0.8, 0.1]")
+        };
+        probes.push_str(&format!("[[probe]]\ntype = \"runup\"\nname = \"r\"\nlo = {rlo}\nhi = {rhi}\n"));
+        probes.push_str(&format!("[[probe]]\ntype = \"runup\"\nname = \"dry\"\nlo = {dry_lo}\nhi = {dry_hi}\n"));
         let text = format!(
             "dim = {d}\ndx = {dx}\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
              gravity = {}\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n[[fluid]]\nlo = {lo}\nhi = {hi}\n{probes}",
@@ -111,5 +120,14 @@ fn probes_match_the_twin() {
                 got[2 * k + 1]
             );
         }
+        let (lo, hi) = if d == 2 { ([0.1, 0.0], [0.17, 0.0]) } else { ([0.1, 0.05], [0.17, 0.2]) };
+        let want = (0..host.len())
+            .filter(|&j| host.kind[j] == Kind::Fluid as u32)
+            .filter(|&j| (0..v).all(|a| host.pos[j][a] >= lo[a] && host.pos[j][a] <= hi[a]))
+            .map(|j| host.pos[j][v])
+            .fold(f64::MIN, f64::max);
+        let r = got[2 * at.len()] as f64;
+        assert!((r - want).abs() < 1e-5, "{dim:?} runup: {r} vs {want}");
+        assert!(got[2 * at.len() + 1].is_nan(), "{dim:?}: a dry region reads {}", got[2 * at.len() + 1]);
     }
 }

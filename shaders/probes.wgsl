@@ -6,9 +6,13 @@
 //    of dx/4, the first height where the kernel-summed volume fraction of
 //    fluid and wall particles, sum V_j W, drops below 1/2. Spray and
 //    overhangs above the water column do not count; a dry bed reads 0, a
-//    single layer of particles about dx.
+//    single layer of particles about dx;
+//  - runup over a horizontal region: the largest vertical coordinate of a
+//    fluid particle inside it (every particle visited: probes run at
+//    output intervals only), NaN when none is.
 // Probe positions are relative to the domain origin; `pos.w` holds the
-// level probe's bottom.
+// level probe's bottom; a runup region is lo = pos.xy, hi = pos.zw (x only
+// in 2D).
 
 #import dispatch
 #import particle
@@ -32,6 +36,8 @@ struct Params {
 }
 
 const PROBE_PRESSURE: u32 = 0u;
+const PROBE_RUNUP: u32 = 2u;
+const NONE: f32 = -3.0e38;
 
 @group(0) @binding(0) var<uniform> grid: Grid;
 @group(0) @binding(1) var<uniform> prm: Params;
@@ -44,6 +50,7 @@ const PROBE_PRESSURE: u32 = 0u;
 @group(0) @binding(8) var<storage, read> mass: array<f32>;
 @group(0) @binding(9) var<storage, read> kind: array<u32>;
 @group(0) @binding(10) var<storage, read_write> values: array<f32>;
+@group(0) @binding(11) var<uniform> count: Count;
 
 var<workgroup> red_a: array<f32, WG>;
 var<workgroup> red_b: array<f32, WG>;
@@ -88,6 +95,24 @@ fn fraction(p: vecd) -> f32 {
     return f;
 }
 
+fn runup_max(lo: vec2<f32>, hi: vec2<f32>, t: u32) -> f32 {
+    var m = NONE;
+    for (var j = t; j < count.n; j += WG) {
+        if kind[j] != KIND_FLUID {
+            continue;
+        }
+        let p = pos_hi[j] + pos_lo[j];
+        var inside = true;
+        for (var a = 0u; a + 1u < DIM; a++) {
+            inside = inside && p[a] >= lo[a] && p[a] <= hi[a];
+        }
+        if inside {
+            m = max(m, p[DIM - 1u]);
+        }
+    }
+    return m;
+}
+
 // The lowest sample index above the bottom where the fraction is below 1/2.
 fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
     let v = DIM - 1u;
@@ -111,10 +136,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let probe = probes[flat_group(wid, nwg)];
     let p = vecd_of(probe.pos);
     let is_pressure = probe.kind == PROBE_PRESSURE;
+    let is_runup = probe.kind == PROBE_RUNUP;
     if is_pressure {
         let s = pressure_sums(p, lid);
         red_a[lid] = s.x;
         red_b[lid] = s.y;
+    } else if is_runup {
+        red_a[lid] = runup_max(probe.pos.xy, probe.pos.zw, lid);
     } else {
         red_a[lid] = level_crossing(p, probe.pos.w, lid);
     }
@@ -124,6 +152,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if is_pressure {
                 red_a[lid] += red_a[lid + s];
                 red_b[lid] += red_b[lid + s];
+            } else if is_runup {
+                red_a[lid] = max(red_a[lid], red_a[lid + s]);
             } else {
                 red_a[lid] = min(red_a[lid], red_a[lid + s]);
             }
@@ -136,6 +166,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if red_b[0] > 0.0 {
                 value = red_a[0] / red_b[0];
             }
+        } else if is_runup {
+            value = select(bitcast<f32>(0x7fc00000u), red_a[0], red_a[0] > NONE);
         } else {
             // Midway between the last sample inside and the first outside.
             value = max((red_a[0] - 0.5) * 0.25 * prm.dx, 0.0);

@@ -427,12 +427,16 @@ pub enum Probe {
         #[serde(default)]
         bottom: f64,
     },
+    /// Runup: the highest elevation any fluid particle reaches over the
+    /// horizontal region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach
+    /// landward of the initial shoreline; NaN while the region is dry.
+    Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
 }
 
 impl Probe {
     pub fn name(&self) -> &str {
         match self {
-            Probe::Pressure { name, .. } | Probe::Level { name, .. } => name,
+            Probe::Pressure { name, .. } | Probe::Level { name, .. } | Probe::Runup { name, .. } => name,
         }
     }
 }
@@ -682,6 +686,13 @@ impl Case {
             match p {
                 Probe::Pressure { at, .. } => check_vec(&format!("{field}.at"), at, n)?,
                 Probe::Level { at, .. } => check_vec(&format!("{field}.at"), at, n - 1)?,
+                Probe::Runup { lo, hi, .. } => {
+                    check_vec(&format!("{field}.lo"), lo, n - 1)?;
+                    check_vec(&format!("{field}.hi"), hi, n - 1)?;
+                    for a in 0..n - 1 {
+                        ensure!(hi[a] > lo[a], "`{field}`: hi[{a}] = {} must exceed lo[{a}] = {}", hi[a], lo[a]);
+                    }
+                }
             }
         }
         Ok(())

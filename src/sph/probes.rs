@@ -1,4 +1,4 @@
-//! Pressure points and water-level gauges sampled on the GPU
+//! Pressure points, water-level gauges and runup sampled on the GPU
 //! (`shaders/probes.wgsl`); only the probe values come back to the host.
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
@@ -30,6 +30,9 @@ pub struct Probes {
     defs: wgpu::Buffer,
     params: wgpu::Buffer,
     values: wgpu::Buffer,
+    /// Added to each value on the host: the origin's height for runup
+    /// (the kernel works relative to the domain origin), else 0.
+    offsets: Vec<f32>,
 }
 
 impl Probes {
@@ -56,6 +59,13 @@ impl Probes {
                         pos[3] = (bottom - origin[v]) as f32;
                         1
                     }
+                    Probe::Runup { lo, hi, .. } => {
+                        for a in 0..v {
+                            pos[a] = (lo[a] - origin[a]) as f32;
+                            pos[2 + a] = (hi[a] - origin[a]) as f32;
+                        }
+                        2
+                    }
                 };
                 ProbeDef { pos, kind, _pad: [0; 3] }
             })
@@ -67,7 +77,10 @@ impl Probes {
             support2: (4.0 * h * h) as f32,
             dx: case.dx as f32,
         };
+        let offsets =
+            case.probe.iter().map(|p| if let Probe::Runup { .. } = p { origin[v] as f32 } else { 0.0 }).collect();
         Ok(Self {
+            offsets,
             names: case.probe.iter().map(|p| p.name().to_string()).collect(),
             kernel: Kernel::new(gpu, "probes", "main", dim, 64, &[])?,
             defs: gpu.storage_init("probe definitions", &defs)?,
@@ -97,6 +110,7 @@ impl Probes {
                 &b.mass,
                 &b.kind,
                 &self.values,
+                &state.set.count,
             ],
             self.names.len() as u32,
         );
@@ -110,6 +124,7 @@ impl Probes {
         let mut enc = gpu.encoder("probes");
         self.record(gpu, &mut enc, state);
         gpu.submit(enc);
-        gpu.read(&self.values, self.names.len())
+        let values: Vec<f32> = gpu.read(&self.values, self.names.len())?;
+        Ok(values.iter().zip(&self.offsets).map(|(v, o)| v + o).collect())
     }
 }
