@@ -1,4 +1,4 @@
-//! Pressure points, water-level gauges and runup against an f64 twin
+//! Pressure points, water-level gauges, runup and fronts against an f64 twin
 //! (brute-force neighbours), on a water layer with a wavy surface over a
 //! wall.
 use wgsph::case::{parse, Case};
@@ -45,6 +45,11 @@ fn probes_match_the_twin() {
         };
         probes.push_str(&format!("[[probe]]\ntype = \"runup\"\nname = \"r\"\nlo = {rlo}\nhi = {rhi}\n"));
         probes.push_str(&format!("[[probe]]\ntype = \"runup\"\nname = \"dry\"\nlo = {dry_lo}\nhi = {dry_hi}\n"));
+        for toward in ["-x", "+x"] {
+            probes.push_str(&format!(
+                "[[probe]]\ntype = \"front\"\nname = \"f{toward}\"\nlo = {rlo}\nhi = {rhi}\ntoward = \"{toward}\"\n"
+            ));
+        }
         let text = format!(
             "dim = {d}\ndx = {dx}\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
              gravity = {}\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n[[fluid]]\nlo = {lo}\nhi = {hi}\n{probes}",
@@ -121,13 +126,17 @@ fn probes_match_the_twin() {
             );
         }
         let (lo, hi) = if d == 2 { ([0.1, 0.0], [0.17, 0.0]) } else { ([0.1, 0.05], [0.17, 0.2]) };
-        let want = (0..host.len())
+        let inside: Vec<usize> = (0..host.len())
             .filter(|&j| host.kind[j] == Kind::Fluid as u32)
             .filter(|&j| (0..v).all(|a| host.pos[j][a] >= lo[a] && host.pos[j][a] <= hi[a]))
-            .map(|j| host.pos[j][v])
-            .fold(f64::MIN, f64::max);
+            .collect();
+        let want = inside.iter().map(|&j| host.pos[j][v]).fold(f64::MIN, f64::max);
         let r = got[2 * at.len()] as f64;
         assert!((r - want).abs() < 1e-5, "{dim:?} runup: {r} vs {want}");
         assert!(got[2 * at.len() + 1].is_nan(), "{dim:?}: a dry region reads {}", got[2 * at.len() + 1]);
+        let xs = inside.iter().map(|&j| host.pos[j][0]);
+        let (west, east) = (xs.clone().fold(f64::MAX, f64::min), xs.fold(f64::MIN, f64::max));
+        let (fw, fe) = (got[2 * at.len() + 2] as f64, got[2 * at.len() + 3] as f64);
+        assert!((fw - west).abs() < 1e-5 && (fe - east).abs() < 1e-5, "{dim:?} fronts {fw}, {fe} vs {west}, {east}");
     }
 }

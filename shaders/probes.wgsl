@@ -7,9 +7,11 @@
 //    fluid and wall particles, sum V_j W, drops below 1/2. Spray and
 //    overhangs above the water column do not count; a dry bed reads 0, a
 //    single layer of particles about dx;
-//  - runup over a horizontal region: the largest vertical coordinate of a
-//    fluid particle inside it (every particle visited: probes run at
-//    output intervals only), NaN when none is.
+//  - extremes over a horizontal region: the largest or smallest value of
+//    one coordinate over the fluid particles inside it (every particle
+//    visited: probes run at output intervals only), NaN when none is —
+//    runup (largest vertical coordinate) and the wet/dry front (the
+//    farthest first-axis coordinate in the wave's direction).
 // Probe positions are relative to the domain origin; `pos.w` holds the
 // level probe's bottom; a runup region is lo = pos.xy, hi = pos.zw (x only
 // in 2D).
@@ -23,9 +25,11 @@
 struct ProbeDef {
     pos: vec4<f32>,
     kind: u32,
-    _pad0: u32,
-    _pad1: u32,
-    _pad2: u32,
+    // Extremes (runup, front): the coordinate and whether its largest (1)
+    // or smallest (0) value is wanted.
+    axis: u32,
+    largest: u32,
+    _pad: u32,
 }
 
 struct Params {
@@ -36,7 +40,7 @@ struct Params {
 }
 
 const PROBE_PRESSURE: u32 = 0u;
-const PROBE_RUNUP: u32 = 2u;
+const PROBE_EXTREME: u32 = 2u;
 const NONE: f32 = -3.0e38;
 
 @group(0) @binding(0) var<uniform> grid: Grid;
@@ -95,7 +99,8 @@ fn fraction(p: vecd) -> f32 {
     return f;
 }
 
-fn runup_max(lo: vec2<f32>, hi: vec2<f32>, t: u32) -> f32 {
+// The largest of s * x[axis] (s = +-1) over the region's fluid particles.
+fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, t: u32) -> f32 {
     var m = NONE;
     for (var j = t; j < count.n; j += WG) {
         if kind[j] != KIND_FLUID {
@@ -107,7 +112,7 @@ fn runup_max(lo: vec2<f32>, hi: vec2<f32>, t: u32) -> f32 {
             inside = inside && p[a] >= lo[a] && p[a] <= hi[a];
         }
         if inside {
-            m = max(m, p[DIM - 1u]);
+            m = max(m, s * p[axis]);
         }
     }
     return m;
@@ -136,13 +141,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let probe = probes[flat_group(wid, nwg)];
     let p = vecd_of(probe.pos);
     let is_pressure = probe.kind == PROBE_PRESSURE;
-    let is_runup = probe.kind == PROBE_RUNUP;
+    let is_extreme = probe.kind == PROBE_EXTREME;
+    let sign = select(-1.0, 1.0, probe.largest == 1u);
     if is_pressure {
         let s = pressure_sums(p, lid);
         red_a[lid] = s.x;
         red_b[lid] = s.y;
-    } else if is_runup {
-        red_a[lid] = runup_max(probe.pos.xy, probe.pos.zw, lid);
+    } else if is_extreme {
+        red_a[lid] = extreme(probe.pos.xy, probe.pos.zw, probe.axis, sign, lid);
     } else {
         red_a[lid] = level_crossing(p, probe.pos.w, lid);
     }
@@ -152,7 +158,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if is_pressure {
                 red_a[lid] += red_a[lid + s];
                 red_b[lid] += red_b[lid + s];
-            } else if is_runup {
+            } else if is_extreme {
                 red_a[lid] = max(red_a[lid], red_a[lid + s]);
             } else {
                 red_a[lid] = min(red_a[lid], red_a[lid + s]);
@@ -166,8 +172,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if red_b[0] > 0.0 {
                 value = red_a[0] / red_b[0];
             }
-        } else if is_runup {
-            value = select(bitcast<f32>(0x7fc00000u), red_a[0], red_a[0] > NONE);
+        } else if is_extreme {
+            value = select(bitcast<f32>(0x7fc00000u), sign * red_a[0], red_a[0] > NONE);
         } else {
             // Midway between the last sample inside and the first outside.
             value = max((red_a[0] - 0.5) * 0.25 * prm.dx, 0.0);

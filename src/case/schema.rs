@@ -431,12 +431,25 @@ pub enum Probe {
     /// horizontal region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach
     /// landward of the initial shoreline; NaN while the region is dry.
     Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
+    /// Wet/dry front: the farthest first-axis coordinate a fluid particle
+    /// reaches over the region, towards `toward` ("-x", the default, or
+    /// "+x"); NaN while the region is dry.
+    Front {
+        name: String,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        #[serde(default = "default_toward")]
+        toward: String,
+    },
 }
 
 impl Probe {
     pub fn name(&self) -> &str {
         match self {
-            Probe::Pressure { name, .. } | Probe::Level { name, .. } | Probe::Runup { name, .. } => name,
+            Probe::Pressure { name, .. }
+            | Probe::Level { name, .. }
+            | Probe::Runup { name, .. }
+            | Probe::Front { name, .. } => name,
         }
     }
 }
@@ -686,7 +699,13 @@ impl Case {
             match p {
                 Probe::Pressure { at, .. } => check_vec(&format!("{field}.at"), at, n)?,
                 Probe::Level { at, .. } => check_vec(&format!("{field}.at"), at, n - 1)?,
-                Probe::Runup { lo, hi, .. } => {
+                Probe::Runup { lo, hi, .. } | Probe::Front { lo, hi, .. } => {
+                    if let Probe::Front { toward, .. } = p {
+                        ensure!(
+                            toward == "-x" || toward == "+x",
+                            "`{field}.toward` must be \"-x\" or \"+x\", got {toward:?}"
+                        );
+                    }
                     check_vec(&format!("{field}.lo"), lo, n - 1)?;
                     check_vec(&format!("{field}.hi"), hi, n - 1)?;
                     for a in 0..n - 1 {

@@ -12,7 +12,9 @@ use crate::gpu::{Gpu, Kernel};
 struct ProbeDef {
     pos: [f32; 4],
     kind: u32,
-    _pad: [u32; 3],
+    axis: u32,
+    largest: u32,
+    _pad: u32,
 }
 
 #[repr(C)]
@@ -30,8 +32,8 @@ pub struct Probes {
     defs: wgpu::Buffer,
     params: wgpu::Buffer,
     values: wgpu::Buffer,
-    /// Added to each value on the host: the origin's height for runup
-    /// (the kernel works relative to the domain origin), else 0.
+    /// Added to each value on the host: the origin's coordinate for runup
+    /// and front (the kernel works relative to the domain origin), else 0.
     offsets: Vec<f32>,
 }
 
@@ -45,6 +47,13 @@ impl Probes {
             .iter()
             .map(|p| {
                 let mut pos = [0f32; 4];
+                let (mut axis, mut largest) = (0, 0);
+                let region = |lo: &[f64], hi: &[f64], pos: &mut [f32; 4]| {
+                    for a in 0..v {
+                        pos[a] = (lo[a] - origin[a]) as f32;
+                        pos[2 + a] = (hi[a] - origin[a]) as f32;
+                    }
+                };
                 let kind = match p {
                     Probe::Pressure { at, .. } => {
                         for a in 0..case.dim {
@@ -60,14 +69,17 @@ impl Probes {
                         1
                     }
                     Probe::Runup { lo, hi, .. } => {
-                        for a in 0..v {
-                            pos[a] = (lo[a] - origin[a]) as f32;
-                            pos[2 + a] = (hi[a] - origin[a]) as f32;
-                        }
+                        region(lo, hi, &mut pos);
+                        (axis, largest) = (v as u32, 1);
+                        2
+                    }
+                    Probe::Front { lo, hi, toward, .. } => {
+                        region(lo, hi, &mut pos);
+                        largest = (toward == "+x") as u32;
                         2
                     }
                 };
-                ProbeDef { pos, kind, _pad: [0; 3] }
+                ProbeDef { pos, kind, axis, largest, _pad: 0 }
             })
             .collect();
         let h = case.h();
@@ -77,8 +89,15 @@ impl Probes {
             support2: (4.0 * h * h) as f32,
             dx: case.dx as f32,
         };
-        let offsets =
-            case.probe.iter().map(|p| if let Probe::Runup { .. } = p { origin[v] as f32 } else { 0.0 }).collect();
+        let offsets = case
+            .probe
+            .iter()
+            .map(|p| match p {
+                Probe::Runup { .. } => origin[v] as f32,
+                Probe::Front { .. } => origin[0] as f32,
+                _ => 0.0,
+            })
+            .collect();
         Ok(Self {
             offsets,
             names: case.probe.iter().map(|p| p.name().to_string()).collect(),
