@@ -2,7 +2,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context as _, Result};
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
 use wgsph::gpu::Gpu;
@@ -86,10 +86,16 @@ enum Command {
         experiment: Experiment,
         /// The run's output folder (holding probes.csv).
         run: PathBuf,
-        /// The experiment's data folder (default ../shared/validation/lobovsky2014,
-        /// or $WGSPH_VALIDATION_DATA/lobovsky2014).
+        /// The experiment's data folder (default ../shared/validation/<experiment>,
+        /// or under $WGSPH_VALIDATION_DATA).
         #[arg(long)]
         data: Option<PathBuf>,
+        /// The case the run was made from (bp4: the wave's H/d and depth).
+        #[arg(long)]
+        case: Option<PathBuf>,
+        /// Overrides the run was made with, as for `wgsph run`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
     },
     /// Kernel throughput table (copy bandwidth, sort, density, steps, render)
     /// and the pressure-solver table.
@@ -119,6 +125,8 @@ enum Command {
 enum Experiment {
     /// The Lobovský et al. (2014) dam break, H = 300 mm.
     Lobovsky,
+    /// NTHMP BP4: solitary-wave runup on a 1:19.85 beach (needs --case).
+    Bp4,
 }
 
 fn main() -> ExitCode {
@@ -172,30 +180,45 @@ fn run(command: Command) -> Result<()> {
                 s.snapshots,
                 out.display()
             );
-            if parsed.validation.as_deref() == Some("lobovsky2014") {
-                let data = wgsph::validate::data_root().join("lobovsky2014");
-                match wgsph::validate::validate_lobovsky(&out, &data) {
-                    Ok(f) => {
-                        print!("{}", f.report());
-                        println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
-                    }
-                    Err(e) => tracing::warn!("validation skipped: {e:#}"),
+            let root = wgsph::validate::data_root();
+            let report = match (parsed.validation.as_deref(), parsed.solitary_wave()) {
+                (Some("lobovsky2014"), _) => {
+                    Some(wgsph::validate::validate_lobovsky(&out, &root.join("lobovsky2014")).map(|f| f.report()))
                 }
+                (Some("nthmp_bp4"), Some((h, d))) => {
+                    Some(wgsph::validate::validate_bp4(&out, &root.join("nthmp_bp4"), h, d).map(|f| f.report()))
+                }
+                _ => None,
+            };
+            match report {
+                Some(Ok(r)) => {
+                    print!("{r}");
+                    println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
+                }
+                Some(Err(e)) => tracing::warn!("validation skipped: {e:#}"),
+                None => {}
             }
             Ok(())
         }
         Command::Render { snapshot, out, field, colormap, range, size, radius, camera } => {
             render(&snapshot, &out, field, colormap, range, &size, radius, camera)
         }
-        Command::Validate { experiment, run, data } => {
-            let data = data.unwrap_or_else(|| wgsph::validate::data_root().join("lobovsky2014"));
+        Command::Validate { experiment, run, data, case, sets } => {
+            let root = wgsph::validate::data_root();
             match experiment {
                 Experiment::Lobovsky => {
-                    let f = wgsph::validate::validate_lobovsky(&run, &data)?;
-                    print!("{}", f.report());
-                    println!("wrote {}/validation.json and plots in {}/plots/", run.display(), run.display());
+                    let data = data.unwrap_or_else(|| root.join("lobovsky2014"));
+                    print!("{}", wgsph::validate::validate_lobovsky(&run, &data)?.report());
+                }
+                Experiment::Bp4 => {
+                    let case = case.context("bp4 needs the run's case: --case CASE.toml [--set …]")?;
+                    let parsed = wgsph::case::load_case(&case, &sets)?;
+                    let (h, d) = parsed.solitary_wave().context("the case has no solitary wave")?;
+                    let data = data.unwrap_or_else(|| root.join("nthmp_bp4"));
+                    print!("{}", wgsph::validate::validate_bp4(&run, &data, h, d)?.report());
                 }
             }
+            println!("wrote {}/validation.json and plots in {}/plots/", run.display(), run.display());
             Ok(())
         }
         Command::Demo { case, out, sets } => {

@@ -35,7 +35,7 @@ pub struct Case {
     pub validation: Option<String>,
 }
 
-pub const VALIDATIONS: [&str; 1] = ["lobovsky2014"];
+pub const VALIDATIONS: [&str; 2] = ["lobovsky2014", "nthmp_bp4"];
 
 /// At h/dx = 1.5 the lattice moment of the Wendland C2 gradient,
 /// -sum V_j (x_j - x_i) dW/dx, is 0.997 (2D) and 1.001 (3D); at 1.3 it is
@@ -531,6 +531,15 @@ impl Case {
         }
     }
 
+    /// (H/d, d) of the first fluid block carrying a solitary wave.
+    pub fn solitary_wave(&self) -> Option<(f64, f64)> {
+        let v = self.dim - 1;
+        self.fluid.iter().find_map(|b| {
+            let d = b.hi[v] - b.lo[v];
+            b.solitary.as_ref().map(|s| (s.height / d, d))
+        })
+    }
+
     /// The height of the tallest fluid block.
     pub fn fluid_height(&self) -> f64 {
         let v = self.dim - 1;
@@ -690,6 +699,12 @@ impl Case {
                 "`validation`: unknown `{v}`; known: {}",
                 VALIDATIONS.join(", ")
             );
+            if v == "nthmp_bp4" {
+                ensure!(
+                    self.solitary_wave().is_some(),
+                    "`validation = \"nthmp_bp4\"` needs a fluid block with a `solitary` wave"
+                );
+            }
         }
         let mut names = std::collections::HashSet::new();
         for (k, p) in self.probe.iter().enumerate() {

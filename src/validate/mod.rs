@@ -1,6 +1,8 @@
 //! Comparisons of a run's probes with experiments (`../shared/validation/`).
+mod bp4;
 mod lobovsky;
 
+pub use bp4::{runup_law, validate_bp4, Bp4Figures};
 pub use lobovsky::{validate_lobovsky, LobovskyFigures};
 
 use std::path::{Path, PathBuf};
