@@ -209,15 +209,15 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
         let mut overlap = None;
         let mut no_data = None;
         let depth = block.hi[v] - block.lo[v];
-        // The lattice reaches the crest; points above the wave's surface
-        // are left out.
+        // A wave's lattice reaches the crest, and points above its surface
+        // are left out (a plain block keeps the lattice's rounding).
         let mut top = block.hi.clone();
         if let Some(s) = &block.solitary {
             top[v] += s.height;
         }
         let surface = |p: &[f64; 3]| block.hi[v] + block.solitary.as_ref().map_or(0.0, |s| s.eta(p[0], depth));
         lattice(n, &block.lo, &top, dx, |p| {
-            if p[v] >= surface(&p) {
+            if block.solitary.is_some() && p[v] >= surface(&p) {
                 return;
             }
             for (w, height) in &ground {
