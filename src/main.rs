@@ -23,7 +23,18 @@ enum Command {
     Info,
     /// Check a multi-rank launch (`mpirun -n R wgsph ranks`): each rank
     /// prints the GPU it took; the ranks test a reduction and neighbour swaps.
-    Ranks,
+    /// With --case, also how that case splits over the ranks.
+    Ranks {
+        /// A case file to decompose.
+        #[arg(long)]
+        case: Option<PathBuf>,
+        /// Override a case field (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Plan for this many ranks instead of the launch's.
+        #[arg(long)]
+        ranks: Option<usize>,
+    },
     /// Run a case: VTK snapshots, probes.csv and summary.json in --out.
     Run {
         /// Case file (configs/*.toml).
@@ -147,12 +158,16 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<()> {
     match command {
         Command::Info => info(),
-        Command::Ranks => wgsph::dist::on_world(|comm| {
+        Command::Ranks { case, sets, ranks } => wgsph::dist::on_world(|comm| {
             let gpu = Gpu::new()?;
             let (line, verdict) = wgsph::dist::check::check(comm, &gpu.info.name)?;
             println!("{line}");
             if let Some(v) = verdict {
                 println!("{v}");
+                if let Some(case) = &case {
+                    let parsed = wgsph::case::load_case(case, &sets)?;
+                    print!("{}", wgsph::dist::plan::plan(&parsed, ranks.unwrap_or(comm.size()))?.report());
+                }
             }
             Ok(())
         }),

@@ -29,3 +29,14 @@ fn two_ranks_see_each_other_and_a_gpu_each() {
     assert_eq!(stdout.matches("2 rank(s) ok").count(), 1, "{stdout}");
     assert!(stdout.contains("Open MPI") || stdout.contains("MPICH"), "{stdout}");
 }
+
+/// With a case, rank 0 prints how it splits over the launch's ranks.
+#[test]
+fn two_ranks_plan_a_case() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
+    let out = mpirun(2, &["ranks", "--case", case, "--set", "dx=0.02"]);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("over 2 rank(s): slices of cell layers along axis x"), "{stdout}");
+    assert!(stdout.contains("rank 0: layers 0..") && stdout.contains("rank 1: layers "), "{stdout}");
+}

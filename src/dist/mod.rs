@@ -1,10 +1,11 @@
 //! Distribution over ranks (one GPU each): the communicator (`comm`: one
 //! rank, or MPI with the `mpi` feature) and the slice decomposition of the
-//! background cells (`slices`), and the launch check `wgsph ranks` runs
-//! (`check`). A single rank runs the same code with the
+//! background cells (`slices`), a case's decomposition before it runs
+//! (`plan`), and the launch check `wgsph ranks` runs (`check`). A single rank runs the same code with the
 //! one-rank communicator.
 pub mod check;
 pub mod comm;
+pub mod plan;
 pub mod slices;
 
 pub use comm::{launched_with_ranks, on_world, world, Comm, Solo};

@@ -90,12 +90,20 @@ pub fn balanced(per_layer: &[u64], ranks: usize, align: u32) -> Result<Slices> {
     Ok(Slices { bounds })
 }
 
+/// No aligned block may hold more than 1/(this × ranks) of the particles,
+/// so a slice can land within about 1/8 of its share.
+const BLOCKS_PER_RANK: u64 = 8;
+
 /// The alignment that keeps `levels` multigrid levels (the finest cell
 /// level included) split along slice boundaries: 2^(levels - 1) layers,
-/// reduced while it would leave fewer aligned blocks than ranks.
-pub fn alignment(layers: u32, ranks: usize, levels: usize) -> u32 {
+/// halved while a block of that many layers would hold more than
+/// 1/(`BLOCKS_PER_RANK` ranks) of the particles (the levels it no longer
+/// aligns are the coarse ones, small enough to gather).
+pub fn alignment(per_layer: &[u64], ranks: usize, levels: usize) -> u32 {
+    let total: u64 = per_layer.iter().sum();
+    let limit = total.div_ceil(BLOCKS_PER_RANK * ranks as u64);
     let mut align = 1u32 << levels.saturating_sub(1).min(16);
-    while align > 1 && (layers.div_ceil(align) as usize) < ranks {
+    while align > 1 && per_layer.chunks(align as usize).any(|c| c.iter().sum::<u64>() > limit) {
         align /= 2;
     }
     align
@@ -156,10 +164,15 @@ mod tests {
     }
 
     #[test]
-    fn alignment_follows_levels_and_ranks() {
-        assert_eq!(alignment(64, 2, 4), 8);
-        assert_eq!(alignment(64, 16, 4), 4);
-        assert_eq!(alignment(5, 4, 3), 1);
-        assert_eq!(alignment(100, 1, 1), 1);
+    fn alignment_follows_levels_ranks_and_loads() {
+        // 1024 even layers: 8 levels want 128; 2 ranks allow blocks of 1/16.
+        assert_eq!(alignment(&[1; 1024], 2, 8), 64);
+        assert_eq!(alignment(&[1; 1024], 2, 4), 8);
+        assert_eq!(alignment(&[1; 64], 16, 4), 1);
+        assert_eq!(alignment(&[1; 100], 1, 1), 1);
+        // Load in a few layers: the blocks must split it.
+        let mut per = vec![0u64; 256];
+        per[..16].fill(100);
+        assert_eq!(alignment(&per, 2, 8), 1);
     }
 }
