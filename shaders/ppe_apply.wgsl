@@ -58,19 +58,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 continue;
             }
             let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
-            let r2 = dot(d, d);
             var k = 0.0;
             if corrected {
-                if r2 < prm.support2 {
-                    let q = ls_basis(-d);
-                    var aq = 0.0;
-                    for (var l = 0u; l < LS_LEN; l++) {
-                        aq += a[l] * q[l];
-                    }
-                    k = ls_weight(r2, mass[j]) * aq;
-                }
+                k = ls_coupling(a, d, mass[j]);
             } else {
-                k = ppe_coupling(r2, m_i, mass[j]);
+                k = ppe_coupling(dot(d, d), m_i, mass[j]);
             }
             let x_j = select(0.0, x[j], cls >= ROW_FLUID);
             sum += k * (x_i - x_j);

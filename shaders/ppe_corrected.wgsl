@@ -49,14 +49,6 @@ fn add_point(m: ptr<function, array<f32, 81>>, q: array<f32, 9>, w: f32) {
     }
 }
 
-fn dot_q(i: u32, q: array<f32, 9>) -> f32 {
-    var s = 0.0;
-    for (var k = 0u; k < LS_LEN; k++) {
-        s += ls[i * LS_STRIDE + k] * q[k];
-    }
-    return s;
-}
-
 fn keep_shao_lo(i: u32) {
     ls[i * LS_STRIDE + LS_FLAG] = 0.0;
 }
@@ -161,13 +153,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         u[r] = v / m[r * 9u + r];
     }
     let inv_h2 = prm.inv_h * prm.inv_h;
+    var coef: array<f32, 9>;
+    for (var a = 0u; a < 9u; a++) {
+        coef[a] = select(0.0, sc[a] * u[a] * inv_h2, a < LS_LEN);
+    }
     for (var a = 0u; a < LS_LEN; a++) {
-        ls[i * LS_STRIDE + a] = sc[a] * u[a] * inv_h2;
+        ls[i * LS_STRIDE + a] = coef[a];
     }
     // The row: sum_j c_ij (p_i - p_j) + c_v p_i.
     var vac = 0.0;
     if surface {
-        vac = w_sum * dot_q(i, q_v);
+        vac = w_sum * ls_dot(coef, q_v);
     }
     var diag = vac;
     for (var s = 0u; s < grid.n_strips; s++) {
@@ -176,12 +172,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if row_class[j] == ROW_INACTIVE {
                 continue;
             }
-            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
-            let r2 = dot(d, d);
-            if r2 >= prm.support2 || r2 == 0.0 {
-                continue;
-            }
-            diag += ls_weight(r2, mass[j]) * dot_q(i, ls_basis(-d));
+            diag += ls_coupling(coef, ds_diff(hi, lo, pos_hi[j], pos_lo[j]), mass[j]);
         }
     }
     if !(diag > DIAG_MIN * (shao_lo + vacuum[i])) {

@@ -471,19 +471,11 @@ fn ranks_without_mpi_support_are_refused_with_the_fix() {
 }
 
 /// The last snapshot's fluid particles, each with the ground height under it.
-fn fluid_over_ground(out: &Path, ground: impl Fn(&[f64; 3]) -> f64) -> Vec<(f64, f64)> {
+fn fluid_over_ground(out: &Path, vertical: usize, ground: impl Fn(&[f64; 3]) -> f64) -> Vec<(f64, f64)> {
     let series = std::fs::read_to_string(out.join("vtk/series.pvd")).unwrap();
     let last = series.rsplit("file=\"").next().unwrap().split('"').next().unwrap().to_string();
     let v = read_vtu(&out.join("vtk").join(last));
-    v.points.iter().zip(&v.kind).filter(|(_, &k)| k == 0).map(|(p, _)| (p[v_axis(p)], ground(p))).collect()
-}
-
-fn v_axis(p: &[f64; 3]) -> usize {
-    if p[2] == 0.0 {
-        1
-    } else {
-        2
-    }
+    v.points.iter().zip(&v.kind).filter(|(_, &k)| k == 0).map(|(p, _)| (p[vertical], ground(p))).collect()
 }
 
 /// Water at rest in a valley of terrain walls (a profile): after 0.5 s no
@@ -502,7 +494,7 @@ fn terrain_profile_holds_water_at_rest() {
     assert_eq!(s.out_of_domain, 0);
     assert!(s.particles.fluid > 700, "{}", s.particles.fluid);
     let profile = [[0.0, 0.3], [0.3, 0.0], [0.5, 0.0], [0.8, 0.3]];
-    let parts = fluid_over_ground(&out, |p| wgsph::case::terrain::profile_height(&profile, p[0]));
+    let parts = fluid_over_ground(&out, 1, |p| wgsph::case::terrain::profile_height(&profile, p[0]));
     assert_eq!(parts.len(), s.particles.fluid);
     // The wall particles step along a slope; a particle may sit in a notch
     // of that staircase, but not deeper than half a spacing.
@@ -538,7 +530,7 @@ fn terrain_grid_holds_water_in_3d() {
     let dem =
         wgsph::case::terrain::Dem::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain/bowl.asc")))
             .unwrap();
-    let parts = fluid_over_ground(&out, |p| dem.height(p[0], p[1]));
+    let parts = fluid_over_ground(&out, 2, |p| dem.height(p[0], p[1]));
     assert!(parts.len() > 1000 && parts.len() == s.particles.fluid, "{} fluid particles", parts.len());
     // The wall particles step along a slope; a particle may sit in a notch
     // of that staircase, but not deeper than half a spacing.

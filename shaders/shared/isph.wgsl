@@ -120,3 +120,20 @@ fn ls_weight(r2: f32, m_j: f32) -> f32 {
     }
     return m_j / prm.rho0 * wendland(sqrt(r2), prm.inv_h, prm.norm);
 }
+
+fn ls_dot(a: array<f32, 9>, q: array<f32, 9>) -> f32 {
+    var s = 0.0;
+    for (var k = 0u; k < LS_LEN; k++) {
+        s += a[k] * q[k];
+    }
+    return s;
+}
+
+// c_ij of row coefficients `a` for neighbour j at d = x_i - x_j.
+fn ls_coupling(a: array<f32, 9>, d: vecd, m_j: f32) -> f32 {
+    let r2 = dot(d, d);
+    if r2 >= prm.support2 {
+        return 0.0;
+    }
+    return ls_weight(r2, m_j) * ls_dot(a, ls_basis(-d));
+}

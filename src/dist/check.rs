@@ -8,7 +8,7 @@ use super::Comm;
 /// Runs the checks; returns this rank's line and, on rank 0, the verdict.
 pub fn check(comm: &dyn Comm, adapter: &str) -> Result<(String, Option<String>)> {
     let (rank, size) = (comm.rank(), comm.size());
-    let sum = comm.all_sum_u64(&[rank as u64, 1])[..].to_vec();
+    let sum = comm.all_sum_u64(&[rank as u64, 1]);
     ensure!(
         sum == [(size * (size - 1) / 2) as u64, size as u64],
         "rank {rank}: the sum of ranks came back as {sum:?} over {size} ranks"
