@@ -61,7 +61,7 @@ pub fn disturbed(rng: &mut Rng, case: &Case) -> HostParticles {
 /// A case's first PPE, assembled on the GPU, with its f64 host twin built
 /// from the downloaded particles and the GPU's row classes.
 pub struct Assembled {
-    pub state: SphState,
+    pub state: SphState<'static>,
     pub isph: Isph,
     pub down: HostParticles,
     pub class: Vec<u32>,
@@ -73,7 +73,7 @@ pub fn assembled(case: &Case, parts: &HostParticles) -> Assembled {
     let mut state = SphState::new(gpu, case, parts).unwrap();
     let mut isph = Isph::new(gpu, case, &state).unwrap();
     let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
-    isph.predict_and_assemble(gpu, &mut state, dt);
+    isph.predict_and_assemble(gpu, &mut state, dt).unwrap();
     let n = state.set.n as usize;
     let down = state.set.download(gpu).unwrap();
     let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();

@@ -206,7 +206,7 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
             assert!(mg.levels() >= 2, "{dim:?}: a single level tests no coarsening");
             mg.setup(gpu, &op).unwrap();
             let mut enc = gpu.encoder("mg apply");
-            mg.apply(gpu, &mut enc, &op, &rb, &zb);
+            mg.apply(gpu, &mut enc, &op, &rb, &zb).unwrap();
             gpu.submit(enc);
             let z: Vec<f64> = gpu.read::<f32>(&zb, n).unwrap().iter().map(|&v| v as f64).collect();
             let st0: Vec<f64> = gpu

@@ -27,14 +27,15 @@ pub fn gpu_sort(dim: Dim, host: &HostParticles, lo: [f64; 3], hi: [f64; 3], edge
     }
 }
 
-/// The shader's key: floor((hi + lo) * inv_edge) in f32, out of range -> n_cells.
+/// The shader's key: floor((hi + lo) * inv_edge) in f32 less the slice's
+/// offset, out of the domain or the slice -> n_cells.
 pub fn cpu_key(u: &GridUniform, dim: Dim, origin: [f64; 3], p: [f64; 3]) -> u32 {
     let mut k = 0u32;
     for a in 0..dim.n() {
         let (h, l) = split_ds(p[a] - origin[a]);
         let x = h + l;
-        let f = (x * u.inv_edge).floor();
-        if !(x >= 0.0 && x < u.extent[a] && f < u.dims[a] as f32) {
+        let f = (x * u.inv_edge).floor() - u.offset[a] as f32;
+        if !(x >= 0.0 && x < u.extent[a] && f >= 0.0 && f < u.dims[a] as f32) {
             return u.n_cells;
         }
         k += f as u32 * u.strides[a];
@@ -78,7 +79,8 @@ fn check(dim: Dim, host: &HostParticles, lo: [f64; 3], hi: [f64; 3], edge: f64) 
         assert_eq!(g.kind[d], host.kind[s] | flag, "place {d}: kind");
     }
     // Cell ranges: start of each cell is the number of particles in lower cells.
-    let mut want = vec![0u32; u.n_cells as usize + 2];
+    // (The discard bucket behind the out-of-domain one stays empty.)
+    let mut want = vec![0u32; u.n_cells as usize + 3];
     for &k in &keys {
         want[k as usize + 1] += 1;
     }
@@ -180,4 +182,61 @@ fn sort_above_65535_workgroups() {
     let n = 65_535 * 64 + 100;
     let host = random_particles(&mut rng, Dim::Two, n, [0.0; 3], [10.0, 4.0, 0.0]);
     check(Dim::Two, &host, [0.0; 3], [10.0, 4.0, 0.0], 0.01);
+}
+
+/// A rank's sort: its grid is a slice of the domain's layers (keys from
+/// the slice's first layer, particles beyond it out), and the particles
+/// the count marks as halo copies go to the discard bucket behind the
+/// out-of-domain one, whatever their position.
+#[test]
+fn a_slice_sort_keys_from_its_offset_and_discards_halo_copies() {
+    use wgsph::particles::CountUniform;
+    let mut rng = Rng::fresh("slice sort");
+    let gpu = gpu();
+    for dim in [Dim::Two, Dim::Three] {
+        let (lo, hi, edge) = ([0.0; 3], BOX, 0.05);
+        let host = random_particles(&mut rng, dim, 3000, lo, hi);
+        let (full, _) = Grid::layout(dim, lo, hi, edge).unwrap();
+        let slow = full.axis_order[0];
+        let layers = 5..13;
+        let (_, u) = Grid::layout_slice(dim, lo, hi, edge, Some(layers.clone())).unwrap();
+        assert_eq!(u.offset[slow], 5);
+        assert_eq!(u.dims[slow], 8);
+        let grid = Grid::slice(gpu, dim, lo, hi, edge, Some(layers)).unwrap();
+        let mut set = ParticleSet::upload(gpu, dim, lo, &host).unwrap();
+        let n = host.len() as u32;
+        let (own, out_start) = (400..2500, 2800);
+        set.set_ranges(gpu, CountUniform::with_halo(n, own.clone(), out_start));
+        let sort = CellSort::new(gpu, dim, &grid, n).unwrap();
+        let mut enc = gpu.encoder("slice sort test");
+        sort.record(gpu, &mut enc, &grid, &mut set);
+        gpu.submit(enc);
+
+        let halo = |i: u32| i < own.start || (own.end..out_start).contains(&i);
+        let discard = u.n_cells + 1;
+        let keys: Vec<u32> =
+            (0..n).map(|i| if halo(i) { discard } else { cpu_key(&u, dim, lo, host.pos[i as usize]) }).collect();
+        let mut want = vec![0u32; u.n_cells as usize + 3];
+        for &k in &keys {
+            want[k as usize + 1] += 1;
+        }
+        for c in 1..want.len() {
+            want[c] += want[c - 1];
+        }
+        let got: Vec<u32> = gpu.read(sort.cell_start(), grid.cell_start_len()).unwrap();
+        assert_eq!(got, want, "{dim:?}: cell starts");
+        assert!(want[u.n_cells as usize + 1] - want[u.n_cells as usize] > 0, "some particles outside the slice");
+        // Cells hold their particles in id order, and the discarded are the halo.
+        let sorted = set.download(gpu).unwrap();
+        let mut order: Vec<u32> = (0..n).filter(|&i| keys[i as usize] < discard).collect();
+        order.sort_by_key(|&i| (keys[i as usize], host.id[i as usize]));
+        for (d, &s) in order.iter().enumerate() {
+            assert_eq!(sorted.id[d], host.id[s as usize], "{dim:?}: place {d}");
+        }
+        let mut dropped: Vec<u32> = sorted.id[order.len()..].to_vec();
+        dropped.sort();
+        let mut want_dropped: Vec<u32> = (0..n).filter(|&i| halo(i)).map(|i| host.id[i as usize]).collect();
+        want_dropped.sort();
+        assert_eq!(dropped, want_dropped, "{dim:?}: the discard bucket");
+    }
 }

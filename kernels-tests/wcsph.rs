@@ -65,9 +65,9 @@ fn wall_pressure_and_rates_match_the_twin() {
     for dim in [Dim::Two, Dim::Three] {
         let c = case(dim);
         let host = particles(&mut rng, dim, &c);
-        let state = SphState::new(gpu(), &c, &host).unwrap();
+        let mut state = SphState::new(gpu(), &c, &host).unwrap();
         let scheme = Wcsph::new(gpu(), &c, &state).unwrap();
-        let rates = scheme.rates_now(gpu(), &state).unwrap();
+        let rates = scheme.rates_now(gpu(), &mut state).unwrap();
         let p = state.set.download(gpu()).unwrap();
         let (d, w) = (dim.n(), dim.vec_words() as usize);
         let h = c.h();

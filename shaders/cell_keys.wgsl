@@ -1,6 +1,7 @@
 // Sort stage 1: each particle's cell key, the cell histogram, and the
 // particle's provisional slot in its cell (atomic, so unordered; the rank
-// stage makes the order deterministic).
+// stage makes the order deterministic). The last step's halo copies go to
+// the discard bucket behind the out-of-domain one.
 
 #import dispatch
 #import particle
@@ -24,7 +25,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     var k = grid.n_cells;
     let kd = kind[i];
-    if (kd & FLAG_OUT) == 0u {
+    if is_halo(count, i) {
+        k = grid.n_cells + 1u;
+    } else if (kd & FLAG_OUT) == 0u {
         k = position_key(pos_hi[i] + pos_lo[i]);
         if k == grid.n_cells {
             kind[i] = kd | FLAG_OUT;

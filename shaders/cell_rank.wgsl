@@ -6,6 +6,7 @@
 
 #import dispatch
 #import particle
+#import cells
 
 @group(0) @binding(0) var<uniform> count: Count;
 @group(0) @binding(1) var<storage, read> keys: array<u32>;
@@ -13,6 +14,8 @@
 @group(0) @binding(3) var<storage, read> id: array<u32>;
 @group(0) @binding(4) var<storage, read> cell_ids: array<u32>;
 @group(0) @binding(5) var<storage, read_write> perm: array<u32>;
+@group(0) @binding(6) var<uniform> grid: Grid;
+@group(0) @binding(7) var<storage, read> slots: array<u32>;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -23,6 +26,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let k = keys[i];
     let start = cell_start[k];
+    // Discarded copies are dropped after the sort: their order is moot
+    // (and ranking a whole halo layer by id would be quadratic).
+    if k == grid.n_cells + 1u {
+        perm[start + slots[i]] = i;
+        return;
+    }
     let end = cell_start[k + 1u];
     let me = id[i];
     var rank = 0u;

@@ -31,7 +31,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= count.n {
         return;
     }
-    if kind[i] != KIND_FLUID {
+    // Halo copies: their owner computes them (and bounds dt).
+    if kind[i] != KIND_FLUID || is_halo(count, i) {
         acc[i] = vecd(0.0);
         dt_bound[i] = 3.0e38;
         return;

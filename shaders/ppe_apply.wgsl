@@ -33,6 +33,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= count.n {
         return;
     }
+    // Halo rows are their owners': zero here, so dot products sum own rows.
+    if is_halo(count, i) {
+        y[i] = 0.0;
+        return;
+    }
     let x_i = x[i];
     if row_class[i] < ROW_FLUID {
         y[i] = x_i;

@@ -60,6 +60,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= count.n {
         return;
     }
+    if is_halo(count, i) {
+        return;
+    }
     if row_class[i] != ROW_FLUID {
         keep_shao_lo(i);
         return;

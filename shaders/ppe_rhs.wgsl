@@ -50,6 +50,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= count.n {
         return;
     }
+    // Halo rows: no right-hand side, and a diagonal that keeps Jacobi's
+    // z = r / diag at zero and out of the minimum the solvers' floor takes.
+    if is_halo(count, i) {
+        rhs[i] = 0.0;
+        inv_diag[i] = 3.0e38;
+        vacuum[i] = 0.0;
+        return;
+    }
     let cls = row_class[i];
     if cls < ROW_FLUID {
         rhs[i] = 0.0;

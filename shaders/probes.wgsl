@@ -103,7 +103,7 @@ fn fraction(p: vecd) -> f32 {
 fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, t: u32) -> f32 {
     var m = NONE;
     for (var j = t; j < count.n; j += WG) {
-        if kind[j] != KIND_FLUID {
+        if kind[j] != KIND_FLUID || is_halo(count, j) {
             continue;
         }
         let p = pos_hi[j] + pos_lo[j];

@@ -129,6 +129,10 @@ enum Command {
         /// Particle counts of the solver table's 3D dam breaks (the flag alone: none).
         #[arg(long, value_delimiter = ',', num_args = 0.., default_values_t = vec![20_000usize])]
         solver_sizes_3d: Vec<usize>,
+        /// Rank counts of the rank table (`--filter ranks`; several need an
+        /// MPI build and mpirun).
+        #[arg(long, value_delimiter = ',', default_values_t = vec![1usize, 2, 4])]
+        ranks: Vec<usize>,
     },
 }
 
@@ -171,22 +175,19 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }),
-        Command::Run { case, out, sets, quiet, dump_ppe } => {
+        Command::Run { case, out, sets, quiet, dump_ppe } => wgsph::dist::on_world(|comm| {
             let parsed = wgsph::case::load_case(&case, &sets)?;
-            let comm = wgsph::dist::world()?;
-            anyhow::ensure!(
-                comm.size() == 1,
-                "started as {} ranks, but `wgsph run` runs a case on one rank so far (the slice \
-                 decomposition is being built: `wgsph ranks` checks a launch); run it without mpirun",
-                comm.size()
-            );
             let gpu = Gpu::new()?;
             let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
             let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe };
-            let s = wgsph::run::run_with(&gpu, &parsed, &name, &out, opts)?;
+            let s = wgsph::run::run_on(&gpu, comm, &parsed, &name, &out, opts)?;
+            if comm.rank() != 0 {
+                return Ok(());
+            }
             println!(
-                "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), dt {:.2e}..{:.2e} s, {} particles ({} fluid)",
-                s.case, s.steps, s.sim_time, s.wall_time_s, s.particle_steps_per_s, s.dt_min, s.dt_max, s.particles.total, s.particles.fluid
+                "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), dt {:.2e}..{:.2e} s, {} particles ({} fluid){}",
+                s.case, s.steps, s.sim_time, s.wall_time_s, s.particle_steps_per_s, s.dt_min, s.dt_max, s.particles.total, s.particles.fluid,
+                if comm.size() > 1 { format!(" on {} ranks", comm.size()) } else { String::new() }
             );
             println!(
                 "wrote {}/summary.json, {}/probes.csv, {} snapshots in {}/vtk/series.pvd",
@@ -214,7 +215,7 @@ fn run(command: Command) -> Result<()> {
                 None => {}
             }
             Ok(())
-        }
+        }),
         Command::Render { snapshot, out, field, colormap, range, size, radius, camera } => {
             render(&snapshot, &out, field, colormap, range, &size, radius, camera)
         }
@@ -265,9 +266,10 @@ fn run(command: Command) -> Result<()> {
             println!("wrote         {}/summary.json, {}/particles.csv", out.display(), out.display());
             Ok(())
         }
-        Command::Bench { json, filter, sizes, repeats, solver_sizes, solver_sizes_3d } => {
+        Command::Bench { json, filter, sizes, repeats, solver_sizes, solver_sizes_3d, ranks } => {
             let gpu = Gpu::new()?;
-            let opts = wgsph::bench::BenchOptions { filter, sizes, repeats, json, solver_sizes, solver_sizes_3d };
+            let opts =
+                wgsph::bench::BenchOptions { filter, sizes, repeats, json, solver_sizes, solver_sizes_3d, ranks };
             let report = wgsph::bench::run(&gpu, &opts)?;
             println!("{}", wgsph::bench::table(&report));
             Ok(())

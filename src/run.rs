@@ -2,6 +2,9 @@
 //! advances the scheme, samples probes and writes snapshots at their own
 //! intervals, and writes `summary.json` at the end, also when the run
 //! diverges (then it stops with an error naming step, time and cause).
+//! On several ranks each rank advances its slice; rank 0 writes the
+//! probes, the frames (from the gathered particles), the `.pvtu`/`.pvd`
+//! files over the ranks' `.vtu` pieces and the summary.
 use std::path::Path;
 use std::time::Instant;
 
@@ -10,13 +13,15 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
 use crate::case::{build_particles, Case, RenderOutput, Scheme as SchemeKind};
+use crate::dist::halo::{Halo, HaloStats};
+use crate::dist::{Comm, Solo};
 use crate::gpu::{DeviceReport, Gpu};
-use crate::io::{write_vtu, ProbeCsv, Series};
-use crate::particles::{bytes_per_particle, Kind, FLAG_OUT};
+use crate::io::{write_pvtu, write_vtu, ProbeCsv, Series};
+use crate::particles::{bytes_per_particle, Field, HostParticles, Kind, FLAG_OUT};
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::isph::Isph;
 use crate::sph::wcsph::Wcsph;
-use crate::sph::{Diverged, Probes, Scheme, SphState};
+use crate::sph::{domain, Diverged, Probes, Scheme, SphState};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Counts {
@@ -49,6 +54,23 @@ pub struct RunSummary {
     /// the largest final residual, how many did not converge.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub solver: Option<serde_json::Value>,
+    /// Per rank, on several ranks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ranks: Option<Vec<RankReport>>,
+}
+
+/// One rank's share of a run on several ranks.
+#[derive(Debug, Clone, Serialize)]
+pub struct RankReport {
+    pub rank: usize,
+    /// Cell layers (along the slice axis) at the end.
+    pub layers: [u32; 2],
+    /// Own particles at the end (halo copies not counted).
+    pub particles: u64,
+    pub capacity: u64,
+    pub halo: HaloStats,
+    /// Bytes sent per step (exchange and refreshes).
+    pub bytes_per_step: f64,
 }
 
 /// Bytes per particle a run keeps on the device: two banks of state, the
@@ -107,20 +129,59 @@ pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) 
 }
 
 pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOptions) -> Result<RunSummary> {
-    let progress = opts.progress;
+    run_on(gpu, &Solo, case, case_name, out, opts)
+}
+
+/// What the halo copies need before output: every field a probe, a
+/// snapshot or a frame reads.
+const OUTPUT_FIELDS: [Field; 6] =
+    [Field::PosHi, Field::PosLo, Field::Vel, Field::Density, Field::Pressure, Field::Kind];
+
+/// `run_with` on this rank of `comm` (rank 0 writes the shared outputs).
+pub fn run_on(
+    gpu: &Gpu,
+    comm: &dyn Comm,
+    case: &Case,
+    case_name: &str,
+    out: &Path,
+    opts: RunOptions,
+) -> Result<RunSummary> {
+    let progress = opts.progress && comm.rank() == 0;
+    let root = comm.rank() == 0;
+    let ranks = comm.size();
     let dim = case.dimension();
     let per = device_bytes_per_particle(case);
     // The largest single array is a vector array; it must fit one binding.
     let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
     let max_particles = (max_binding / (dim.vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
-    let host = build_particles(case, max_particles, per).with_context(|| format!("case {case_name}"))?;
+    let host = build_particles(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
     let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
     let counts = Counts { fluid, wall: host.len() - fluid, total: host.len() };
-    tracing::info!(particles = host.len(), fluid, bytes = per * host.len() as u64, "particles built");
+    if root {
+        tracing::info!(particles = host.len(), fluid, bytes = per * host.len() as u64, ranks, "particles built");
+    }
 
     std::fs::create_dir_all(out.join("vtk"))
         .with_context(|| format!("cannot create output folder {}", out.display()))?;
-    let mut state = SphState::new(gpu, case, &host)?;
+    let mut state = if ranks == 1 {
+        SphState::new(gpu, case, &host)?
+    } else {
+        let plan = crate::dist::plan::plan_for(case, &host, ranks)?;
+        let capacity = plan.capacity();
+        let need = per * capacity as u64;
+        anyhow::ensure!(
+            capacity as u64 <= max_particles,
+            "rank {} would hold up to {capacity} particles ({need} bytes), more than this device binds: \
+             run on more ranks",
+            comm.rank()
+        );
+        if root {
+            tracing::info!(capacity, bytes_per_rank = need, "slices:\n{}", plan.report());
+        }
+        let mine = plan.particles_of(&host, comm.rank());
+        let halo = Halo::new(comm, plan.slices.clone(), domain(case), plan.align, &case.parallel);
+        SphState::distributed(gpu, &mine, capacity, halo)?
+    };
     let mut scheme: Box<dyn Scheme> = match case.scheme {
         SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
         SchemeKind::Isph(_) => Box::new(Isph::new(gpu, case, &state)?),
@@ -129,7 +190,7 @@ pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOp
         scheme.dump_system_at(step, &out.join("ppe"))?;
     }
     let probes = Probes::new(gpu, case, &state)?;
-    let mut csv = ProbeCsv::create(&out.join("probes.csv"), &probes.names)?;
+    let mut csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), &probes.names)?) } else { None };
     let mut series = Series::new(out.join("vtk").join("series.pvd"));
     let mut summary = RunSummary {
         case: case_name.to_string(),
@@ -138,8 +199,8 @@ pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOp
         error: None,
         device: gpu.report(),
         dim: case.dim,
-        particles: counts,
-        bytes_on_device: per * host.len() as u64,
+        particles: counts.clone(),
+        bytes_on_device: per * state.set.capacity as u64 * ranks as u64,
         steps: 0,
         sim_time: 0.0,
         wall_time_s: 0.0,
@@ -151,25 +212,58 @@ pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOp
         probe_samples: 0,
         out_of_domain: 0,
         solver: None,
+        ranks: None,
     };
+    drop(host);
 
     let snapshot = |state: &SphState, series: &mut Series, t: f64| -> Result<()> {
-        let file = format!("{:05}.vtu", series.len());
-        write_vtu(&out.join("vtk").join(&file), &state.set.download(gpu)?, &case.output.fields, t)?;
-        series.push(t, file)
+        let stem = format!("{:05}", series.len());
+        let vtk = out.join("vtk");
+        let mine = state.set.download_owned(gpu)?;
+        if ranks == 1 {
+            write_vtu(&vtk.join(format!("{stem}.vtu")), &mine, &case.output.fields, t)?;
+            return series.push(t, format!("{stem}.vtu"));
+        }
+        write_vtu(&vtk.join(format!("{stem}_r{}.vtu", comm.rank())), &mine, &case.output.fields, t)?;
+        // Every piece is on disk before the file naming them.
+        comm.all_min(0.0);
+        if root {
+            let pieces: Vec<String> = (0..ranks).map(|r| format!("{stem}_r{r}.vtu")).collect();
+            write_pvtu(&vtk.join(format!("{stem}.pvtu")), &pieces, &case.output.fields)?;
+            series.push(t, format!("{stem}.pvtu"))?;
+        } else {
+            series.push_entry(t, format!("{stem}.pvtu"));
+        }
+        Ok(())
     };
 
     let renderer = match &case.output.render {
-        Some(_) => {
+        Some(_) if root => {
             std::fs::create_dir_all(out.join("frames"))
                 .with_context(|| format!("cannot create {}", out.join("frames").display()))?;
-            Some(Renderer::new(gpu, dim, state.set.n)?)
+            Some(Renderer::new(gpu, dim, counts.total as u32)?)
         }
-        None => None,
+        _ => None,
     };
+    // Frames: rank 0 draws every rank's particles (gathered on several ranks).
     let render = |state: &SphState, spec: &RenderOutput, k: usize, t: f64| -> Result<()> {
         let frame = frame_for(case, spec, t);
-        let img = renderer.as_ref().expect("renderer exists with output.render").render(gpu, &state.set, &frame)?;
+        let gathered;
+        let set = if ranks == 1 {
+            &state.set
+        } else {
+            let all = comm.gather_bytes(&state.set.download_owned(gpu)?.to_bytes());
+            if !root {
+                return Ok(());
+            }
+            let mut host = HostParticles::default();
+            for bytes in &all {
+                host.extend_from_bytes(bytes);
+            }
+            gathered = crate::particles::ParticleSet::upload(gpu, dim, state.set.origin, &host)?;
+            &gathered
+        };
+        let img = renderer.as_ref().expect("rank 0 has a renderer with output.render").render(gpu, set, &frame)?;
         img.save_png(&out.join("frames").join(format!("{k:05}.png")))
     };
     let mut next_frame = case.output.render.as_ref().map(|_| 0.0);
@@ -186,8 +280,15 @@ pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOp
     let eps = 1e-9 * end;
     let result = (|| -> Result<()> {
         loop {
+            let due = |next: Option<f64>| next.is_some_and(|n| t >= n - eps);
+            if state.halo.is_some() && (t >= next_probe - eps || due(next_vtk) || due(next_frame)) {
+                state.refresh(gpu, &OUTPUT_FIELDS)?;
+            }
             if t >= next_probe - eps {
-                csv.row(t, &probes.sample(gpu, &state)?)?;
+                let values = probes.sample(gpu, &state)?;
+                if let Some(csv) = csv.as_mut() {
+                    csv.row(t, &values)?;
+                }
                 summary.probe_samples += 1;
                 while next_probe <= t + eps {
                     next_probe += probe_dt;
@@ -240,9 +341,54 @@ pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOp
     bar.finish_and_clear();
     summary.sim_time = t;
     summary.wall_time_s = started.elapsed().as_secs_f64();
-    summary.particle_steps_per_s = summary.steps as f64 * host.len() as f64 / summary.wall_time_s.max(1e-9);
-    summary.out_of_domain =
-        state.set.download(gpu).map(|p| p.kind.iter().filter(|&&k| k & FLAG_OUT != 0).count() as u32).unwrap_or(0);
+    summary.particle_steps_per_s =
+        summary.steps as f64 * summary.particles.total as f64 / summary.wall_time_s.max(1e-9);
+    let owned = state.set.download_owned(gpu);
+    let out_here = owned.as_ref().map(|p| p.kind.iter().filter(|&&k| k & FLAG_OUT != 0).count() as u64).unwrap_or(0);
+    summary.out_of_domain = comm.all_sum_u64(&[out_here])[0] as u32;
+    if let Some(h) = &state.halo {
+        let mine = owned.as_ref().map(|p| p.len() as u64).unwrap_or(0);
+        let l = h.slices.layers(comm.rank());
+        let st = h.stats();
+        let row = [
+            l.start as f64,
+            l.end as f64,
+            mine as f64,
+            state.set.capacity as f64,
+            st.exchanges as f64,
+            st.refreshes as f64,
+            st.bytes_sent as f64,
+            st.comm_s,
+            st.migrated_out as f64,
+            st.rebalances as f64,
+            st.reduce_s,
+            st.reductions as f64,
+        ];
+        let steps = summary.steps.max(1) as f64;
+        summary.ranks = Some(
+            comm.all_gather_f64(&row)
+                .iter()
+                .enumerate()
+                .map(|(rank, r)| RankReport {
+                    rank,
+                    layers: [r[0] as u32, r[1] as u32],
+                    particles: r[2] as u64,
+                    capacity: r[3] as u64,
+                    halo: HaloStats {
+                        exchanges: r[4] as u64,
+                        refreshes: r[5] as u64,
+                        bytes_sent: r[6] as u64,
+                        comm_s: r[7],
+                        migrated_out: r[8] as u64,
+                        rebalances: r[9] as u64,
+                        reduce_s: r[10],
+                        reductions: r[11] as u64,
+                    },
+                    bytes_per_step: r[6] / steps,
+                })
+                .collect(),
+        );
+    }
     summary.solver = scheme.solver_report();
     match &result {
         Ok(()) => summary.status = "completed".into(),
@@ -251,7 +397,9 @@ pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOp
             summary.error = Some(format!("{e:#}"));
         }
     }
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    if root {
+        std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)
+            .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    }
     result.map(|()| summary)
 }

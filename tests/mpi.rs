@@ -40,3 +40,251 @@ fn two_ranks_plan_a_case() {
     assert!(stdout.contains("over 2 rank(s): slices of cell layers along axis x"), "{stdout}");
     assert!(stdout.contains("rank 0: layers 0..") && stdout.contains("rank 1: layers "), "{stdout}");
 }
+
+fn wgsph(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_wgsph")).args(args).output().unwrap()
+}
+
+fn ok(out: &std::process::Output) {
+    assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+}
+
+fn summary(dir: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+/// Every particle of snapshot `stem` (one `.vtu`, or the pieces its
+/// `.pvtu` names), keyed by id: (position, velocity, pressure) bits.
+fn snapshot(dir: &std::path::Path, stem: &str) -> std::collections::BTreeMap<u32, [u64; 7]> {
+    let vtk = dir.join("vtk");
+    let files: Vec<_> = if vtk.join(format!("{stem}.vtu")).exists() {
+        vec![vtk.join(format!("{stem}.vtu"))]
+    } else {
+        let pvtu = std::fs::read_to_string(vtk.join(format!("{stem}.pvtu"))).unwrap();
+        pvtu.split("Source=\"").skip(1).map(|s| vtk.join(&s[..s.find('"').unwrap()])).collect()
+    };
+    let mut all = std::collections::BTreeMap::new();
+    for f in files {
+        let p = wgsph::io::read_vtu(&f).unwrap().particles;
+        for i in 0..p.len() {
+            let v = p.vel[i];
+            let q = p.pos[i];
+            let bits = [
+                q[0].to_bits(),
+                q[1].to_bits(),
+                q[2].to_bits(),
+                v[0].to_bits() as u64,
+                v[1].to_bits() as u64,
+                v[2].to_bits() as u64,
+                p.pressure[i].to_bits() as u64,
+            ];
+            assert!(all.insert(p.id[i], bits).is_none(), "particle {} in two pieces", p.id[i]);
+        }
+    }
+    all
+}
+
+/// The WCSPH dam break on 1 and 2 ranks: the same bits. Each particle's
+/// neighbour sum runs over the same cells in the same order (halo copies
+/// sorted like their owners), dt is a minimum (exact in any order) and each
+/// probe is read by the rank whose halo completes its neighbourhood, so the
+/// probe series and the final snapshot must be identical, not merely close.
+/// Rebalancing every 10 steps moves the boundary as the surge runs right,
+/// so particles cross it both ways (the flow carries them up, the moving
+/// boundary hands layers down).
+#[test]
+fn wcsph_dam_break_on_two_ranks_is_bitwise_the_one_rank_run() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
+    let tmp = std::env::temp_dir().join("wgsph-mpi-dam");
+    let (one, two) = (tmp.join("one"), tmp.join("two"));
+    let sets = [
+        "--set",
+        "dx=0.02",
+        "--set",
+        "time.end=0.4",
+        "--set",
+        "output.vtk_interval=0.2",
+        "--set",
+        "parallel.rebalance_every=10",
+        "--quiet",
+    ];
+    let args = |dir: &std::path::Path| {
+        let mut a = vec!["run", case, "--out", dir.to_str().unwrap()];
+        a.extend(sets);
+        a.iter().map(|s| s.to_string()).collect::<Vec<_>>()
+    };
+    let a1 = args(&one);
+    ok(&wgsph(&a1.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let a2 = args(&two);
+    ok(&mpirun(2, &a2.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+
+    let p1 = std::fs::read_to_string(one.join("probes.csv")).unwrap();
+    let p2 = std::fs::read_to_string(two.join("probes.csv")).unwrap();
+    assert!(p1.lines().count() > 30);
+    assert_eq!(p1, p2, "probe series differ between 1 and 2 ranks");
+    let (s1, s2) = (summary(&one), summary(&two));
+    assert_eq!(s1["steps"], s2["steps"]);
+    assert_eq!(s1["particles"], s2["particles"]);
+    let ranks = s2["ranks"].as_array().unwrap();
+    let own: u64 = ranks.iter().map(|r| r["particles"].as_u64().unwrap()).sum();
+    assert_eq!(own, s1["particles"]["total"].as_u64().unwrap(), "particles lost or doubled: {ranks:?}");
+    for r in ranks {
+        assert!(r["halo"]["migrated_out"].as_u64().unwrap() > 0, "rank sent no migrants: {r}");
+        assert!(r["halo"]["rebalances"].as_u64().unwrap() > 0, "never rebalanced: {r}");
+        assert!(r["bytes_per_step"].as_f64().unwrap() > 0.0);
+    }
+    let last = format!("{:05}", s1["snapshots"].as_u64().unwrap() - 1);
+    let (v1, v2) = (snapshot(&one, &last), snapshot(&two, &last));
+    assert_eq!(v1.len(), v2.len());
+    assert!(v1 == v2, "the final snapshots differ");
+    assert!(two.join("vtk/series.pvd").exists());
+}
+
+/// A block falling through a tall empty domain (cut along its height)
+/// leaves the upper slice: that rank ends with no particle and runs on
+/// idle. The top of the block follows y0 - g t^2 / 2 (it falls freely; the
+/// runup probe reads the highest fluid particle), and both ranks give the
+/// one-rank series.
+#[test]
+fn a_slice_that_empties_keeps_running() {
+    let tmp = std::env::temp_dir().join("wgsph-mpi-fall");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let case = tmp.join("fall.toml");
+    std::fs::write(
+        &case,
+        r#"
+dim = 2
+dx = 0.02
+[domain]
+lo = [0.0, 0.0]
+hi = [0.24, 1.2]
+[physics]
+rho0 = 1000.0
+nu = 1e-6
+gravity = [0.0, -9.81]
+[scheme]
+type = "wcsph"
+[time]
+end = 0.3
+[[fluid]]
+lo = [0.06, 0.8]
+hi = [0.18, 1.0]
+[output]
+probe_interval = 0.01
+[[probe]]
+type = "runup"
+name = "top"
+lo = [0.0]
+hi = [0.24]
+[parallel]
+rebalance_threshold = 1000.0
+"#,
+    )
+    .unwrap();
+    let (one, two) = (tmp.join("one"), tmp.join("two"));
+    let c = case.to_str().unwrap();
+    ok(&wgsph(&["run", c, "--out", one.to_str().unwrap(), "--quiet"]));
+    ok(&mpirun(2, &["run", c, "--out", two.to_str().unwrap(), "--quiet"]));
+    let p1 = std::fs::read_to_string(one.join("probes.csv")).unwrap();
+    assert_eq!(p1, std::fs::read_to_string(two.join("probes.csv")).unwrap());
+    let ranks = summary(&two)["ranks"].as_array().unwrap().clone();
+    assert_eq!(ranks[1]["particles"].as_u64(), Some(0), "{ranks:?}");
+    assert_eq!(ranks[0]["particles"].as_u64(), Some(60), "{ranks:?}");
+    // The top row starts dx/2 below the block's top.
+    let y0 = 1.0 - 0.01;
+    for line in p1.lines().skip(1) {
+        let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
+        let exact = y0 - 0.5 * 9.81 * v[0] * v[0];
+        assert!((v[1] - exact).abs() < 0.25 * 0.02, "t = {}: top at {} m, free fall {exact} m", v[0], v[1]);
+    }
+}
+
+/// The ISPH tank at rest on 1 and 2 ranks, solved by MG-preconditioned CG:
+/// both hold rho g (H - y) within 1 %, the probes agree to 1e-4 rho g H (the
+/// dot products add the ranks' partial sums in another order than one
+/// rank's tree, so the solves differ by rounding: a few ulps per iteration,
+/// far below the solver's 1e-6 tolerance), and every solve takes the same
+/// iterations within one (the multigrid is the one-rank multigrid on every
+/// rank).
+#[test]
+fn isph_tank_on_two_ranks_matches_one_rank() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/hydrostatic_isph_2d.toml");
+    let tmp = std::env::temp_dir().join("wgsph-mpi-isph");
+    let (one, two) = (tmp.join("one"), tmp.join("two"));
+    let sets = ["--set", "dx=0.02", "--set", "time.end=0.5", "--set", "output.probe_interval=0.02", "--quiet"];
+    let args = |dir: &std::path::Path| {
+        let mut a = vec!["run".to_string(), case.to_string(), "--out".into(), dir.to_str().unwrap().into()];
+        a.extend(sets.iter().map(|s| s.to_string()));
+        a
+    };
+    let a1 = args(&one);
+    ok(&wgsph(&a1.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let a2 = args(&two);
+    ok(&mpirun(2, &a2.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let rows = |dir: &std::path::Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(dir.join("probes.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
+            .collect()
+    };
+    let (r1, r2) = (rows(&one), rows(&two));
+    assert_eq!(r1.len(), r2.len());
+    let rho_g_h = 1000.0 * 9.81 * 0.5;
+    for (a, b) in r1.iter().zip(&r2) {
+        assert_eq!(a[0], b[0]);
+        for k in 1..3 {
+            assert!((a[k] - b[k]).abs() < 1e-4 * rho_g_h, "t = {}: {} vs {} Pa", a[0], a[k], b[k]);
+        }
+        for (k, y) in [(1, 0.05), (2, 0.25)] {
+            let want = 1000.0 * 9.81 * (0.5 - y);
+            assert!((b[k] - want).abs() < 0.01 * want, "t = {}: {} Pa, want {want:.1}", b[0], b[k]);
+        }
+    }
+    let (s1, s2) = (summary(&one), summary(&two));
+    assert_eq!(s1["steps"], s2["steps"]);
+    let (i1, i2) = (&s1["solver"]["iterations"], &s2["solver"]["iterations"]);
+    assert_eq!(s2["solver"]["unconverged"].as_u64(), Some(0), "{}", s2["solver"]);
+    assert!((i1["mean"].as_f64().unwrap() - i2["mean"].as_f64().unwrap()).abs() <= 1.0, "{i1} vs {i2}");
+    assert!(i1["max"].as_u64().unwrap().abs_diff(i2["max"].as_u64().unwrap()) <= 1, "{i1} vs {i2}");
+    let ranks = s2["ranks"].as_array().unwrap();
+    assert!(ranks.iter().all(|r| r["particles"].as_u64().unwrap() > 0), "{ranks:?}");
+}
+
+/// A run that diverges on 2 ranks: every rank sees the global time-step
+/// bound's divergence flag at once, rank 0 writes the failed summary, and
+/// the launch ends with a non-zero exit and a message naming the rank, the
+/// step and the cause (no rank is left waiting).
+#[test]
+fn a_diverging_run_on_two_ranks_stops_all_of_them_with_the_cause() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/hydrostatic_2d.toml");
+    let out = std::env::temp_dir().join("wgsph-mpi-diverged");
+    let _ = std::fs::remove_dir_all(&out);
+    let run = mpirun(
+        2,
+        &[
+            "run",
+            case,
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+            "--set",
+            "dx=0.02",
+            "--set",
+            "scheme.c0=0.5",
+            "--set",
+            "scheme.max_speed=0.2",
+            "--set",
+            "fluid.0.hi=[0.2, 0.3]",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(!run.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("error on rank") && stderr.contains("diverged at step") && stderr.contains("max_speed"),
+        "{stderr}"
+    );
+    assert_eq!(summary(&out)["status"], "failed");
+    assert!(out.join("probes.csv").exists() && out.join("vtk/00000.pvtu").exists());
+}

@@ -18,6 +18,9 @@ struct Grid {
     inv_edge: f32,
     // Offsets of the neighbour strips' middle cells (fast-axis component 0).
     strips: array<vec4<i32>, 9>,
+    // The global cell of local cell 0: a rank's grid is a slice of whole
+    // layers (its own and one halo layer each side) of the domain's grid.
+    offset: vec4<i32>,
 }
 
 fn key_of(c: ivecd) -> u32 {
@@ -29,16 +32,18 @@ fn key_of(c: ivecd) -> u32 {
     return k;
 }
 
+// Local cell coordinates (those of the rank's slice) of a position.
 fn cell_of(p: vecd) -> ivecd {
-    return ivecd(floor(p * grid.inv_edge));
+    return ivecd(floor(p * grid.inv_edge)) - ivecd_of(grid.offset);
 }
 
-// Key of a position, or `grid.n_cells` when it is outside the domain (NaN
-// and infinities included: every comparison with them is false).
+// Key of a position, or `grid.n_cells` when it is outside the domain or
+// the rank's slice (NaN and infinities included: every comparison with
+// them is false).
 fn position_key(p: vecd) -> u32 {
-    let f = floor(p * grid.inv_edge);
+    let f = floor(p * grid.inv_edge) - vecd(ivecd_of(grid.offset));
     let d = vecd(ivecd_of(grid.dims));
-    if all(p >= vecd(0.0)) && all(p < vecd_of(grid.extent)) && all(f < d) {
+    if all(p >= vecd(0.0)) && all(p < vecd_of(grid.extent)) && all(f >= vecd(0.0)) && all(f < d) {
         return key_of(ivecd(f));
     }
     return grid.n_cells;

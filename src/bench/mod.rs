@@ -5,6 +5,7 @@
 //! Shared by `wgsph bench` and `cargo bench`.
 mod copy;
 mod lattice;
+mod ranks;
 mod solver;
 mod step;
 
@@ -15,6 +16,7 @@ use serde::Serialize;
 
 pub use copy::CopyKernel;
 pub use lattice::block_lattice;
+pub use ranks::{ranks_table, RankRow};
 pub use solver::{solver_table, Combo, SolverRow, COMBOS};
 pub use step::{dam_break_case, wcsph_kernels, wcsph_step};
 
@@ -35,6 +37,8 @@ pub struct BenchOptions {
     /// Particle counts of the solver table's 2D and 3D dam breaks.
     pub solver_sizes: Vec<usize>,
     pub solver_sizes_3d: Vec<usize>,
+    /// Rank counts of the rank table (run only when the filter names it).
+    pub ranks: Vec<usize>,
 }
 
 impl Default for BenchOptions {
@@ -46,6 +50,7 @@ impl Default for BenchOptions {
             json: None,
             solver_sizes: vec![1_000, 4_000, 10_000, 24_000],
             solver_sizes_3d: vec![20_000],
+            ranks: vec![1, 2, 4],
         }
     }
 }
@@ -72,6 +77,9 @@ pub struct Report {
     pub rows: Vec<Row>,
     /// Iterations and times of the pressure solves of ISPH dam breaks.
     pub solvers: Vec<SolverRow>,
+    /// Step time split over rank counts (`--filter ranks`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub ranks: Vec<RankRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -289,6 +297,11 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
     }
     let solvers =
         if wanted("solver") { solver_table(gpu, &opts.solver_sizes, &opts.solver_sizes_3d, 1e-6)? } else { Vec::new() };
+    // Launches of its own (several processes): only when asked for by name.
+    let ranks = match opts.filter.as_deref() {
+        Some(f) if "ranks".contains(f) => ranks_table(&opts.ranks, &std::env::temp_dir().join("wgsph-bench-ranks"))?,
+        _ => Vec::new(),
+    };
     let report = Report {
         device: gpu.report(),
         timing: prof.method().into(),
@@ -296,6 +309,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
         copy_gb_per_s: copy / 1e9,
         rows,
         solvers,
+        ranks,
     };
     if let Some(path) = &opts.json {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -362,6 +376,28 @@ pub fn table(report: &Report) -> String {
                 r.true_residual,
                 r.converged,
                 r.ms
+            ));
+        }
+    }
+    if !report.ranks.is_empty() {
+        s.push_str(
+            "\n| case | ranks | particles | steps | ms/step | halo ms | reductions ms | compute ms | bytes/step | iterations |\n",
+        );
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+        for r in &report.ranks {
+            s.push_str(&format!(
+                "| {} | {}{} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} | {} |\n",
+                r.case,
+                r.ranks,
+                if r.oversubscribed { " (oversubscribed)" } else { "" },
+                r.particles,
+                r.steps,
+                r.step_ms,
+                r.halo_ms,
+                r.reduce_ms,
+                r.compute_ms,
+                r.bytes_per_step,
+                r.iterations_mean.map_or("–".into(), |m| format!("{m:.2}")),
             ));
         }
     }

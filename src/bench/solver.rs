@@ -84,14 +84,14 @@ pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) ->
             isph.step(gpu, &mut state, 1.0)?;
         }
         let dt = isph.time_step(gpu, &mut state, 1.0)?;
-        isph.predict_and_assemble(gpu, &mut state, dt);
+        isph.predict_and_assemble(gpu, &mut state, dt)?;
         let corrected_case = dam_break_case(
             dim,
             n,
             "type = \"isph\"\nlaplacian = \"corrected\"\n[scheme.solver]\nmethod = \"bicgstab\"",
         )?;
         let mut corrected = Isph::new(gpu, &corrected_case, &state)?;
-        corrected.assemble_as(gpu, &state, isph.params());
+        corrected.assemble_as(gpu, &state, isph.params())?;
         let x = gpu.storage("solver bench x", state.set.n as u64 * 4)?;
         for c in COMBOS {
             let system = if c.laplacian == "corrected" { &corrected } else { &isph };

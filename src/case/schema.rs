@@ -31,6 +31,9 @@ pub struct Case {
     pub output: Output,
     #[serde(default)]
     pub probe: Vec<Probe>,
+    /// How a run on several ranks keeps its slices balanced.
+    #[serde(default)]
+    pub parallel: Parallel,
     /// Compare the probes with an experiment after the run: "lobovsky2014".
     pub validation: Option<String>,
 }
@@ -296,6 +299,33 @@ fn default_delta() -> f64 {
 
 fn default_cfl() -> f64 {
     0.2
+}
+
+/// Load balance on several ranks: every `rebalance_every` steps the ranks
+/// count their particles per cell layer; when the largest load passes
+/// `rebalance_threshold` times the mean, the slice boundaries move (by
+/// whole layers, at most to the neighbours' far ends) to even it out.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Parallel {
+    #[serde(default = "default_rebalance_every")]
+    pub rebalance_every: u64,
+    #[serde(default = "default_rebalance_threshold")]
+    pub rebalance_threshold: f64,
+}
+
+impl Default for Parallel {
+    fn default() -> Self {
+        Self { rebalance_every: default_rebalance_every(), rebalance_threshold: default_rebalance_threshold() }
+    }
+}
+
+fn default_rebalance_every() -> u64 {
+    50
+}
+
+fn default_rebalance_threshold() -> f64 {
+    1.1
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -572,6 +602,12 @@ impl Case {
         check_vec("physics.gravity", &self.physics.gravity, n)?;
         check_box("domain", &self.domain, n)?;
         positive("time.end", self.time.end)?;
+        ensure!(self.parallel.rebalance_every >= 1, "`parallel.rebalance_every` must be at least 1 step");
+        ensure!(
+            self.parallel.rebalance_threshold >= 1.0,
+            "`parallel.rebalance_threshold` is the largest load over the mean and must be at least 1 (1.1: rebalance \
+             past 10 % imbalance)"
+        );
         if let Some(dt) = self.time.dt_max {
             positive("time.dt_max", dt)?;
         }

@@ -16,6 +16,10 @@ pub trait Comm {
     /// Sends `to_lower` to rank - 1 and `to_upper` to rank + 1 (nothing past
     /// the ends) and returns what they sent this rank: (from lower, from upper).
     fn swap(&self, to_lower: &[u8], to_upper: &[u8]) -> (Vec<u8>, Vec<u8>);
+    /// Every rank's bytes on rank 0, in rank order (empty elsewhere).
+    fn gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>>;
+    /// Every rank's bytes on every rank, in rank order.
+    fn all_gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>>;
     /// Stops every rank with `code` (a rank that fails must not leave the
     /// others waiting in a collective).
     fn abort(&self, code: i32) -> !;
@@ -65,6 +69,14 @@ impl Comm for Solo {
 
     fn swap(&self, _to_lower: &[u8], _to_upper: &[u8]) -> (Vec<u8>, Vec<u8>) {
         (Vec::new(), Vec::new())
+    }
+
+    fn gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>> {
+        vec![x.to_vec()]
+    }
+
+    fn all_gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>> {
+        vec![x.to_vec()]
     }
 
     fn abort(&self, code: i32) -> ! {
@@ -123,6 +135,7 @@ pub fn on_world(f: impl FnOnce(&dyn Comm) -> Result<()>) -> Result<()> {
 #[cfg(feature = "mpi")]
 mod mpi_comm {
     use anyhow::{Context as _, Result};
+    use mpi::datatype::PartitionMut;
     use mpi::point_to_point::{Destination, Source};
     use mpi::topology::{Communicator, SimpleCommunicator};
     use mpi::traits::{CommunicatorCollectives, Equivalence};
@@ -155,6 +168,7 @@ mod mpi_comm {
 
     const TAG_TO_UPPER: i32 = 11;
     const TAG_TO_LOWER: i32 = 12;
+    const TAG_GATHER: i32 = 13;
 
     impl Comm for Mpi {
         fn rank(&self) -> usize {
@@ -202,6 +216,30 @@ mod mpi_comm {
                 }
             });
             (from_lower, from_upper)
+        }
+
+        fn gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>> {
+            let root = self.world.process_at_rank(0);
+            if self.rank() != 0 {
+                root.send_with_tag(x, TAG_GATHER);
+                return Vec::new();
+            }
+            let mut all = vec![x.to_vec()];
+            for r in 1..self.size() {
+                all.push(self.world.process_at_rank(r as i32).receive_vec_with_tag::<u8>(TAG_GATHER).0);
+            }
+            all
+        }
+
+        fn all_gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>> {
+            let counts: Vec<i32> = self.gather(&[x.len() as u64]).iter().map(|c| c[0] as i32).collect();
+            let displs: Vec<i32> = counts.iter().scan(0, |at, &c| Some(std::mem::replace(at, *at + c))).collect();
+            let mut all = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
+            {
+                let mut part = PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
+                self.world.all_gather_varcount_into(x, &mut part);
+            }
+            counts.iter().zip(&displs).map(|(&c, &d)| all[d as usize..(d + c) as usize].to_vec()).collect()
         }
 
         fn abort(&self, code: i32) -> ! {

@@ -5,8 +5,9 @@
 //! one-rank communicator.
 pub mod check;
 pub mod comm;
+pub mod halo;
 pub mod plan;
 pub mod slices;
 
 pub use comm::{launched_with_ranks, on_world, world, Comm, Solo};
-pub use slices::{alignment, balanced, Slices};
+pub use slices::{alignment, balanced, rebalanced, Slices};

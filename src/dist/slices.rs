@@ -46,16 +46,29 @@ impl Slices {
     }
 }
 
+/// Layers every slice keeps on several ranks: a particle then enters a
+/// slice's last layer from one side only, which keeps the halo copies and
+/// their owners' arrays alike.
+pub const MIN_LAYERS: u32 = 2;
+
 /// Slices of `per_layer.len()` layers over `ranks` ranks with boundaries on
-/// multiples of `align` (the last boundary is the layer count), each rank
-/// as close to an equal share of the particles as whole aligned blocks
-/// allow. A rank may get an empty slice (more ranks than loaded blocks):
-/// correct, just idle. Deterministic: a pure function of its inputs.
+/// multiples of `align` where `MIN_LAYERS` allows (the last boundary is the
+/// layer count), each rank as close to an equal share of the particles as
+/// whole aligned blocks allow. A slice may hold no particles (correct, just
+/// idle) but has at least `MIN_LAYERS` layers. Deterministic: a pure
+/// function of its inputs.
 pub fn balanced(per_layer: &[u64], ranks: usize, align: u32) -> Result<Slices> {
     ensure!(ranks >= 1, "a decomposition needs at least one rank");
     ensure!(align >= 1, "slice alignment must be at least one layer");
     let layers = per_layer.len() as u32;
     ensure!(layers >= 1, "a decomposition needs at least one cell layer");
+    ensure!(
+        ranks == 1 || layers >= MIN_LAYERS * ranks as u32,
+        "{ranks} ranks need at least {} cell layers along the slice axis but the grid has {layers}: \
+         run on at most {} ranks, or use a smaller dx",
+        MIN_LAYERS * ranks as u32,
+        layers / MIN_LAYERS
+    );
     let blocks = layers.div_ceil(align);
     let block_load: Vec<u64> = (0..blocks)
         .map(|b| {
@@ -87,6 +100,30 @@ pub fn balanced(per_layer: &[u64], ranks: usize, align: u32) -> Result<Slices> {
         bounds.push((b * align).min(layers));
     }
     bounds.push(layers);
+    if ranks > 1 {
+        for r in 1..ranks {
+            bounds[r] = bounds[r].max(bounds[r - 1] + MIN_LAYERS);
+        }
+        for r in (1..ranks).rev() {
+            bounds[r] = bounds[r].min(bounds[r + 1] - MIN_LAYERS);
+        }
+    }
+    Ok(Slices { bounds })
+}
+
+/// A step from `old` towards the balanced slices for `per_layer`: each
+/// boundary moves at most a quarter of the way into either neighbouring
+/// slice, so every layer a rank gains comes from its neighbour (one swap
+/// moves it) and every slice keeps `MIN_LAYERS`. Repeated calls converge.
+pub fn rebalanced(old: &Slices, per_layer: &[u64], align: u32) -> Result<Slices> {
+    let target = balanced(per_layer, old.ranks(), align)?;
+    let b = &old.bounds;
+    let mut bounds = b.clone();
+    for r in 1..old.ranks() {
+        let lo = b[r] - (b[r] - b[r - 1]) / 4;
+        let hi = b[r] + (b[r + 1] - b[r]) / 4;
+        bounds[r] = target.bounds[r].clamp(lo, hi);
+    }
     Ok(Slices { bounds })
 }
 
@@ -148,16 +185,37 @@ mod tests {
     }
 
     #[test]
-    fn more_ranks_than_blocks_leaves_idle_ranks() {
-        let s = balanced(&[1, 1, 1], 5, 1).unwrap();
-        assert_eq!(s.bounds.len(), 6);
-        assert_eq!(s.loads(&[1, 1, 1]).iter().sum::<u64>(), 3);
-        assert!(s.bounds.windows(2).all(|w| w[0] <= w[1]));
+    fn every_slice_keeps_two_layers() {
+        // All particles in one layer: the other ranks still get two layers.
+        let mut per = vec![0u64; 12];
+        per[5] = 100;
+        let s = balanced(&per, 4, 1).unwrap();
+        assert!(s.bounds.windows(2).all(|w| w[1] - w[0] >= MIN_LAYERS), "{s:?}");
+        let err = balanced(&[1, 1, 1], 2, 1).unwrap_err().to_string();
+        assert!(err.contains("at most 1 ranks"), "{err}");
+    }
+
+    #[test]
+    fn rebalancing_moves_towards_the_balance_within_the_neighbours() {
+        let mut per = vec![1u64; 40];
+        per[30..].fill(50);
+        let mut s = Slices { bounds: vec![0, 10, 20, 40] };
+        let start = s.imbalance(&per);
+        for _ in 0..12 {
+            let next = rebalanced(&s, &per, 1).unwrap();
+            for r in 1..s.ranks() {
+                assert!(next.bounds[r] > s.bounds[r - 1] && next.bounds[r] < s.bounds[r + 1], "{next:?}");
+            }
+            assert!(next.bounds.windows(2).all(|w| w[1] - w[0] >= MIN_LAYERS), "{next:?}");
+            s = next;
+        }
+        assert!(s.imbalance(&per) < 0.5 * start, "{start} -> {} ({s:?})", s.imbalance(&per));
     }
 
     #[test]
     fn empty_domain_still_decomposes() {
         let s = balanced(&[0; 8], 2, 2).unwrap();
+        assert!(s.bounds.windows(2).all(|w| w[1] - w[0] >= MIN_LAYERS), "{s:?}");
         assert_eq!(s.bounds.first(), Some(&0));
         assert_eq!(s.bounds.last(), Some(&8));
         assert_eq!(s.imbalance(&[0; 8]), 1.0);

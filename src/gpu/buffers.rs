@@ -95,4 +95,40 @@ impl Gpu {
         staging.unmap();
         Ok(out)
     }
+
+    /// The byte ranges `(buffer, offset, bytes)` back to the host in one
+    /// copy and one map, concatenated (offsets and sizes multiples of 4).
+    /// What the halo swaps stage through the host.
+    pub fn read_ranges(&self, ranges: &[(&wgpu::Buffer, u64, u64)]) -> Result<Vec<u8>> {
+        let total: u64 = ranges.iter().map(|r| r.2).sum();
+        if total == 0 {
+            return Ok(Vec::new());
+        }
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("staging"),
+            size: total,
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut encoder = self.encoder("staging");
+        let mut at = 0;
+        for &(buffer, offset, bytes) in ranges {
+            if bytes > 0 {
+                encoder.copy_buffer_to_buffer(buffer, offset, &staging, at, bytes);
+            }
+            at += bytes;
+        }
+        self.submit(encoder);
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, .., move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait()?;
+        rx.recv().map_err(|_| anyhow!("staging was never mapped"))?.map_err(|e| anyhow!("staging failed: {e}"))?;
+        let view = staging.get_mapped_range(..).map_err(|e| anyhow!("staging failed: {e:?}"))?;
+        let out = view.to_vec();
+        drop(view);
+        staging.unmap();
+        Ok(out)
+    }
 }

@@ -22,6 +22,14 @@ pub struct Level {
     pub out: wgpu::Buffer,
 }
 
+impl Level {
+    /// Makes the shader fold `n` elements from now on (at most what `out`
+    /// was sized for times the block); `n` stays the capacity.
+    pub fn set_len(&self, gpu: &Gpu, n: u32) {
+        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&LevelUniform { n, _pad: [0; 3] }));
+    }
+}
+
 /// Levels for `n` elements folded `block` at a time; the last level's `out`
 /// holds the single result.
 pub fn levels(gpu: &Gpu, label: &str, n: u32, block: u32) -> Result<Vec<Level>> {

@@ -26,6 +26,8 @@ pub struct GridUniform {
     pub n_strips: u32,
     pub inv_edge: f32,
     pub strips: [[i32; 4]; 9],
+    /// The global cell of local cell 0 (a rank's slice of the grid).
+    pub offset: [i32; 4],
 }
 
 /// The geometry of the background cells (host side) and its uniform.
@@ -40,6 +42,8 @@ pub struct Grid {
     /// Axes from slowest to fastest in the key: the first is the longest
     /// (the decomposition axis), the last has stride 1.
     pub axis_order: Vec<usize>,
+    /// The global layers covered along the slowest axis (all on one rank).
+    pub layers: std::ops::Range<u32>,
     pub params: GridUniform,
     pub uniform: wgpu::Buffer,
 }
@@ -47,7 +51,20 @@ pub struct Grid {
 impl Grid {
     /// Cells of edge `edge` covering the box `lo`..`hi`.
     pub fn new(gpu: &Gpu, dim: Dim, lo: [f64; 3], hi: [f64; 3], edge: f64) -> Result<Self> {
-        let (layout, params) = Self::layout(dim, lo, hi, edge)?;
+        Self::slice(gpu, dim, lo, hi, edge, None)
+    }
+
+    /// As `new`, or only the cell layers `layers` (global indices along the
+    /// slowest key axis of the whole grid) when given: a rank's slice.
+    pub fn slice(
+        gpu: &Gpu,
+        dim: Dim,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        edge: f64,
+        layers: Option<std::ops::Range<u32>>,
+    ) -> Result<Self> {
+        let (layout, params) = Self::layout_slice(dim, lo, hi, edge, layers)?;
         let uniform = gpu.uniform("grid", &params);
         Ok(Self {
             dim,
@@ -56,6 +73,7 @@ impl Grid {
             dims: layout.dims,
             n_cells: layout.n_cells,
             axis_order: layout.axis_order,
+            layers: layout.layers,
             params,
             uniform,
         })
@@ -63,6 +81,18 @@ impl Grid {
 
     /// The key layout without a device (shared by `new` and the CPU twins).
     pub fn layout(dim: Dim, lo: [f64; 3], hi: [f64; 3], edge: f64) -> Result<(Layout, GridUniform)> {
+        Self::layout_slice(dim, lo, hi, edge, None)
+    }
+
+    /// The layout of the layers `layers` of the grid over `lo`..`hi`; the
+    /// axis order is the whole grid's, so every slice keys cells alike.
+    pub fn layout_slice(
+        dim: Dim,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        edge: f64,
+        layers: Option<std::ops::Range<u32>>,
+    ) -> Result<(Layout, GridUniform)> {
         ensure!(edge.is_finite() && edge > 0.0, "cell edge must be positive, got {edge}");
         let d = dim.n();
         let mut dims = [1u32; 3];
@@ -73,14 +103,6 @@ impl Grid {
             ensure!(n < (i32::MAX / 2) as f64, "domain axis {a}: {n} cells of edge {edge} m is too many");
             dims[a] = n as u32;
         }
-        let total: u64 = dims[..d].iter().map(|&n| n as u64).product();
-        // Keys are u32 and n_cells + 1 is the out-of-domain bucket.
-        if total > (u32::MAX - 2) as u64 {
-            bail!(
-                "the background grid would have {total} cells (edge {edge} m), more than 32-bit cell \
-                 keys allow: use a larger dx or a smaller domain, or split it over more ranks"
-            );
-        }
         // Slowest axis: the longest (ties to the lower index); fastest: the last of the rest.
         let mut axis_order: Vec<usize> = (0..d).collect();
         axis_order.sort_by(|&a, &b| dims[b].cmp(&dims[a]).then(a.cmp(&b)));
@@ -88,6 +110,23 @@ impl Grid {
         let mut rest: Vec<usize> = (0..d).filter(|&a| a != slow).collect();
         rest.sort();
         axis_order = std::iter::once(slow).chain(rest).collect();
+        let layers = layers.unwrap_or(0..dims[slow]);
+        ensure!(
+            layers.start < layers.end && layers.end <= dims[slow],
+            "cell layers {layers:?} are not a slice of the grid's {} layers",
+            dims[slow]
+        );
+        let mut offset = [0i32; 4];
+        offset[slow] = layers.start as i32;
+        dims[slow] = layers.end - layers.start;
+        let total: u64 = dims[..d].iter().map(|&n| n as u64).product();
+        // Keys are u32; n_cells and n_cells + 1 are the out and discard buckets.
+        if total > (u32::MAX - 3) as u64 {
+            bail!(
+                "the background grid would have {total} cells (edge {edge} m), more than 32-bit cell \
+                 keys allow: use a larger dx or a smaller domain, or split it over more ranks"
+            );
+        }
         let fast = *axis_order.last().unwrap();
         let mut strides = [0u32; 4];
         let mut s = 1u32;
@@ -121,20 +160,29 @@ impl Grid {
             n_strips,
             inv_edge: (1.0 / edge) as f32,
             strips,
+            offset,
         };
-        Ok((Layout { dims, n_cells: total as u32, axis_order }, uniform))
+        Ok((Layout { dims, n_cells: total as u32, axis_order, layers }, uniform))
     }
 
     pub fn cell_start_len(&self) -> usize {
-        self.n_cells as usize + 2
+        self.n_cells as usize + 3
+    }
+
+    /// Cells in one layer along the slowest axis (the key stride of a layer).
+    pub fn layer_cells(&self) -> u32 {
+        self.n_cells / self.dims[self.axis_order[0]]
     }
 }
 
 /// Host-side result of `Grid::layout`.
 pub struct Layout {
+    /// Cells per axis of this grid (of the slice, along the slowest axis).
     pub dims: [u32; 3],
     pub n_cells: u32,
     pub axis_order: Vec<usize>,
+    /// The global layers this grid covers along the slowest axis.
+    pub layers: std::ops::Range<u32>,
 }
 
 #[cfg(test)]

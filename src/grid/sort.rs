@@ -23,8 +23,9 @@ pub struct CellSort {
     slots: wgpu::Buffer,
     cell_ids: wgpu::Buffer,
     perm: wgpu::Buffer,
-    /// Start of every cell in the sorted arrays: length n_cells + 2, entry
-    /// n_cells is the out-of-domain bucket and the last entry is n.
+    /// Start of every cell in the sorted arrays: length n_cells + 3, entry
+    /// n_cells is the out-of-domain bucket, n_cells + 1 the discarded halo
+    /// copies (several ranks) and the last entry is n.
     cell_start: wgpu::Buffer,
     n_cells: u32,
 }
@@ -89,7 +90,12 @@ impl CellSort {
             n,
         );
         mark(encoder, "scatter");
-        self.rank.run(gpu, encoder, &[&set.count, &self.keys, &self.cell_start, &b.id, &self.cell_ids, &self.perm], n);
+        self.rank.run(
+            gpu,
+            encoder,
+            &[&set.count, &self.keys, &self.cell_start, &b.id, &self.cell_ids, &self.perm, &grid.uniform, &self.slots],
+            n,
+        );
         mark(encoder, "rank");
         {
             let bind_groups: Vec<_> = b
@@ -117,6 +123,13 @@ impl CellSort {
             2 => &self.gather[1],
             _ => &self.gather[2],
         }
+    }
+
+    /// The sorted-array start of each of `keys` (cell keys, or n_cells and
+    /// n_cells + 1 for the out and discard buckets), in one read-back.
+    pub fn starts(&self, gpu: &Gpu, keys: &[u32]) -> Result<Vec<u32>> {
+        let ranges: Vec<_> = keys.iter().map(|&k| (&self.cell_start, k as u64 * 4, 4)).collect();
+        Ok(bytemuck::pod_collect_to_vec(&gpu.read_ranges(&ranges)?))
     }
 
     /// Particles flagged out of the domain (reads back two words).

@@ -11,4 +11,4 @@ mod vtk;
 pub use font::{draw_text, text_width};
 pub use image::Image;
 pub use probes_csv::ProbeCsv;
-pub use vtk::{read_vtu, write_vtu, Series, Snapshot};
+pub use vtk::{read_vtu, write_pvtu, write_vtu, Series, Snapshot};

@@ -71,6 +71,35 @@ pub fn write_vtu(path: &Path, p: &HostParticles, fields: &[String], time: f64) -
     std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
 }
 
+/// The parallel file (`.pvtu`) over the ranks' pieces, what a `.pvd`
+/// entry of a run on several ranks points to; `pieces` are relative to it.
+pub fn write_pvtu(path: &Path, pieces: &[String], fields: &[String]) -> Result<()> {
+    let mut s = String::new();
+    s.push_str("<?xml version=\"1.0\"?>\n");
+    s.push_str(
+        "<VTKFile type=\"PUnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n",
+    );
+    s.push_str("<PUnstructuredGrid GhostLevel=\"0\">\n<PPointData>\n");
+    for (name, ty, comps) in [
+        ("velocity", "Float32", 3),
+        ("pressure", "Float32", 1),
+        ("density", "Float32", 1),
+        ("kind", "Int32", 1),
+        ("id", "UInt32", 1),
+    ] {
+        if fields.iter().any(|f| f == name) {
+            s.push_str(&format!("<PDataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\"/>\n"));
+        }
+    }
+    s.push_str("</PPointData>\n<PPoints>\n<PDataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\"/>\n");
+    s.push_str("</PPoints>\n");
+    for p in pieces {
+        s.push_str(&format!("<Piece Source=\"{p}\"/>\n"));
+    }
+    s.push_str("</PUnstructuredGrid>\n</VTKFile>\n");
+    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+}
+
 /// A snapshot read back: the particles, the time, and whether it is 2D (all
 /// z exactly zero).
 pub struct Snapshot {
@@ -145,6 +174,11 @@ impl Series {
 
     pub fn is_empty(&self) -> bool {
         self.entries.is_empty()
+    }
+
+    /// Counts `file` in without writing the `.pvd` (a rank other than 0).
+    pub fn push_entry(&mut self, t: f64, file: String) {
+        self.entries.push((t, file));
     }
 
     /// Records `file` (relative to the `.pvd`) at time `t`.

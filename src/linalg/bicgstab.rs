@@ -71,12 +71,13 @@ impl BiCgStab {
         opts: SolveOptions,
     ) -> Result<SolveStats> {
         let ws = &self.ws;
+        ws.fit(gpu, a.rows(), &[&self.r, &self.rhat, &self.p, &self.phat, &self.v, &self.s, &self.shat, &self.t])?;
         let Some(b_norm) = ws.begin(gpu, System { a, b, x }, pre)? else {
             return Ok(EXACT);
         };
         // r = rhat = b - A x; rho = alpha = omega = 1; p = v = 0.
         let mut enc = gpu.encoder("bicgstab start");
-        ws.residual(gpu, &mut enc, a, b, x, &self.r);
+        ws.residual(gpu, &mut enc, a, b, x, &self.r)?;
         ws.copy(&mut enc, &self.r, &self.rhat);
         enc.clear_buffer(&self.p, 0, None);
         enc.clear_buffer(&self.v, 0, None);
@@ -87,28 +88,29 @@ impl BiCgStab {
         gpu.queue.write_buffer(&ws.scalars, 0, bytemuck::cast_slice(&init));
         gpu.submit(enc);
         ws.iterate(gpu, System { a, b, x }, &self.r, b_norm, opts, |enc| {
-            ws.dot(gpu, enc, &self.rhat, &self.r, RHO_NEW);
+            ws.dot(gpu, enc, a, &self.rhat, &self.r, RHO_NEW)?;
             self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
             // p = r + beta (p - omega v)
             ws.axmy(gpu, enc, &self.by_omega, &self.v, &self.p);
             ws.xpby(gpu, enc, &self.by_beta, &self.r, &self.p);
-            pre.apply(gpu, enc, a, &self.p, &self.phat);
-            a.apply(gpu, enc, &self.phat, &self.v);
-            ws.dot(gpu, enc, &self.rhat, &self.v, RHAT_V);
+            pre.apply(gpu, enc, a, &self.p, &self.phat)?;
+            ws.apply(gpu, enc, a, &self.phat, &self.v)?;
+            ws.dot(gpu, enc, a, &self.rhat, &self.v, RHAT_V)?;
             self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
             // s = r - alpha v
             ws.copy(enc, &self.r, &self.s);
             ws.axmy(gpu, enc, &self.by_alpha, &self.v, &self.s);
-            pre.apply(gpu, enc, a, &self.s, &self.shat);
-            a.apply(gpu, enc, &self.shat, &self.t);
-            ws.dot(gpu, enc, &self.t, &self.s, TS);
-            ws.dot(gpu, enc, &self.t, &self.t, TT);
+            pre.apply(gpu, enc, a, &self.s, &self.shat)?;
+            ws.apply(gpu, enc, a, &self.shat, &self.t)?;
+            ws.dot(gpu, enc, a, &self.t, &self.s, TS)?;
+            ws.dot(gpu, enc, a, &self.t, &self.t, TT)?;
             self.omega.run_groups(gpu, enc, &[&ws.scalars], 1);
             // x += alpha phat + omega shat; r = s - omega t
             ws.axpy(gpu, enc, &self.by_alpha, &self.phat, x);
             ws.axpy(gpu, enc, &self.by_omega, &self.shat, x);
             ws.copy(enc, &self.s, &self.r);
             ws.axmy(gpu, enc, &self.by_omega, &self.t, &self.r);
+            Ok(())
         })
     }
 }

@@ -56,26 +56,28 @@ impl Cg {
         opts: SolveOptions,
     ) -> Result<SolveStats> {
         let ws = &self.ws;
+        ws.fit(gpu, a.rows(), &[&self.r, &self.z, &self.p, &self.ap])?;
         let Some(b_norm) = ws.begin(gpu, System { a, b, x }, pre)? else {
             return Ok(EXACT);
         };
         // r = b - A x; z = M^-1 r; p = z; rz = r.z
         let mut enc = gpu.encoder("cg start");
-        ws.residual(gpu, &mut enc, a, b, x, &self.r);
-        pre.apply(gpu, &mut enc, a, &self.r, &self.z);
+        ws.residual(gpu, &mut enc, a, b, x, &self.r)?;
+        pre.apply(gpu, &mut enc, a, &self.r, &self.z)?;
         ws.copy(&mut enc, &self.z, &self.p);
-        ws.dot(gpu, &mut enc, &self.r, &self.z, RZ);
+        ws.dot(gpu, &mut enc, a, &self.r, &self.z, RZ)?;
         gpu.submit(enc);
         ws.iterate(gpu, System { a, b, x }, &self.r, b_norm, opts, |enc| {
-            a.apply(gpu, enc, &self.p, &self.ap);
-            ws.dot(gpu, enc, &self.p, &self.ap, PAP);
+            ws.apply(gpu, enc, a, &self.p, &self.ap)?;
+            ws.dot(gpu, enc, a, &self.p, &self.ap, PAP)?;
             self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
             ws.axpy(gpu, enc, &self.by_alpha, &self.p, x);
             ws.axmy(gpu, enc, &self.by_alpha, &self.ap, &self.r);
-            pre.apply(gpu, enc, a, &self.r, &self.z);
-            ws.dot(gpu, enc, &self.r, &self.z, RZ_NEW);
+            pre.apply(gpu, enc, a, &self.r, &self.z)?;
+            ws.dot(gpu, enc, a, &self.r, &self.z, RZ_NEW)?;
             self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
             ws.xpby(gpu, enc, &self.by_beta, &self.z, &self.p);
+            Ok(())
         })
     }
 }

@@ -8,6 +8,7 @@
 use anyhow::{ensure, Result};
 
 use super::multigrid::CellOperator;
+use super::ranks::{sum_scalar, sync_halo, Ranks};
 use super::vec_ops::VecOps;
 use super::{Preconditioner, Reducer, Reduction};
 use crate::gpu::Gpu;
@@ -30,6 +31,10 @@ pub trait Operator {
     /// The operator as couplings between background cells, for the cell
     /// multigrid; None for operators without that structure.
     fn cells(&self) -> Option<&dyn CellOperator> {
+        None
+    }
+    /// The ranks this operator's rows are spread over; None on one rank.
+    fn ranks(&self) -> Option<&dyn Ranks> {
         None
     }
 }
@@ -168,10 +173,33 @@ impl Workspace {
         self.ops.copy(enc, from, to);
     }
 
-    /// scalars[slot] = a . b
-    pub fn dot(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, a: &wgpu::Buffer, b: &wgpu::Buffer, slot: u32) {
-        self.reducer.record(gpu, enc, Reduction::Dot, a, Some(b));
+    /// scalars[slot] = x . y (over the rows of all ranks of `a`)
+    pub fn dot(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        a: &dyn Operator,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+        slot: u32,
+    ) -> Result<()> {
+        self.reducer.record(gpu, enc, Reduction::Dot, x, Some(y));
         enc.copy_buffer_to_buffer(self.reducer.result(), 0, &self.scalars, slot as u64 * 4, 4);
+        sum_scalar(gpu, enc, a, &self.scalars, slot)
+    }
+
+    /// Records y = A x, x's halo refreshed first on several ranks.
+    pub fn apply(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        a: &dyn Operator,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) -> Result<()> {
+        sync_halo(gpu, enc, a, x)?;
+        a.apply(gpu, enc, x, y);
+        Ok(())
     }
 
     /// Records r = b - A x.
@@ -183,15 +211,16 @@ impl Workspace {
         b: &wgpu::Buffer,
         x: &wgpu::Buffer,
         r: &wgpu::Buffer,
-    ) {
-        a.apply(gpu, enc, x, &self.ax);
+    ) -> Result<()> {
+        self.apply(gpu, enc, a, x, &self.ax)?;
         self.copy(enc, b, r);
         self.axmy(gpu, enc, &self.one, &self.ax, r);
+        Ok(())
     }
 
-    fn read_norm(&self, gpu: &Gpu, enc: wgpu::CommandEncoder, v: &wgpu::Buffer) -> Result<f32> {
+    fn read_norm(&self, gpu: &Gpu, enc: wgpu::CommandEncoder, a: &dyn Operator, v: &wgpu::Buffer) -> Result<f32> {
         let mut enc = enc;
-        self.dot(gpu, &mut enc, v, v, RR);
+        self.dot(gpu, &mut enc, a, v, v, RR)?;
         gpu.submit(enc);
         Ok(norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]))
     }
@@ -199,18 +228,36 @@ impl Workspace {
     /// |b - A x| (read back), computed aside.
     fn true_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
         let mut enc = gpu.encoder("krylov true residual");
-        self.residual(gpu, &mut enc, a, b, x, &self.res);
-        self.read_norm(gpu, enc, &self.res)
+        self.residual(gpu, &mut enc, a, b, x, &self.res)?;
+        self.read_norm(gpu, enc, a, &self.res)
+    }
+
+    /// Fits the reductions to the `n` rows of this solve (up to the capacity
+    /// the workspace was built for) and, when `n` changed, clears `vectors`
+    /// and the workspace's own: entries past `n` stay zero, so the vector
+    /// updates (over the capacity) never carry stale values into a row.
+    pub fn fit(&self, gpu: &Gpu, n: u32, vectors: &[&wgpu::Buffer]) -> Result<()> {
+        ensure!(n <= self.n, "operator has {n} rows, the solver room for {}", self.n);
+        if self.reducer.reduced_len() == n {
+            return Ok(());
+        }
+        self.reducer.set_len(gpu, n);
+        let mut enc = gpu.encoder("krylov fit");
+        for v in vectors.iter().chain([&&self.ax, &&self.res, &&self.dinv]) {
+            enc.clear_buffer(v, 0, None);
+        }
+        gpu.submit(enc);
+        Ok(())
     }
 
     /// Before a solve: the preconditioner's setup and |b|. None when b = 0 (x is
     /// then set to 0, the exact solution).
     pub fn begin(&self, gpu: &Gpu, sys: System, pre: &dyn Preconditioner) -> Result<Option<f32>> {
         let System { a, b, x } = sys;
-        ensure!(a.rows() == self.n, "operator has {} rows, the solver {}", a.rows(), self.n);
+        ensure!(a.rows() <= self.n, "operator has {} rows, the solver room for {}", a.rows(), self.n);
         pre.setup(gpu, a)?;
         let enc = gpu.encoder("krylov begin");
-        let b_norm = self.read_norm(gpu, enc, b)?;
+        let b_norm = self.read_norm(gpu, enc, a, b)?;
         ensure!(b_norm.is_finite(), "the right-hand side is not finite");
         if b_norm > 0.0 {
             return Ok(Some(b_norm));
@@ -231,19 +278,19 @@ impl Workspace {
         r: &wgpu::Buffer,
         b_norm: f32,
         opts: SolveOptions,
-        mut iteration: impl FnMut(&mut wgpu::CommandEncoder),
+        mut iteration: impl FnMut(&mut wgpu::CommandEncoder) -> Result<()>,
     ) -> Result<SolveStats> {
         let SolveOptions { tol, max_iter, check_every } = opts;
         let System { a, b, x } = sys;
-        let mut residual = self.read_norm(gpu, gpu.encoder("krylov |r0|"), r)? / b_norm;
+        let mut residual = self.read_norm(gpu, gpu.encoder("krylov |r0|"), a, r)? / b_norm;
         let (mut best, mut stalled, mut it) = (residual, 0, 0);
         while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
             let mut enc = gpu.encoder("krylov iterations");
             for _ in 0..check_every.max(1).min(max_iter - it) {
-                iteration(&mut enc);
+                iteration(&mut enc)?;
                 it += 1;
             }
-            residual = self.read_norm(gpu, enc, r)? / b_norm;
+            residual = self.read_norm(gpu, enc, a, r)? / b_norm;
             if !residual.is_finite() {
                 break;
             }
@@ -265,8 +312,11 @@ impl Workspace {
         a.inverse_diagonal(gpu, &mut enc, &self.dinv);
         self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dinv, None);
         gpu.submit(enc);
-        let min_dinv = gpu.read::<f32>(self.reducer.result(), 1)?[0];
-        let x_norm = self.read_norm(gpu, gpu.encoder("krylov |x|"), x)?;
+        let mut min_dinv = gpu.read::<f32>(self.reducer.result(), 1)?[0];
+        if let Some(r) = a.ranks() {
+            min_dinv = r.min(min_dinv);
+        }
+        let x_norm = self.read_norm(gpu, gpu.encoder("krylov |x|"), a, x)?;
         Ok(FLOOR_FACTOR * f32::EPSILON * 2.0 / min_dinv.abs().max(f32::MIN_POSITIVE) * x_norm / b_norm)
     }
 }

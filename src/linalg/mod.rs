@@ -8,6 +8,7 @@ mod csr;
 mod krylov;
 pub mod multigrid;
 mod precondition;
+pub mod ranks;
 mod reduce;
 mod vec_ops;
 
@@ -17,4 +18,5 @@ pub use csr::CsrMatrix;
 pub use krylov::{Operator, SolveOptions, SolveStats, FLOOR_FACTOR};
 pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Cycle, Form, MgOptions};
 pub use precondition::{Identity, Jacobi, Preconditioner};
+pub use ranks::Ranks;
 pub use reduce::{Reducer, Reduction};

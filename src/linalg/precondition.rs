@@ -11,8 +11,16 @@ pub trait Preconditioner {
     fn name(&self) -> &'static str;
     /// Prepares for solves with `a` (its diagonal, coarse operators).
     fn setup(&self, gpu: &Gpu, a: &dyn Operator) -> Result<()>;
-    /// Records z = M^-1 r.
-    fn apply(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, a: &dyn Operator, r: &wgpu::Buffer, z: &wgpu::Buffer);
+    /// Records z = M^-1 r (on several ranks, submitting where the ranks
+    /// must meet: `enc` is then a fresh encoder).
+    fn apply(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        a: &dyn Operator,
+        r: &wgpu::Buffer,
+        z: &wgpu::Buffer,
+    ) -> Result<()>;
 }
 
 /// M = I.
@@ -35,8 +43,16 @@ impl Preconditioner for Identity {
         Ok(())
     }
 
-    fn apply(&self, _gpu: &Gpu, enc: &mut wgpu::CommandEncoder, _a: &dyn Operator, r: &wgpu::Buffer, z: &wgpu::Buffer) {
+    fn apply(
+        &self,
+        _gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        _a: &dyn Operator,
+        r: &wgpu::Buffer,
+        z: &wgpu::Buffer,
+    ) -> Result<()> {
         enc.copy_buffer_to_buffer(r, 0, z, 0, self.n as u64 * 4);
+        Ok(())
     }
 }
 
@@ -64,7 +80,15 @@ impl Preconditioner for Jacobi {
         Ok(())
     }
 
-    fn apply(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, _a: &dyn Operator, r: &wgpu::Buffer, z: &wgpu::Buffer) {
+    fn apply(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        _a: &dyn Operator,
+        r: &wgpu::Buffer,
+        z: &wgpu::Buffer,
+    ) -> Result<()> {
         self.ops.diag(gpu, enc, &self.dinv, r, z);
+        Ok(())
     }
 }

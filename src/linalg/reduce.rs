@@ -1,5 +1,7 @@
 //! Deterministic reductions of f32 arrays on the GPU (`shaders/reduce.wgsl`):
 //! fixed blocks, a fixed tree, no atomics, so reruns give the same bits.
+use std::cell::RefCell;
+
 use anyhow::Result;
 
 use crate::gpu::{levels, Gpu, Kernel, Level};
@@ -18,20 +20,44 @@ pub enum Reduction {
     Dot,
 }
 
-/// Reductions of arrays of a fixed length n; the result stays on the GPU.
+/// Reductions of arrays of length n (up to the capacity it was built
+/// for); the result stays on the GPU.
 pub struct Reducer {
     sum: Kernel,
     max: Kernel,
     min: Kernel,
     dot: Kernel,
     levels: Vec<Level>,
+    /// Elements each level folds now (`set_len`).
+    lens: RefCell<Vec<u32>>,
 }
 
 impl Reducer {
-    pub fn new(gpu: &Gpu, n: u32) -> Result<Self> {
-        let levels = levels(gpu, "reduce level", n, BLOCK)?;
+    pub fn new(gpu: &Gpu, capacity: u32) -> Result<Self> {
+        let levels = levels(gpu, "reduce level", capacity, BLOCK)?;
         let k = |entry: &str| Kernel::new(gpu, "reduce", entry, Dim::Two, WG, &[]);
-        Ok(Self { sum: k("sum")?, max: k("max_value")?, min: k("min_value")?, dot: k("dot_product")?, levels })
+        let lens = RefCell::new(levels.iter().map(|l| l.n).collect());
+        Ok(Self { sum: k("sum")?, max: k("max_value")?, min: k("min_value")?, dot: k("dot_product")?, levels, lens })
+    }
+
+    /// Reduces the first `n` elements from now on (n up to the capacity;
+    /// the levels past the needed ones fold one value into itself).
+    pub fn set_len(&self, gpu: &Gpu, n: u32) {
+        let mut lens = self.lens.borrow_mut();
+        if lens[0] == n {
+            return;
+        }
+        let mut len = n;
+        for (lv, l) in self.levels.iter().zip(lens.iter_mut()) {
+            *l = len;
+            lv.set_len(gpu, len);
+            len = len.div_ceil(BLOCK).max(1);
+        }
+    }
+
+    /// The length reduced now.
+    pub fn reduced_len(&self) -> u32 {
+        self.lens.borrow()[0]
     }
 
     /// The one-element buffer the result is written to.
@@ -70,9 +96,10 @@ impl Reducer {
         }
         let mut pass =
             encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("reduce"), timestamp_writes: None });
-        for (l, (lv, bind)) in self.levels.iter().zip(&binds).enumerate() {
+        let lens = self.lens.borrow();
+        for (l, (len, bind)) in lens.iter().zip(&binds).enumerate() {
             let k = if l == 0 { first } else { rest };
-            k.dispatch_groups(gpu, &mut pass, bind, lv.n.div_ceil(BLOCK).max(1));
+            k.dispatch_groups(gpu, &mut pass, bind, len.div_ceil(BLOCK).max(1));
         }
     }
 

@@ -35,12 +35,22 @@ pub const FLAG_OUT: u32 = 0x8000_0000;
 pub struct CountUniform {
     pub n: u32,
     pub one: f32,
-    pub _pad: [u32; 2],
+    pub own_lo: u32,
+    pub own_hi: u32,
+    pub out_start: u32,
+    pub _pad: [u32; 3],
 }
 
 impl CountUniform {
+    /// `n` elements, all owned.
     pub fn new(n: u32) -> Self {
-        Self { n, one: 1.0, _pad: [0; 2] }
+        Self::with_halo(n, 0..n, n)
+    }
+
+    /// `n` particles of which `own` and `out_start..n` are this rank's, the
+    /// rest halo copies (see `Count` in `particle.wgsl`).
+    pub fn with_halo(n: u32, own: std::ops::Range<u32>, out_start: u32) -> Self {
+        Self { n, one: 1.0, own_lo: own.start, own_hi: own.end, out_start, _pad: [0; 3] }
     }
 }
 
@@ -65,6 +75,49 @@ impl HostParticles {
         self.pos.is_empty()
     }
 
+    /// The particles at `indices`, in that order.
+    pub fn select(&self, indices: &[usize]) -> Self {
+        Self {
+            pos: indices.iter().map(|&i| self.pos[i]).collect(),
+            vel: indices.iter().map(|&i| self.vel[i]).collect(),
+            density: indices.iter().map(|&i| self.density[i]).collect(),
+            pressure: indices.iter().map(|&i| self.pressure[i]).collect(),
+            mass: indices.iter().map(|&i| self.mass[i]).collect(),
+            kind: indices.iter().map(|&i| self.kind[i]).collect(),
+            id: indices.iter().map(|&i| self.id[i]).collect(),
+        }
+    }
+
+    /// Packed for sending to another rank (`from_bytes` unpacks).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = Vec::with_capacity(self.len() * HOST_BYTES);
+        for i in 0..self.len() {
+            out.extend(self.pos[i].iter().flat_map(|x| x.to_le_bytes()));
+            out.extend(self.vel[i].iter().flat_map(|x| x.to_le_bytes()));
+            for x in [self.density[i], self.pressure[i], self.mass[i]] {
+                out.extend(x.to_le_bytes());
+            }
+            out.extend(self.kind[i].to_le_bytes());
+            out.extend(self.id[i].to_le_bytes());
+        }
+        out
+    }
+
+    /// Appends the particles `to_bytes` packed.
+    pub fn extend_from_bytes(&mut self, bytes: &[u8]) {
+        let f64_at = |c: &[u8], k: usize| f64::from_le_bytes(c[k..k + 8].try_into().expect("8 bytes"));
+        let u32_at = |c: &[u8], k: usize| u32::from_le_bytes(c[k..k + 4].try_into().expect("4 bytes"));
+        for c in bytes.chunks_exact(HOST_BYTES) {
+            self.pos.push([f64_at(c, 0), f64_at(c, 8), f64_at(c, 16)]);
+            self.vel.push([0, 1, 2].map(|a| f32::from_bits(u32_at(c, 24 + 4 * a))));
+            self.density.push(f32::from_bits(u32_at(c, 36)));
+            self.pressure.push(f32::from_bits(u32_at(c, 40)));
+            self.mass.push(f32::from_bits(u32_at(c, 44)));
+            self.kind.push(u32_at(c, 48));
+            self.id.push(u32_at(c, 52));
+        }
+    }
+
     pub fn push(&mut self, pos: [f64; 3], vel: [f32; 3], density: f32, mass: f32, kind: Kind) {
         self.id.push(self.pos.len() as u32);
         self.pos.push(pos);
@@ -76,10 +129,32 @@ impl HostParticles {
     }
 }
 
+/// Bytes of one particle in `HostParticles::to_bytes`.
+const HOST_BYTES: usize = 3 * 8 + 3 * 4 + 3 * 4 + 2 * 4;
+
 /// Splits x into (hi, lo) f32 with hi + lo == x to ~48 bits.
 pub fn split_ds(x: f64) -> (f32, f32) {
     let hi = x as f32;
     (hi, (x - hi as f64) as f32)
+}
+
+/// The persistent per-particle arrays by name, in `fields` order (what halo
+/// swaps and migration move).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Field {
+    PosHi,
+    PosLo,
+    Vel,
+    Density,
+    Pressure,
+    Mass,
+    Kind,
+    Id,
+}
+
+impl Field {
+    pub const ALL: [Field; 8] =
+        [Field::PosHi, Field::PosLo, Field::Vel, Field::Density, Field::Pressure, Field::Mass, Field::Kind, Field::Id];
 }
 
 /// One bank of the persistent per-particle arrays.
@@ -111,6 +186,11 @@ impl ParticleBuffers {
         })
     }
 
+    /// One array with its 32-bit words per element.
+    pub fn field(&self, dim: Dim, f: Field) -> (&wgpu::Buffer, u32) {
+        self.fields(dim)[f as usize]
+    }
+
     /// Every array with its 32-bit words per element: what the sort reorders.
     pub fn fields(&self, dim: Dim) -> [(&wgpu::Buffer, u32); 8] {
         let v = dim.vec_words();
@@ -134,7 +214,12 @@ pub fn bytes_per_particle(dim: Dim) -> u64 {
 
 pub struct ParticleSet {
     pub dim: Dim,
+    /// Particles in the arrays now (halo copies included on several ranks).
     pub n: u32,
+    /// What the arrays hold; `n` varies up to it on several ranks.
+    pub capacity: u32,
+    /// What `count` says (kept on the host too, for downloads).
+    pub ranges: CountUniform,
     /// Absolute position of the coordinate origin (the domain's lower corner).
     pub origin: [f64; 3],
     pub bufs: ParticleBuffers,
@@ -145,21 +230,52 @@ pub struct ParticleSet {
 
 impl ParticleSet {
     pub fn upload(gpu: &Gpu, dim: Dim, origin: [f64; 3], host: &HostParticles) -> Result<Self> {
+        Self::upload_with_capacity(gpu, dim, origin, host, host.len())
+    }
+
+    /// As `upload`, with room for `capacity` particles (several ranks:
+    /// migrants and halo copies come and go).
+    pub fn upload_with_capacity(
+        gpu: &Gpu,
+        dim: Dim,
+        origin: [f64; 3],
+        host: &HostParticles,
+        capacity: usize,
+    ) -> Result<Self> {
         let n = host.len();
-        ensure!(n < u32::MAX as usize / 4, "{n} particles do not fit one device's 32-bit indices");
+        ensure!(capacity >= n, "capacity {capacity} is below the {n} particles to upload");
+        ensure!(capacity < u32::MAX as usize / 4, "{capacity} particles do not fit one device's 32-bit indices");
+        let cap = capacity as u32;
+        let ranges = CountUniform::new(n as u32);
         let set = Self {
             dim,
             n: n as u32,
+            capacity: cap,
+            ranges,
             origin,
-            bufs: ParticleBuffers::new(gpu, dim, n as u32, "")?,
-            spare: ParticleBuffers::new(gpu, dim, n as u32, " (spare)")?,
-            count: gpu.uniform("particle count", &CountUniform::new(n as u32)),
+            bufs: ParticleBuffers::new(gpu, dim, cap, "")?,
+            spare: ParticleBuffers::new(gpu, dim, cap, " (spare)")?,
+            count: gpu.uniform("particle count", &ranges),
         };
-        set.write(gpu, host);
+        set.write_at(gpu, host, 0);
         Ok(set)
     }
 
-    fn write(&self, gpu: &Gpu, host: &HostParticles) {
+    /// Sets the particle count and which of them are owned.
+    pub fn set_ranges(&mut self, gpu: &Gpu, ranges: CountUniform) {
+        self.n = ranges.n;
+        self.ranges = ranges;
+        gpu.queue.write_buffer(&self.count, 0, bytemuck::bytes_of(&ranges));
+    }
+
+    /// True for the indices of this rank's particles (not halo copies).
+    pub fn is_owned(&self, i: u32) -> bool {
+        let r = &self.ranges;
+        (r.own_lo..r.own_hi).contains(&i) || (r.out_start..r.n).contains(&i)
+    }
+
+    /// Writes `host` into the arrays from particle `first` on.
+    pub fn write_at(&self, gpu: &Gpu, host: &HostParticles, first: usize) {
         let w = self.dim.vec_words() as usize;
         let d = self.dim.n();
         let mut hi = vec![0f32; host.len() * w];
@@ -177,7 +293,8 @@ impl ParticleSet {
         let b = &self.bufs;
         let put = |buf: &wgpu::Buffer, data: &[u8]| {
             if !data.is_empty() {
-                q.write_buffer(buf, 0, data);
+                let per = data.len() / host.len();
+                q.write_buffer(buf, (first * per) as u64, data);
             }
         };
         put(&b.pos_hi, bytemuck::cast_slice(&hi));
@@ -217,6 +334,16 @@ impl ParticleSet {
             host.vel.push(v);
         }
         Ok(host)
+    }
+
+    /// This rank's particles only (halo copies left out), for output.
+    pub fn download_owned(&self, gpu: &Gpu) -> Result<HostParticles> {
+        let all = self.download(gpu)?;
+        if self.ranges.own_lo == 0 && self.ranges.own_hi == self.ranges.out_start {
+            return Ok(all);
+        }
+        let keep: Vec<usize> = (0..self.n).filter(|&i| self.is_owned(i)).map(|i| i as usize).collect();
+        Ok(all.select(&keep))
     }
 
     pub fn swap_banks(&mut self) {

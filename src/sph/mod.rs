@@ -11,39 +11,121 @@ pub use density::SummationDensity;
 pub use probes::Probes;
 
 use crate::case::Case;
+use crate::dist::halo::{Arrays, Domain, Halo};
+use crate::dist::{Comm, Solo};
 use crate::gpu::Gpu;
 use crate::grid::{CellSort, Grid};
-use crate::particles::{HostParticles, ParticleSet};
+use crate::particles::{Field, HostParticles, ParticleSet};
 use crate::Dim;
 
-/// A run's particles on the GPU, binned into background cells.
-pub struct SphState {
+/// A run's particles on the GPU, binned into background cells; on one of
+/// several ranks, this rank's slice of them with its halo.
+pub struct SphState<'c> {
     pub grid: Grid,
     pub set: ParticleSet,
     pub sort: CellSort,
+    /// The exchange with the neighbour ranks (none on one rank).
+    pub halo: Option<Halo<'c>>,
+    /// Counts the grids this state has had: a rebalancing gives the rank
+    /// another slice, and what a scheme built on the cells is rebuilt.
+    pub grid_version: u64,
 }
 
-impl SphState {
+impl SphState<'static> {
+    /// One rank holding every particle.
     pub fn new(gpu: &Gpu, case: &Case, host: &HostParticles) -> Result<Self> {
-        let dim = case.dimension();
-        let mut lo = [0.0; 3];
-        let mut hi = [0.0; 3];
-        lo[..case.dim].copy_from_slice(&case.domain.lo);
-        hi[..case.dim].copy_from_slice(&case.domain.hi);
-        let grid = Grid::new(gpu, dim, lo, hi, 2.0 * case.h())?;
-        let set = ParticleSet::upload(gpu, dim, lo, host)?;
-        let sort = CellSort::new(gpu, dim, &grid, set.n)?;
-        let mut state = Self { grid, set, sort };
-        state.resort(gpu);
+        let domain = domain(case);
+        let grid = Grid::new(gpu, domain.dim, domain.lo, domain.hi, domain.edge)?;
+        let set = ParticleSet::upload(gpu, domain.dim, domain.lo, host)?;
+        let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
+        let mut state = Self { grid, set, sort, halo: None, grid_version: 0 };
+        state.bin(gpu)?;
+        Ok(state)
+    }
+}
+
+impl<'c> SphState<'c> {
+    /// This rank's slice: `host` holds the particles of its layers, the
+    /// arrays room for `capacity`.
+    pub fn distributed(gpu: &Gpu, host: &HostParticles, capacity: usize, halo: Halo<'c>) -> Result<Self> {
+        let domain = halo.domain();
+        let grid = halo.grid(gpu, &halo.slices)?;
+        let set = ParticleSet::upload_with_capacity(gpu, domain.dim, domain.lo, host, capacity)?;
+        let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
+        let mut state = Self { grid, set, sort, halo: Some(halo), grid_version: 0 };
+        state.bin(gpu)?;
         Ok(state)
     }
 
-    /// Sorts now, so cell ranges match the particles.
-    fn resort(&mut self, gpu: &Gpu) {
-        let mut enc = gpu.encoder("sort");
-        self.sort.record(gpu, &mut enc, &self.grid, &mut self.set);
-        gpu.submit(enc);
+    /// Sorts the particles into their cells (a step's start); on several
+    /// ranks also migrates them and fills the halo.
+    pub fn bin(&mut self, gpu: &Gpu) -> Result<()> {
+        match &mut self.halo {
+            None => {
+                let mut enc = gpu.encoder("sort");
+                self.sort.record(gpu, &mut enc, &self.grid, &mut self.set);
+                gpu.submit(enc);
+                Ok(())
+            }
+            Some(h) => {
+                if h.exchange(gpu, &mut self.grid, &mut self.sort, &mut self.set)? {
+                    self.grid_version += 1;
+                }
+                Ok(())
+            }
+        }
     }
+
+    /// Between kernels: on several ranks, submits `enc` and copies the
+    /// owners' `fields` over the halo copies, returning a fresh encoder; on
+    /// one rank, `enc` itself (nothing to wait for).
+    pub fn sync(&self, gpu: &Gpu, enc: wgpu::CommandEncoder, fields: &[Field]) -> Result<wgpu::CommandEncoder> {
+        let arrays: Vec<_> = fields.iter().map(|&f| self.set.bufs.field(self.set.dim, f)).collect();
+        self.sync_arrays(gpu, enc, &arrays)
+    }
+
+    /// As `sync`, for any per-particle arrays (a scheme's own).
+    pub fn sync_arrays(&self, gpu: &Gpu, enc: wgpu::CommandEncoder, arrays: &Arrays) -> Result<wgpu::CommandEncoder> {
+        let Some(h) = &self.halo else {
+            return Ok(enc);
+        };
+        gpu.submit(enc);
+        h.refresh_arrays(gpu, arrays)?;
+        Ok(gpu.encoder("after halo refresh"))
+    }
+
+    /// Copies the owners' `fields` over the halo copies (several ranks).
+    pub fn refresh(&self, gpu: &Gpu, fields: &[Field]) -> Result<()> {
+        match &self.halo {
+            Some(h) => h.refresh(gpu, &self.set, fields),
+            None => Ok(()),
+        }
+    }
+
+    /// The least `x` of all ranks (timed on several).
+    pub fn all_min(&self, x: f64) -> f64 {
+        match &self.halo {
+            Some(h) => h.reduce(|c| c.all_min(x)),
+            None => x,
+        }
+    }
+
+    /// The communicator (the one-rank one when not distributed).
+    pub fn comm(&self) -> &dyn Comm {
+        match &self.halo {
+            Some(h) => h.comm,
+            None => &Solo,
+        }
+    }
+}
+
+/// The whole domain's grid geometry of a case.
+pub fn domain(case: &Case) -> Domain {
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    lo[..case.dim].copy_from_slice(&case.domain.lo);
+    hi[..case.dim].copy_from_slice(&case.domain.hi);
+    Domain { dim: case.dimension(), lo, hi, edge: 2.0 * case.h() }
 }
 
 /// A run stopped because the state is no longer physical.
@@ -56,7 +138,7 @@ pub trait Scheme {
     fn name(&self) -> &'static str;
     /// Advances `state` by one step of at most `dt_limit` seconds and returns
     /// the step taken; `Diverged` when the state blew up.
-    fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64>;
+    fn step(&mut self, gpu: &Gpu, state: &mut SphState<'_>, dt_limit: f64) -> Result<f64>;
     /// What the run's linear solves did (implicit schemes), for summary.json.
     fn solver_report(&self) -> Option<serde_json::Value> {
         None

@@ -26,8 +26,19 @@ struct Params {
     dx: f32,
 }
 
+/// How the ranks' values of a probe make the probe's value.
+#[derive(Debug, Clone, Copy)]
+enum Combine {
+    /// The value of the rank owning this cell layer (whose halo completes
+    /// the probe's neighbourhood, so it reads what one rank would).
+    Owner(u32),
+    Max,
+    Min,
+}
+
 pub struct Probes {
     pub names: Vec<String>,
+    combine: Vec<Combine>,
     kernel: Kernel,
     defs: wgpu::Buffer,
     params: wgpu::Buffer,
@@ -42,6 +53,31 @@ impl Probes {
         let dim = case.dimension();
         let origin = state.grid.origin;
         let v = case.dim - 1;
+        let slow = state.grid.axis_order[0];
+        let layer = |x: f64| ((x - origin[slow]) / state.grid.edge).floor().max(0.0) as u32;
+        let mut combine = Vec::new();
+        for p in &case.probe {
+            combine.push(match p {
+                Probe::Pressure { at, .. } => Combine::Owner(layer(at[slow])),
+                Probe::Level { at, name, .. } => {
+                    anyhow::ensure!(
+                        slow != v || state.halo.is_none(),
+                        "level probe `{name}` scans the vertical axis, along which this domain is cut into \
+                         slices on several ranks: run it on one rank, or widen the domain so its longest \
+                         axis is horizontal"
+                    );
+                    Combine::Owner(if slow == v { 0 } else { layer(at[slow]) })
+                }
+                Probe::Runup { .. } => Combine::Max,
+                Probe::Front { toward, .. } => {
+                    if toward == "+x" {
+                        Combine::Max
+                    } else {
+                        Combine::Min
+                    }
+                }
+            });
+        }
         let defs: Vec<ProbeDef> = case
             .probe
             .iter()
@@ -99,6 +135,7 @@ impl Probes {
             })
             .collect();
         Ok(Self {
+            combine,
             offsets,
             names: case.probe.iter().map(|p| p.name().to_string()).collect(),
             kernel: Kernel::new(gpu, "probes", "main", dim, 64, &[])?,
@@ -144,6 +181,23 @@ impl Probes {
         self.record(gpu, &mut enc, state);
         gpu.submit(enc);
         let values: Vec<f32> = gpu.read(&self.values, self.names.len())?;
+        let values = match &state.halo {
+            None => values,
+            Some(h) => {
+                let local: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+                let all = h.comm.all_gather_f64(&local);
+                let pick = |f: fn(f64, f64) -> f64, k: usize| {
+                    all.iter().map(|v| v[k]).filter(|x| !x.is_nan()).reduce(f).unwrap_or(f64::NAN)
+                };
+                (0..values.len())
+                    .map(|k| match self.combine[k] {
+                        Combine::Owner(l) => all[h.slices.owner(l)][k],
+                        Combine::Max => pick(f64::max, k),
+                        Combine::Min => pick(f64::min, k),
+                    } as f32)
+                    .collect()
+            }
+        };
         Ok(values.iter().zip(&self.offsets).map(|(v, o)| v + o).collect())
     }
 }

@@ -9,6 +9,14 @@
 //! It knows no SPH: an operator offers its cell structure through
 //! `CellOperator` (rows sorted by cell, which rows are free, its Galerkin
 //! product on the cells).
+//!
+//! On several ranks every rank holds the whole cell hierarchy: each rank's
+//! own cells of the Galerkin stencils (once per solve) and of the restricted
+//! residual (once per application) are gathered onto all ranks, which then
+//! run the same cycle redundantly, so the preconditioner is the one-rank one
+//! and the iteration counts do not depend on the rank count. It costs one
+//! gather of the finest cell level (about 1/9 of the particles in 2D, 1/27
+//! in 3D) per application.
 mod hierarchy;
 
 use anyhow::{ensure, Context as _, Result};
@@ -16,6 +24,7 @@ use bytemuck::{Pod, Zeroable};
 
 pub use hierarchy::{level_layouts, LevelUniform, DENSE_MAX};
 
+use super::ranks::sync_halo;
 use super::vec_ops::VecOps;
 use super::{Operator, Preconditioner};
 use crate::gpu::{Gpu, Kernel};
@@ -114,9 +123,20 @@ struct TransferUniform {
     _pad: u32,
 }
 
+/// The finest level as one rank's operator sees it: its slice of the
+/// cells (own layers and halo), apart from the whole hierarchy's level 0.
+struct LocalCells {
+    n: u32,
+    b: wgpu::Buffer,
+    x: wgpu::Buffer,
+    stencil: wgpu::Buffer,
+}
+
 pub struct CellMultigrid {
     opts: MgOptions,
+    /// The operator's cells (a rank's slice on several ranks).
     layout: CellLayout,
+    local: Option<LocalCells>,
     ops: VecOps,
     cells: Hierarchy,
     restrict: Kernel,
@@ -136,13 +156,32 @@ pub struct CellMultigrid {
 impl CellMultigrid {
     /// For operators of `n` rows on the cells `layout`.
     pub fn new(gpu: &Gpu, n: u32, layout: CellLayout, opts: MgOptions) -> Result<Self> {
+        Self::spread(gpu, n, layout, None, opts)
+    }
+
+    /// As `new`, for an operator on a rank's slice `layout` of the cells
+    /// `whole` (the hierarchy is built on `whole`), or on all of them (None).
+    pub fn spread(gpu: &Gpu, n: u32, layout: CellLayout, whole: Option<CellLayout>, opts: MgOptions) -> Result<Self> {
         ensure!(opts.sweeps >= 1, "the cell multigrid needs at least one smoothing sweep");
         let dim = layout.dim;
-        let cells = Hierarchy::new(gpu, layout, &opts).context("building the cell multigrid")?;
+        let cells = Hierarchy::new(gpu, whole.unwrap_or(layout), &opts).context("building the cell multigrid")?;
         let k = |entry: &str| Kernel::new(gpu, "mg_particles", entry, dim, 64, &[]);
         let ops = VecOps::new(gpu, n)?;
         let v = |label: &str| gpu.storage(label, n as u64 * 4);
-        let transfer = TransferUniform { n_cells: cells.levels[0].n, free_row: FREE_ROW, scale: opts.scale, _pad: 0 };
+        let local = match whole {
+            None => None,
+            Some(_) => {
+                let m = layout.cells();
+                Some(LocalCells {
+                    n: m as u32,
+                    b: gpu.storage("mg slice residual", m * 4)?,
+                    x: gpu.storage("mg slice correction", m * 4)?,
+                    stencil: gpu.storage("mg slice stencils", m * cells.stencil_len() as u64 * 4)?,
+                })
+            }
+        };
+        let n_cells = local.as_ref().map_or(cells.levels[0].n, |l| l.n);
+        let transfer = TransferUniform { n_cells, free_row: FREE_ROW, scale: opts.scale, _pad: 0 };
         Ok(Self {
             restrict: k("restrict_sum")?,
             prolong: k("prolong")?,
@@ -157,6 +196,7 @@ impl CellMultigrid {
             ops,
             cells,
             layout,
+            local,
             opts,
         })
     }
@@ -185,14 +225,27 @@ impl CellMultigrid {
         &self,
         gpu: &Gpu,
         enc: &mut wgpu::CommandEncoder,
+        a: &dyn Operator,
         c: &dyn CellOperator,
         v: &wgpu::Buffer,
         z: &wgpu::Buffer,
-    ) {
+    ) -> Result<()> {
         let top = &self.cells.levels[0];
-        self.restrict.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), v, &top.b], top.n);
+        let (cells, b, x) = match &self.local {
+            None => (top.n, &top.b, &top.x),
+            Some(l) => (l.n, &l.b, &l.x),
+        };
+        self.restrict.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), v, b], cells);
+        if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
+            gpu.submit(std::mem::replace(enc, gpu.encoder("mg after gather")));
+            r.gather_cells(gpu, &l.b, &top.b, 1)?;
+        }
         self.cells.cycle(gpu, enc, 0);
-        self.prolong.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), &top.x, z], top.n);
+        if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
+            enc.copy_buffer_to_buffer(&top.x, r.cell_offset() as u64 * 4, &l.x, 0, l.n as u64 * 4);
+        }
+        self.prolong.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), x, z], cells);
+        Ok(())
     }
 
     /// t = r - A z
@@ -203,10 +256,12 @@ impl CellMultigrid {
         a: &dyn Operator,
         r: &wgpu::Buffer,
         z: &wgpu::Buffer,
-    ) {
+    ) -> Result<()> {
+        sync_halo(gpu, enc, a, z)?;
         a.apply(gpu, enc, z, &self.az);
         self.ops.copy(enc, r, &self.t);
         self.ops.axmy(gpu, enc, &self.by_one, &self.scalars, &self.az, &self.t);
+        Ok(())
     }
 }
 
@@ -221,6 +276,9 @@ impl Preconditioner for CellMultigrid {
     fn setup(&self, gpu: &Gpu, a: &dyn Operator) -> Result<()> {
         let c = self.cell_operator(a)?;
         let mut enc = gpu.encoder("mg setup");
+        // Rows past the operator's (several ranks) stay zero.
+        enc.clear_buffer(&self.az, 0, None);
+        enc.clear_buffer(&self.t, 0, None);
         match self.opts.form {
             Form::Additive => a.inverse_diagonal(gpu, &mut enc, &self.dinv),
             Form::Multiplicative => {
@@ -229,25 +287,38 @@ impl Preconditioner for CellMultigrid {
                 self.ops.axpy(gpu, &mut enc, &self.by_omega, &self.scalars, &self.dinv_raw, &self.dinv);
             }
         }
-        c.galerkin(gpu, &mut enc, &self.cells.levels[0].stencil);
+        match (&self.local, a.ranks()) {
+            (Some(l), Some(r)) => {
+                c.galerkin(gpu, &mut enc, &l.stencil);
+                gpu.submit(std::mem::replace(&mut enc, gpu.encoder("mg setup after gather")));
+                r.gather_cells(gpu, &l.stencil, &self.cells.levels[0].stencil, self.cells.stencil_len())?;
+            }
+            (None, None) => c.galerkin(gpu, &mut enc, &self.cells.levels[0].stencil),
+            _ => anyhow::bail!("the cell multigrid was built for another distribution of the operator's rows"),
+        }
         self.cells.record_setup(gpu, &mut enc);
         gpu.submit(enc);
         Ok(())
     }
 
-    fn apply(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, a: &dyn Operator, r: &wgpu::Buffer, z: &wgpu::Buffer) {
-        let Ok(c) = self.cell_operator(a) else {
-            // `setup` has already refused this operator.
-            return;
-        };
+    fn apply(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        a: &dyn Operator,
+        r: &wgpu::Buffer,
+        z: &wgpu::Buffer,
+    ) -> Result<()> {
+        let c = self.cell_operator(a)?;
         self.ops.diag(gpu, enc, &self.dinv, r, z);
         match self.opts.form {
-            Form::Additive => self.coarse(gpu, enc, c, r, z),
+            Form::Additive => self.coarse(gpu, enc, a, c, r, z),
             Form::Multiplicative => {
-                self.residual(gpu, enc, a, r, z);
-                self.coarse(gpu, enc, c, &self.t, z);
-                self.residual(gpu, enc, a, r, z);
+                self.residual(gpu, enc, a, r, z)?;
+                self.coarse(gpu, enc, a, c, &self.t, z)?;
+                self.residual(gpu, enc, a, r, z)?;
                 self.ops.diag_add(gpu, enc, &self.dinv, &self.t, z);
+                Ok(())
             }
         }
     }

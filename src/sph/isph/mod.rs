@@ -13,7 +13,7 @@ use anyhow::{bail, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 use serde::Serialize;
 
-pub use ppe::{cell_layout, Ppe, PpeOperator};
+pub use ppe::{cell_layout, whole_layout, Ppe, PpeOperator};
 
 use super::{Diverged, Scheme, SphState};
 use crate::case::{self, Case};
@@ -22,7 +22,7 @@ use crate::linalg::{
     BiCgStab, CellMultigrid, Cg, Cycle, Form, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction,
     SolveOptions, SolveStats,
 };
-use crate::particles::Drift;
+use crate::particles::{Drift, Field};
 use crate::Dim;
 
 const WG: u32 = 64;
@@ -107,18 +107,17 @@ impl Krylov {
     }
 }
 
-/// A preconditioner by its case-file name for the PPE of `state`.
+/// A preconditioner by its case-file name for the PPE of `state` (on
+/// several ranks, the multigrid holds the whole domain's cell hierarchy).
 pub fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) -> Result<Box<dyn Preconditioner>> {
-    let n = state.set.n;
+    let n = state.set.capacity;
+    let whole = whole_layout(state)?;
+    let cell_mg = |form| CellMultigrid::spread(gpu, n, cell_layout(state), whole, MgOptions { form, ..mg });
     Ok(match name {
         "none" => Box::new(Identity::new(n)),
         "jacobi" => Box::new(Jacobi::new(gpu, n)?),
-        "mg" => {
-            Box::new(CellMultigrid::new(gpu, n, cell_layout(state), MgOptions { form: Form::Multiplicative, ..mg })?)
-        }
-        "mg-additive" => {
-            Box::new(CellMultigrid::new(gpu, n, cell_layout(state), MgOptions { form: Form::Additive, ..mg })?)
-        }
+        "mg" => Box::new(cell_mg(Form::Multiplicative)?),
+        "mg-additive" => Box::new(cell_mg(Form::Additive)?),
         other => bail!("unknown preconditioner {other:?}: use one of {:?}", case::PRECONDITIONERS),
     })
 }
@@ -178,6 +177,8 @@ pub struct Isph {
     reducer: Reducer,
     krylov: Krylov,
     pre: Box<dyn Preconditioner>,
+    /// What `pre` was built from: its name, options and the state's grid.
+    pre_spec: (String, MgOptions, u64),
     opts: SolveOptions,
     cfl: f64,
     dt_cap: f64,
@@ -225,7 +226,7 @@ impl Isph {
             corrected: (cfg.laplacian == case::Laplacian::Corrected) as u32,
             _pad: [0.0; 2],
         };
-        let n = state.set.n as u64;
+        let n = state.set.capacity as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         let s = &cfg.solver;
@@ -252,9 +253,10 @@ impl Isph {
             uniform: gpu.uniform("isph params", &params),
             acc: gpu.storage("isph acceleration / displacement", vec_bytes)?,
             dt_bound: gpu.storage("isph dt bound", n * 4)?,
-            reducer: Reducer::new(gpu, state.set.n)?,
-            krylov: Krylov::new(gpu, &s.method, state.set.n)?,
+            reducer: Reducer::new(gpu, state.set.capacity)?,
+            krylov: Krylov::new(gpu, &s.method, state.set.capacity)?,
             pre: preconditioner(gpu, &s.preconditioner, state, mg).context("the pressure preconditioner")?,
+            pre_spec: (s.preconditioner.clone(), mg, state.grid_version),
             opts: SolveOptions { tol: s.tol as f32, max_iter: s.max_iter, check_every: s.check_every },
             cfl: cfg.cfl,
             dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
@@ -290,8 +292,9 @@ impl Isph {
     /// Records the sort, the predictor rates and the time-step bound, and
     /// returns dt (the step's only read-back besides the solver's checks).
     pub fn time_step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        state.bin(gpu)?;
+        self.reducer.set_len(gpu, state.set.n);
         let mut enc = gpu.encoder("isph: predictor rates");
-        state.sort.record(gpu, &mut enc, &state.grid, &mut state.set);
         let s = &state.set;
         let b = &s.bufs;
         let g = &state.grid;
@@ -316,6 +319,7 @@ impl Isph {
         self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
         gpu.submit(enc);
         let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
+        let bound = state.all_min(bound);
         if bound == -1.0 {
             return Err(Diverged("a particle has a non-finite velocity or acceleration".into()).into());
         }
@@ -336,7 +340,7 @@ impl Isph {
 
     /// The predictor v* with step dt and the PPE at x^n (what the solver
     /// bench and `--dump-ppe` take).
-    pub fn predict_and_assemble(&mut self, gpu: &Gpu, state: &mut SphState, dt: f64) {
+    pub fn predict_and_assemble(&mut self, gpu: &Gpu, state: &mut SphState, dt: f64) -> Result<()> {
         self.params.dt = dt as f32;
         gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
         let mut enc = gpu.encoder("isph: predictor and PPE");
@@ -345,24 +349,31 @@ impl Isph {
             let b = &s.bufs;
             self.advance.run(gpu, &mut enc, &[&s.count, &self.uniform, &b.kind, &self.acc, &b.vel], s.n);
         }
-        self.ppe.assemble(gpu, &mut enc, state, &self.uniform);
+        let enc = state.sync(gpu, enc, &[Field::Vel])?;
+        let enc = self.ppe.assemble(gpu, enc, state, &self.uniform)?;
         gpu.submit(enc);
+        Ok(())
     }
 
     /// Assembles this scheme's PPE for the step `other` has predicted (its
     /// dt and flow time scale, the state's v*): the solver bench poses one
     /// system with both Laplacians.
-    pub fn assemble_as(&mut self, gpu: &Gpu, state: &SphState, other: &Params) {
+    pub fn assemble_as(&mut self, gpu: &Gpu, state: &SphState, other: &Params) -> Result<()> {
         self.params = Params { corrected: self.params.corrected, ..*other };
         gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
-        let mut enc = gpu.encoder("isph: PPE");
-        self.ppe.assemble(gpu, &mut enc, state, &self.uniform);
+        let enc = self.ppe.assemble(gpu, gpu.encoder("isph: PPE"), state, &self.uniform)?;
         gpu.submit(enc);
+        Ok(())
     }
 
     /// Solves the assembled PPE into the pressure array (warm start: the
     /// previous pressures, carried along by the sort).
     fn solve(&mut self, gpu: &Gpu, state: &SphState) -> Result<SolveStats> {
+        if self.pre_spec.2 != state.grid_version {
+            let (name, mg, _) = self.pre_spec.clone();
+            self.pre = preconditioner(gpu, &name, state, mg).context("rebuilding the pressure preconditioner")?;
+            self.pre_spec.2 = state.grid_version;
+        }
         let op = self.ppe.operator(state, &self.uniform);
         let stats = self
             .krylov
@@ -398,7 +409,9 @@ impl Isph {
         let vacuum: Vec<f32> = gpu.read(&self.ppe.vacuum, n)?;
         let diag: Vec<f32> = gpu.read(&self.ppe.inv_diag, n)?;
         // Vacuum couplings of a full support are rounding noise.
-        let anchored = class.contains(&host::ROW_SURFACE) || vacuum.iter().zip(&diag).any(|(&v, &d)| v * d > 1e-3);
+        let own = |i: &usize| state.set.is_owned(*i as u32);
+        let here = (0..n).filter(own).any(|i| class[i] == host::ROW_SURFACE || vacuum[i] * diag[i] > 1e-3);
+        let anchored = state.comm().all_max(here as u8 as f64) > 0.0;
         anyhow::ensure!(
             anchored,
             "the pressure equation has no free surface (no fluid particle next to empty space), so the \
@@ -473,14 +486,16 @@ impl Scheme for Isph {
     fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
         self.steps += 1;
         let dt = self.time_step(gpu, state, dt_limit)?;
-        self.predict_and_assemble(gpu, state, dt);
+        self.predict_and_assemble(gpu, state, dt)?;
         if self.steps == 1 {
             self.check_free_surface(gpu, state)?;
         }
         self.solve(gpu, state)?;
         if let Some((step, dir)) = self.dump.clone().filter(|(s, _)| *s == self.steps) {
+            anyhow::ensure!(state.halo.is_none(), "--dump-ppe writes one rank's system: run without mpirun");
             self.write_system(gpu, state, step, &dir)?;
         }
+        state.refresh(gpu, &[Field::Pressure])?;
         self.correct_positions(gpu, state);
         Ok(self.params.dt as f64)
     }

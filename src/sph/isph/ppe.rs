@@ -4,8 +4,9 @@
 //! Galerkin product on the background cells for the cell multigrid.
 use anyhow::Result;
 
+use crate::dist::halo::SliceRanks;
 use crate::gpu::{Gpu, Kernel};
-use crate::linalg::{CellLayout, CellOperator, Operator};
+use crate::linalg::{CellLayout, CellOperator, Operator, Ranks};
 use crate::sph::SphState;
 
 const WG: u32 = 64;
@@ -34,7 +35,7 @@ pub const LS_STRIDE: u64 = 10;
 impl Ppe {
     pub fn new(gpu: &Gpu, state: &SphState, corrected: bool) -> Result<Self> {
         let dim = state.set.dim;
-        let n = state.set.n as u64;
+        let n = state.set.capacity as u64;
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         Ok(Self {
             surface: k("ppe_surface")?,
@@ -52,20 +53,35 @@ impl Ppe {
 
     /// Records the system at the current (predicted, sorted) positions and
     /// velocities v*: densities, row classes, right-hand side, diagonal.
-    pub fn assemble(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, params: &wgpu::Buffer) {
+    /// On several ranks the owners' densities and row classes are copied over
+    /// the halo before the right-hand side reads them, and the arrays past
+    /// the particle count are cleared (the solvers' dot products see zeros).
+    pub fn assemble(
+        &self,
+        gpu: &Gpu,
+        enc: wgpu::CommandEncoder,
+        state: &SphState,
+        params: &wgpu::Buffer,
+    ) -> Result<wgpu::CommandEncoder> {
+        let mut enc = enc;
         let s = &state.set;
         let b = &s.bufs;
         let g = &state.grid;
         let cs = state.sort.cell_start();
+        if state.halo.is_some() {
+            enc.clear_buffer(&self.rhs, 0, None);
+            enc.clear_buffer(&self.inv_diag, 0, None);
+        }
         self.surface.run(
             gpu,
-            enc,
+            &mut enc,
             &[&g.uniform, &s.count, params, cs, &b.pos_hi, &b.pos_lo, &b.mass, &b.kind, &b.density, &self.row_class],
             s.n,
         );
+        let mut enc = state.sync_arrays(gpu, enc, &[(&b.density, 1), (&self.row_class, 1)])?;
         self.rhs_kernel.run(
             gpu,
-            enc,
+            &mut enc,
             &[
                 &g.uniform,
                 &s.count,
@@ -87,7 +103,7 @@ impl Ppe {
         if let Some(k) = &self.corrected {
             k.run(
                 gpu,
-                enc,
+                &mut enc,
                 &[
                     &g.uniform,
                     &s.count,
@@ -105,19 +121,23 @@ impl Ppe {
                 s.n,
             );
         }
+        Ok(enc)
     }
 
     /// The operator of the assembled system.
-    pub fn operator<'a>(&'a self, state: &'a SphState, params: &'a wgpu::Buffer) -> PpeOperator<'a> {
-        PpeOperator { ppe: self, state, params }
+    pub fn operator<'a>(&'a self, state: &'a SphState<'a>, params: &'a wgpu::Buffer) -> PpeOperator<'a> {
+        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, grid: &state.grid });
+        PpeOperator { ppe: self, state, params, ranks }
     }
 }
 
-/// K = -grad^2 of the assembled system, bound to the state's current bank.
+/// K = -grad^2 of the assembled system, bound to the state's current bank
+/// (on several ranks, this rank's rows, halo rows zero).
 pub struct PpeOperator<'a> {
     ppe: &'a Ppe,
-    state: &'a SphState,
+    state: &'a SphState<'a>,
     params: &'a wgpu::Buffer,
+    ranks: Option<SliceRanks<'a>>,
 }
 
 impl Operator for PpeOperator<'_> {
@@ -157,6 +177,10 @@ impl Operator for PpeOperator<'_> {
     fn cells(&self) -> Option<&dyn CellOperator> {
         Some(self)
     }
+
+    fn ranks(&self) -> Option<&dyn Ranks> {
+        self.ranks.as_ref().map(|r| r as &dyn Ranks)
+    }
 }
 
 impl CellOperator for PpeOperator<'_> {
@@ -194,10 +218,22 @@ impl CellOperator for PpeOperator<'_> {
     }
 }
 
-/// The background grid as the multigrid sees it.
+/// The background grid as the multigrid sees it (a rank's slice of it).
 pub fn cell_layout(state: &SphState) -> CellLayout {
     let g = &state.grid;
     let mut strides = [0u32; 3];
     strides.copy_from_slice(&g.params.strides[..3]);
     CellLayout { dim: g.dim, dims: g.dims, strides }
+}
+
+/// The whole domain's background grid, on several ranks.
+pub fn whole_layout(state: &SphState) -> Result<Option<CellLayout>> {
+    let Some(h) = &state.halo else {
+        return Ok(None);
+    };
+    let d = h.domain();
+    let (layout, u) = crate::grid::Grid::layout(d.dim, d.lo, d.hi, d.edge)?;
+    let mut strides = [0u32; 3];
+    strides.copy_from_slice(&u.strides[..3]);
+    Ok(Some(CellLayout { dim: d.dim, dims: layout.dims, strides }))
 }

@@ -10,8 +10,12 @@ use super::{Diverged, Scheme, SphState};
 use crate::case::{Case, GAMMA};
 use crate::gpu::{Gpu, Kernel};
 use crate::linalg::{Reducer, Reduction};
+use crate::particles::Field;
 
 const WG: u32 = 64;
+
+/// What the predictor changes (and the halo copies then need).
+const MOVED: [Field; 5] = [Field::PosHi, Field::PosLo, Field::Vel, Field::Density, Field::Pressure];
 
 /// Matches `Wcsph` in `shaders/shared/wcsph.wgsl`.
 #[repr(C)]
@@ -80,7 +84,7 @@ impl Wcsph {
             dt: 0.0,
             _pad: [0.0; 3],
         };
-        let n = state.set.n as u64;
+        let n = state.set.capacity as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
         let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
@@ -96,7 +100,7 @@ impl Wcsph {
             dt_bound: gpu.storage("dt bound", n * 4)?,
             vel_n: gpu.storage("velocity at n", vec_bytes)?,
             rho_n: gpu.storage("density at n", n * 4)?,
-            reducer: Reducer::new(gpu, state.set.n)?,
+            reducer: Reducer::new(gpu, state.set.capacity)?,
             cfl: w.cfl,
             dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
         })
@@ -107,12 +111,18 @@ impl Wcsph {
         (2 * dim.vec_words() as u64 + 3) * 4
     }
 
-    fn rates(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
-        self.rates_marked(gpu, encoder, state, &mut |_, _| {});
+    /// Wall pressure, then the rates (the owners' wall values copied over
+    /// the halo in between, on several ranks).
+    fn rates(&self, gpu: &Gpu, encoder: wgpu::CommandEncoder, state: &mut SphState) -> Result<wgpu::CommandEncoder> {
+        let mut enc = encoder;
+        self.record_walls(gpu, &mut enc, state);
+        let mut enc = state.sync(gpu, enc, &[Field::Density, Field::Pressure])?;
+        self.record_forces(gpu, &mut enc, state);
+        Ok(enc)
     }
 
     /// Records wall pressure and the rates, calling `mark` after each (for
-    /// the profiler).
+    /// the profiler; one rank).
     pub fn rates_marked(
         &self,
         gpu: &Gpu,
@@ -120,6 +130,13 @@ impl Wcsph {
         state: &SphState,
         mark: &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str),
     ) {
+        self.record_walls(gpu, encoder, state);
+        mark(encoder, "walls");
+        self.record_forces(gpu, encoder, state);
+        mark(encoder, "forces");
+    }
+
+    fn record_walls(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
         let s = &state.set;
         let b = &s.bufs;
         let g = &state.grid;
@@ -130,7 +147,13 @@ impl Wcsph {
             &[&g.uniform, &s.count, &self.uniform, cs, &b.pos_hi, &b.pos_lo, &b.kind, &b.density, &b.pressure],
             s.n,
         );
-        mark(encoder, "walls");
+    }
+
+    fn record_forces(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
+        let s = &state.set;
+        let b = &s.bufs;
+        let g = &state.grid;
+        let cs = state.sort.cell_start();
         self.forces.run(
             gpu,
             encoder,
@@ -152,7 +175,6 @@ impl Wcsph {
             ],
             s.n,
         );
-        mark(encoder, "forces");
     }
 
     fn update(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState, kernel: &Kernel) {
@@ -208,9 +230,8 @@ pub struct Rates {
 impl Wcsph {
     /// Wall pressure and rates for the state as it is (after a sort), read
     /// back; the state's wall pressures and densities are updated.
-    pub fn rates_now(&self, gpu: &Gpu, state: &SphState) -> Result<Rates> {
-        let mut enc = gpu.encoder("wcsph rates");
-        self.rates(gpu, &mut enc, state);
+    pub fn rates_now(&self, gpu: &Gpu, state: &mut SphState) -> Result<Rates> {
+        let enc = self.rates(gpu, gpu.encoder("wcsph rates"), state)?;
         gpu.submit(enc);
         let n = state.set.n as usize;
         let w = state.set.dim.vec_words() as usize;
@@ -227,14 +248,16 @@ impl Scheme for Wcsph {
         "wcsph"
     }
 
-    fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
-        // Sort, wall pressure, rates at n and the time-step bound.
-        let mut enc = gpu.encoder("wcsph step: rates at n");
-        state.sort.record(gpu, &mut enc, &state.grid, &mut state.set);
-        self.rates(gpu, &mut enc, state);
+    fn step(&mut self, gpu: &Gpu, state: &mut SphState<'_>, dt_limit: f64) -> Result<f64> {
+        // Sort (and exchange), wall pressure, rates at n and the time-step
+        // bound (the divergence flags are negative, so they win the minimum).
+        state.bin(gpu)?;
+        self.reducer.set_len(gpu, state.set.n);
+        let mut enc = self.rates(gpu, gpu.encoder("wcsph step: rates at n"), state)?;
         self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
         gpu.submit(enc);
         let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
+        let bound = state.all_min(bound);
         if bound == -1.0 {
             return Err(
                 Diverged("a particle has a non-finite velocity, acceleration, density or pressure".into()).into()
@@ -256,7 +279,8 @@ impl Scheme for Wcsph {
         // Predictor, rates at n+1/2, corrector.
         let mut enc = gpu.encoder("wcsph step: update");
         self.update(gpu, &mut enc, state, &self.predict);
-        self.rates(gpu, &mut enc, state);
+        let enc = state.sync(gpu, enc, &MOVED)?;
+        let mut enc = self.rates(gpu, enc, state)?;
         self.update(gpu, &mut enc, state, &self.correct);
         gpu.submit(enc);
         Ok(self.params.dt as f64)
