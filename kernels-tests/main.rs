@@ -4,6 +4,7 @@ mod bench;
 mod cg;
 mod common;
 mod density;
+mod inundation;
 mod isph;
 mod multigrid;
 mod precision;

@@ -21,7 +21,7 @@ use crate::particles::{bytes_per_particle, Field, HostParticles, Kind, FLAG_OUT}
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::isph::Isph;
 use crate::sph::wcsph::Wcsph;
-use crate::sph::{domain, Diverged, Probes, Scheme, SphState};
+use crate::sph::{domain, Diverged, Inundation, Probes, Scheme, SphState};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Counts {
@@ -57,6 +57,18 @@ pub struct RunSummary {
     /// Per rank, on several ranks.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ranks: Option<Vec<RankReport>>,
+    /// With `[output.inundation]`: map cells ever wet and the largest
+    /// depth and speed over them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inundation: Option<InundationReport>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct InundationReport {
+    pub cells: usize,
+    pub wet_cells: usize,
+    pub max_depth: f64,
+    pub max_speed: f64,
 }
 
 /// One rank's share of a run on several ranks.
@@ -190,6 +202,7 @@ pub fn run_on(
         scheme.dump_system_at(step, &out.join("ppe"))?;
     }
     let probes = Probes::new(gpu, case, &state)?;
+    let inundation = Inundation::new(gpu, case, &state)?;
     let mut csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), &probes.names)?) } else { None };
     let mut series = Series::new(out.join("vtk").join("series.pvd"));
     let mut summary = RunSummary {
@@ -213,6 +226,7 @@ pub fn run_on(
         out_of_domain: 0,
         solver: None,
         ranks: None,
+        inundation: None,
     };
     drop(host);
 
@@ -327,6 +341,11 @@ pub fn run_on(
                 ),
                 Err(e) => e,
             })?;
+            if let Some(m) = &inundation {
+                let mut enc = gpu.encoder("inundation");
+                m.record(gpu, &mut enc, &state);
+                gpu.submit(enc);
+            }
             t += dt;
             summary.steps += 1;
             summary.dt_min = summary.dt_min.min(dt);
@@ -390,6 +409,19 @@ pub fn run_on(
         );
     }
     summary.solver = scheme.solver_report();
+    if let Some(m) = &inundation {
+        let maps = m.maps(gpu, &state)?;
+        let top = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).fold(0.0, f64::max);
+        summary.inundation = Some(InundationReport {
+            cells: maps.nx * maps.ny,
+            wet_cells: maps.wet(),
+            max_depth: top(&maps.depth),
+            max_speed: top(&maps.speed),
+        });
+        if root {
+            crate::io::inundation::write_maps(&out.join("inundation"), &maps)?;
+        }
+    }
     match &result {
         Ok(()) => summary.status = "completed".into(),
         Err(e) => {

@@ -288,3 +288,27 @@ fn a_diverging_run_on_two_ranks_stops_all_of_them_with_the_cause() {
     assert_eq!(summary(&out)["status"], "failed");
     assert!(out.join("probes.csv").exists() && out.join("vtk/00000.pvtu").exists());
 }
+
+/// The bowl's inundation maps (a GIS grid of ground, WCSPH) on 2 ranks:
+/// maxima over the ranks of bitwise-equal runs, so the same files.
+#[test]
+fn inundation_maps_on_two_ranks_are_the_one_rank_maps() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_bowl_3d.toml");
+    let tmp = std::env::temp_dir().join("wgsph-mpi-bowl");
+    let (one, two) = (tmp.join("one"), tmp.join("two"));
+    let sets = ["--set", "time.end=0.05", "--set", "output.inundation.cell=0.05", "--quiet"];
+    let mut a1 = vec!["run", case, "--out", one.to_str().unwrap()];
+    a1.extend(sets);
+    ok(&wgsph(&a1));
+    let mut a2 = vec!["run", case, "--out", two.to_str().unwrap()];
+    a2.extend(sets);
+    ok(&mpirun(2, &a2));
+    for f in ["max_depth.asc", "max_speed.asc"] {
+        let (m1, m2) = (
+            std::fs::read_to_string(one.join("inundation").join(f)).unwrap(),
+            std::fs::read_to_string(two.join("inundation").join(f)).unwrap(),
+        );
+        assert_eq!(m1, m2, "{f} differs between 1 and 2 ranks");
+    }
+    assert!(two.join("inundation/max_depth.png").exists());
+}

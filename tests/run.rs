@@ -523,13 +523,34 @@ fn terrain_profile_holds_water_at_rest() {
 /// nothing through the terrain in 0.1 s.
 #[test]
 fn terrain_grid_holds_water_in_3d() {
-    let c = config("terrain_bowl_3d.toml", &["time.end=0.1", "output.vtk_interval=0.1"]);
+    let c = config("terrain_bowl_3d.toml", &["time.end=0.1", "output.vtk_interval=0.1", "output.inundation.cell=0.05"]);
     let out = out_dir("terrain_bowl");
     let s = wgsph::run::run(gpu(), &c, "bowl", &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0);
     let dem =
         wgsph::case::terrain::Dem::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain/bowl.asc")))
             .unwrap();
+    // The inundation map of water at rest: over every cell whose ground is a
+    // spacing below the still-water level (0.15 m), the depth is that level
+    // less the ground (within a spacing: the top particles sit dx/2 below
+    // the surface, the map adds dx/2, and the water settles); above it, dry.
+    let depth = wgsph::case::terrain::Dem::load(&out.join("inundation/max_depth.asc")).unwrap();
+    let mut wet = 0;
+    for j in 0..depth.nrows {
+        for i in 0..depth.ncols {
+            let (x, y) = (depth.x0 + i as f64 * depth.cellsize, depth.y0 + j as f64 * depth.cellsize);
+            let (g, h) = (dem.height(x, y), depth.z[j * depth.ncols + i]);
+            if g < 0.15 - c.dx && x > 0.0 && y > 0.0 && x < 0.65 && y < 0.65 {
+                wet += 1;
+                assert!((h - (0.15 - g)).abs() < c.dx, "({x}, {y}): depth {h}, still water {}", 0.15 - g);
+            } else if g > 0.15 + c.dx {
+                assert!(h.is_nan(), "({x}, {y}): ground {g} above the water, depth {h}");
+            }
+        }
+    }
+    assert!(wet > 20, "{wet} wet cells");
+    assert!(out.join("inundation/max_depth.png").exists() && out.join("inundation/max_speed.asc").exists());
+    assert_eq!(s.inundation.as_ref().map(|m| m.cells), Some(depth.ncols * depth.nrows));
     let parts = fluid_over_ground(&out, 2, |p| dem.height(p[0], p[1]));
     assert!(parts.len() > 1000 && parts.len() == s.particles.fluid, "{} fluid particles", parts.len());
     // The wall particles step along a slope; a particle may sit in a notch
@@ -537,6 +558,13 @@ fn terrain_grid_holds_water_in_3d() {
     for (z, g) in parts {
         assert!(z > g - 0.5 * c.dx, "a fluid particle at height {z} is in the ground at {g}");
     }
+}
+
+/// Inundation maps without ground to measure depth from are refused.
+#[test]
+fn inundation_maps_need_a_terrain() {
+    let e = format!("{:#}", case(TANK_2D, &["output.inundation.cell=0.1"]).unwrap_err());
+    assert!(e.contains("output.inundation") && e.contains("terrain"), "{e}");
 }
 
 /// Water over a NODATA cell of a terrain grid is refused, naming the fix.

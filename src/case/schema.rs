@@ -379,11 +379,29 @@ pub struct Output {
     pub fields: Vec<String>,
     /// PNG frames rendered on the GPU during the run.
     pub render: Option<RenderOutput>,
+    /// Maximum flow depth and speed over the terrain, accumulated on the GPU
+    /// every step.
+    pub inundation: Option<InundationOutput>,
+}
+
+/// `[output.inundation]`: maps over the horizontal extent of the domain in
+/// cells of `cell` metres (default: the terrain grid's cell size in 3D, 2 dx
+/// in 2D).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InundationOutput {
+    pub cell: Option<f64>,
 }
 
 impl Default for Output {
     fn default() -> Self {
-        Self { vtk_interval: None, probe_interval: default_probe_interval(), fields: default_fields(), render: None }
+        Self {
+            vtk_interval: None,
+            probe_interval: default_probe_interval(),
+            fields: default_fields(),
+            render: None,
+            inundation: None,
+        }
     }
 }
 
@@ -587,6 +605,20 @@ impl Case {
     }
 
     /// The speed of sound: given, or 10 sqrt(2 g H) for the tallest fluid block.
+    /// The ground of the first terrain wall, if any.
+    pub fn ground(&self) -> Result<Option<super::terrain::Ground>> {
+        for w in &self.wall {
+            if let Wall::Terrain { profile, grid, .. } = w {
+                return Ok(Some(match (profile, grid) {
+                    (Some(points), _) => super::terrain::Ground::Profile(points.clone()),
+                    (_, Some(path)) => super::terrain::Ground::Grid(super::terrain::Dem::load(path)?),
+                    _ => anyhow::bail!("a terrain wall needs a `profile` or a `grid`"),
+                }));
+            }
+        }
+        Ok(None)
+    }
+
     pub fn c0(&self) -> f64 {
         self.wcsph().and_then(|w| w.c0).unwrap_or_else(|| 10.0 * (2.0 * self.g() * self.fluid_height()).sqrt())
     }
@@ -713,6 +745,15 @@ impl Case {
             positive("output.vtk_interval", v)?;
         }
         positive("output.probe_interval", self.output.probe_interval)?;
+        if let Some(m) = &self.output.inundation {
+            if let Some(c) = m.cell {
+                positive("output.inundation.cell", c)?;
+            }
+            ensure!(
+                self.wall.iter().any(|w| matches!(w, Wall::Terrain { .. })),
+                "`output.inundation` maps flow depth over the ground: add a `[[wall]] type = \"terrain\"`"
+            );
+        }
         if let Some(r) = &self.output.render {
             positive("output.render.interval", r.interval)?;
             ensure!(r.width >= 160 && r.height >= 64, "`output.render`: width and height must be at least 160 x 64");

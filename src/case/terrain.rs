@@ -152,6 +152,23 @@ impl Dem {
     }
 }
 
+/// The ground a case stands on, for what is measured over it.
+#[derive(Debug, Clone)]
+pub enum Ground {
+    Profile(Vec<[f64; 2]>),
+    Grid(Dem),
+}
+
+impl Ground {
+    /// Height at horizontal position `at` (x in 2D, x and y in 3D).
+    pub fn height(&self, at: &[f64]) -> f64 {
+        match self {
+            Ground::Profile(points) => profile_height(points, at[0]),
+            Ground::Grid(dem) => dem.height(at[0], at[1]),
+        }
+    }
+}
+
 /// Ground height of a 2D profile at x: linear between its points (x
 /// increasing), clamped beyond the ends.
 pub fn profile_height(points: &[[f64; 2]], x: f64) -> f64 {

@@ -3,6 +3,7 @@
 //! written, so a run that stops early keeps everything written so far.
 mod font;
 mod image;
+pub mod inundation;
 pub mod matrix_market;
 pub mod plot;
 mod probes_csv;

@@ -1,6 +1,7 @@
 //! SPH operators shared by the schemes, the state every scheme advances,
 //! and one folder per scheme behind the `Scheme` time-step interface.
 mod density;
+mod inundation;
 pub mod isph;
 mod probes;
 pub mod wcsph;
@@ -8,6 +9,7 @@ pub mod wcsph;
 use anyhow::Result;
 
 pub use density::SummationDensity;
+pub use inundation::{Inundation, Maps};
 pub use probes::Probes;
 
 use crate::case::Case;
