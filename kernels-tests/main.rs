@@ -3,6 +3,7 @@
 mod bench;
 mod cg;
 mod common;
+mod damping;
 mod density;
 mod inundation;
 mod isph;

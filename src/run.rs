@@ -21,7 +21,7 @@ use crate::particles::{bytes_per_particle, Field, HostParticles, Kind, FLAG_OUT}
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::isph::Isph;
 use crate::sph::wcsph::Wcsph;
-use crate::sph::{domain, Diverged, Inundation, Probes, Scheme, SphState};
+use crate::sph::{domain, Damping, Diverged, Inundation, Probes, Scheme, SphState};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Counts {
@@ -203,6 +203,7 @@ pub fn run_on(
     }
     let probes = Probes::new(gpu, case, &state)?;
     let inundation = Inundation::new(gpu, case, &state)?;
+    let mut damping = Damping::new(gpu, case, &state)?;
     let mut csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), &probes.names)?) } else { None };
     let mut series = Series::new(out.join("vtk").join("series.pvd"));
     let mut summary = RunSummary {
@@ -341,9 +342,14 @@ pub fn run_on(
                 ),
                 Err(e) => e,
             })?;
-            if let Some(m) = &inundation {
-                let mut enc = gpu.encoder("inundation");
-                m.record(gpu, &mut enc, &state);
+            if inundation.is_some() || damping.is_some() {
+                let mut enc = gpu.encoder("after the step");
+                if let Some(d) = &mut damping {
+                    d.record(gpu, &mut enc, &state, dt);
+                }
+                if let Some(m) = &inundation {
+                    m.record(gpu, &mut enc, &state);
+                }
                 gpu.submit(enc);
             }
             t += dt;

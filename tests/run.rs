@@ -630,3 +630,66 @@ fn bp4_case_is_laid_out_as_the_benchmark() {
         assert!((0.3 + height - top).abs() <= c.dx + 1e-9, "crest column tops at {top}");
     }
 }
+
+/// The absorbing layer measured: a solitary wave (H/d = 0.3, d = 0.1 m)
+/// runs down a 2.5 m channel past a gauge at x = 0.9 m towards its end
+/// wall; with `[[damping]]` over the last metre the wave that comes back
+/// to the gauge is a small fraction of the one a bare wall returns. The
+/// reflection coefficient R = (highest level after the incident wave has
+/// passed − still level) / (incident crest − still level). The gauge reads
+/// in steps of dx/4 = 5 mm, a sixth of the incident height, so the bound is
+/// loose: on the software driver the bare wall gives R = 0.83 (numerical
+/// dissipation on the way), the layer R = 0.33 (one gauge step: a long low
+/// set-up it sends back, as it damps velocity, not elevation); asserted
+/// R_layer < 0.45 and below half the wall's.
+#[test]
+fn absorbing_layer_takes_out_most_of_a_long_wave() {
+    let text = r#"
+dim = 2
+dx = 0.02
+[domain]
+lo = [-0.1, -0.1]
+hi = [2.6, 0.4]
+[physics]
+rho0 = 1000.0
+nu = 1e-6
+gravity = [0.0, -9.81]
+[scheme]
+type = "wcsph"
+c0 = 5.0
+[time]
+end = 3.6
+[[fluid]]
+lo = [0.0, 0.0]
+hi = [2.5, 0.1]
+solitary = { height = 0.03, crest = 0.5, toward = "+x" }
+[[wall]]
+type = "tank"
+lo = [0.0, 0.0]
+hi = [2.5, 0.3]
+[[damping]]
+x0 = 1.5
+x1 = 2.5
+[output]
+probe_interval = 0.02
+[[probe]]
+type = "level"
+name = "gauge"
+at = [0.9]
+"#;
+    let reflection = |sets: &[&str], name: &str| {
+        let c = case(text, sets).unwrap();
+        let out = out_dir(name);
+        wgsph::run::run(gpu(), &c, name, &out, false).unwrap();
+        let (_, rows) = read_csv(&out.join("probes.csv"));
+        let still = 0.1 - 0.0025;
+        let crest = rows.iter().filter(|r| r[0] < 1.0).map(|r| r[1]).fold(0.0, f64::max);
+        let back = rows.iter().filter(|r| r[0] > 1.3).map(|r| r[1]).fold(0.0, f64::max);
+        assert!(crest - still > 0.02, "{name}: incident crest {crest}");
+        (back - still) / (crest - still)
+    };
+    let wall = reflection(&["damping=[]"], "reflection_wall");
+    let layer = reflection(&[], "reflection_layer");
+    assert!(wall > 0.6, "the bare wall reflects R = {wall:.2}: the gauge does not see reflections");
+    assert!(layer < 0.45 && layer < 0.5 * wall, "absorbing layer R = {layer:.2}, bare wall R = {wall:.2}");
+}

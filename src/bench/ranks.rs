@@ -83,7 +83,10 @@ pub fn ranks_table(ranks: &[usize], scratch: &Path) -> Result<Vec<RankRow>> {
                 halo_ms,
                 reduce_ms,
                 compute_ms: (step_ms - halo_ms - reduce_ms).max(0.0),
-                bytes_per_step: per_rank.iter().map(|x| x["bytes_per_step"].as_f64().unwrap_or(0.0)).fold(0.0, |a, b| a + b),
+                bytes_per_step: per_rank
+                    .iter()
+                    .map(|x| x["bytes_per_step"].as_f64().unwrap_or(0.0))
+                    .fold(0.0, |a, b| a + b),
                 iterations_mean: s["solver"]["iterations"]["mean"].as_f64(),
                 oversubscribed: r > cores,
             });

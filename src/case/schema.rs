@@ -31,6 +31,9 @@ pub struct Case {
     pub output: Output,
     #[serde(default)]
     pub probe: Vec<Probe>,
+    /// Absorbing layers: zones along x where the flow is damped.
+    #[serde(default)]
+    pub damping: Vec<Damping>,
     /// How a run on several ranks keeps its slices balanced.
     #[serde(default)]
     pub parallel: Parallel,
@@ -299,6 +302,25 @@ fn default_delta() -> f64 {
 
 fn default_cfl() -> f64 {
     0.2
+}
+
+/// An absorbing layer (damping zone) across the domain between x = `x0`,
+/// where it starts, and x = `x1`, its outer end (x1 < x0 for a layer at
+/// the low end): each step the fluid velocity there is multiplied by
+/// exp(-strength t² dt), t = (x - x0)/(x1 - x0) clamped to 1, so waves
+/// entering it die out over its length instead of reflecting.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Damping {
+    pub x0: f64,
+    pub x1: f64,
+    /// Relaxation rate at the outer end [1/s].
+    #[serde(default = "default_damping_strength")]
+    pub strength: f64,
+}
+
+fn default_damping_strength() -> f64 {
+    20.0
 }
 
 /// Load balance on several ranks: every `rebalance_every` steps the ranks
@@ -634,6 +656,14 @@ impl Case {
         check_vec("physics.gravity", &self.physics.gravity, n)?;
         check_box("domain", &self.domain, n)?;
         positive("time.end", self.time.end)?;
+        ensure!(self.damping.len() <= 4, "at most 4 `[[damping]]` zones");
+        for (k, z) in self.damping.iter().enumerate() {
+            ensure!(
+                z.x0.is_finite() && z.x1.is_finite() && z.x0 != z.x1,
+                "`damping[{k}]`: x0 and x1 must differ (x0 where the layer starts, x1 its outer end)"
+            );
+            positive(&format!("damping[{k}].strength"), z.strength)?;
+        }
         ensure!(self.parallel.rebalance_every >= 1, "`parallel.rebalance_every` must be at least 1 step");
         ensure!(
             self.parallel.rebalance_threshold >= 1.0,

@@ -1,5 +1,6 @@
 //! SPH operators shared by the schemes, the state every scheme advances,
 //! and one folder per scheme behind the `Scheme` time-step interface.
+mod damping;
 mod density;
 mod inundation;
 pub mod isph;
@@ -8,6 +9,7 @@ pub mod wcsph;
 
 use anyhow::Result;
 
+pub use damping::{damping_factor, Damping};
 pub use density::SummationDensity;
 pub use inundation::{Inundation, Maps};
 pub use probes::Probes;

@@ -1,0 +1,61 @@
+//! Absorbing layers (`[[damping]]`): after each step the fluid velocity in
+//! each zone relaxes towards rest (`shaders/damping.wgsl`), so long runs do
+//! not fill with the waves their far walls would reflect.
+use anyhow::Result;
+use bytemuck::{Pod, Zeroable};
+
+use super::SphState;
+use crate::case::Case;
+use crate::gpu::{Gpu, Kernel};
+
+/// Matches `Zones` in `shaders/damping.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct ZonesUniform {
+    zone: [[f32; 4]; 4],
+    count: u32,
+    dt: f32,
+    _pad: [u32; 2],
+}
+
+pub struct Damping {
+    kernel: Kernel,
+    zones: ZonesUniform,
+    uniform: wgpu::Buffer,
+}
+
+impl Damping {
+    /// The case's zones, or None without any.
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Option<Self>> {
+        if case.damping.is_empty() {
+            return Ok(None);
+        }
+        let x = state.grid.origin[0];
+        let mut zones = ZonesUniform { zone: [[0.0; 4]; 4], count: case.damping.len() as u32, dt: 0.0, _pad: [0; 2] };
+        for (k, z) in case.damping.iter().enumerate() {
+            zones.zone[k] = [(z.x0 - x) as f32, (z.x1 - x) as f32, z.strength as f32, 0.0];
+        }
+        Ok(Some(Self {
+            kernel: Kernel::new(gpu, "damping", "main", case.dimension(), 64, &[])?,
+            uniform: gpu.uniform("damping zones", &zones),
+            zones,
+        }))
+    }
+
+    /// Records the damping of a step of `dt` seconds.
+    pub fn record(&mut self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, dt: f64) {
+        self.zones.dt = dt as f32;
+        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.zones));
+        let s = &state.set;
+        let b = &s.bufs;
+        self.kernel.run(gpu, enc, &[&s.count, &self.uniform, &b.pos_hi, &b.pos_lo, &b.kind, &b.vel], s.n);
+    }
+}
+
+/// The factor a particle at `x` takes over `dt` (the kernel's formula in
+/// f64, for tests).
+pub fn damping_factor(case: &Case, x: f64, dt: f64) -> f64 {
+    let rate: f64 =
+        case.damping.iter().map(|z| z.strength * ((x - z.x0) / (z.x1 - z.x0)).clamp(0.0, 1.0).powi(2)).sum();
+    (-rate * dt).exp()
+}
