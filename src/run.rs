@@ -12,7 +12,7 @@ use anyhow::{Context as _, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::case::{build_particles, Case, RenderOutput, Scheme as SchemeKind};
+use crate::case::{build_with_pistons, Case, RenderOutput, Scheme as SchemeKind};
 use crate::dist::halo::{Halo, HaloStats};
 use crate::dist::{Comm, Solo};
 use crate::gpu::{DeviceReport, Gpu};
@@ -21,7 +21,7 @@ use crate::particles::{bytes_per_particle, Field, HostParticles, Kind, FLAG_OUT}
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::isph::Isph;
 use crate::sph::wcsph::Wcsph;
-use crate::sph::{domain, Damping, Diverged, Inundation, Probes, Scheme, SphState};
+use crate::sph::{domain, Damping, Diverged, Inundation, Pistons, Probes, Scheme, SphState};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Counts {
@@ -166,7 +166,8 @@ pub fn run_on(
     // The largest single array is a vector array; it must fit one binding.
     let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
     let max_particles = (max_binding / (dim.vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
-    let host = build_particles(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
+    let (host, piston_ids) =
+        build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
     let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
     let counts = Counts { fluid, wall: host.len() - fluid, total: host.len() };
     if root {
@@ -204,6 +205,7 @@ pub fn run_on(
     let probes = Probes::new(gpu, case, &state)?;
     let inundation = Inundation::new(gpu, case, &state)?;
     let mut damping = Damping::new(gpu, case, &state)?;
+    let mut pistons = Pistons::new(gpu, case, &piston_ids)?;
     let mut csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), &probes.names)?) } else { None };
     let mut series = Series::new(out.join("vtk").join("series.pvd"));
     let mut summary = RunSummary {
@@ -342,8 +344,11 @@ pub fn run_on(
                 ),
                 Err(e) => e,
             })?;
-            if inundation.is_some() || damping.is_some() {
+            if inundation.is_some() || damping.is_some() || pistons.is_some() {
                 let mut enc = gpu.encoder("after the step");
+                if let Some(p) = &mut pistons {
+                    p.advance(gpu, &mut enc, &state, t + dt);
+                }
                 if let Some(d) = &mut damping {
                     d.record(gpu, &mut enc, &state, dt);
                 }

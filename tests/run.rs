@@ -693,3 +693,75 @@ at = [0.9]
     assert!(wall > 0.6, "the bare wall reflects R = {wall:.2}: the gauge does not see reflections");
     assert!(layer < 0.45 && layer < 0.5 * wall, "absorbing layer R = {layer:.2}, bare wall R = {wall:.2}");
 }
+
+/// A piston wave maker in a flume (d = 0.1 m): the paddle moves as Goring's
+/// method says, so when its motion is over every paddle particle has moved
+/// by the analytic stroke √(16 H d / 3); and the wave it made reaches a
+/// gauge 0.8 m downstream with the height asked for (within 30 %: the gauge
+/// reads in dx/4 = 5 mm steps, a sixth of H, and five particles across the
+/// depth let the crest decay a little on the way).
+#[test]
+fn piston_wave_maker_moves_as_goring_and_makes_the_wave() {
+    let text = r#"
+dim = 2
+dx = 0.02
+[domain]
+lo = [-0.2, -0.1]
+hi = [1.7, 0.4]
+[physics]
+rho0 = 1000.0
+nu = 1e-6
+gravity = [0.0, -9.81]
+[scheme]
+type = "wcsph"
+c0 = 5.0
+[time]
+end = 1.9
+[[fluid]]
+lo = [0.0, 0.0]
+hi = [1.5, 0.1]
+[[wall]]
+type = "piston"
+lo = [-0.06, 0.0]
+hi = [0.0, 0.3]
+height = 0.03
+[[wall]]
+type = "box"
+lo = [-0.2, -0.06]
+hi = [1.56, 0.0]
+[[wall]]
+type = "box"
+lo = [1.5, 0.0]
+hi = [1.56, 0.3]
+[output]
+probe_interval = 0.02
+vtk_interval = 1.9
+[[probe]]
+type = "level"
+name = "gauge"
+at = [0.8]
+"#;
+    let c = case(text, &[]).unwrap();
+    let out = out_dir("piston");
+    let s = wgsph::run::run(gpu(), &c, "piston", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let (h, d) = (0.03, 0.1);
+    let stroke = (16.0 * h * d / 3.0f64).sqrt();
+    let first = read_vtu(&out.join("vtk/00000.vtu"));
+    let last = read_vtu(&out.join("vtk/00001.vtu"));
+    let start: std::collections::HashMap<u32, f64> = (0..first.id.len())
+        .filter(|&i| first.kind[i] == 1 && first.points[i][0] < 0.0 && first.points[i][1] > 0.0)
+        .map(|i| (first.id[i], first.points[i][0]))
+        .collect();
+    assert_eq!(start.len(), 45);
+    for i in 0..last.id.len() {
+        if let Some(x0) = start.get(&last.id[i]) {
+            let moved = last.points[i][0] - x0;
+            assert!((moved - stroke).abs() < 0.01 * stroke, "paddle particle moved {moved} m, stroke {stroke} m");
+        }
+    }
+    let (_, rows) = read_csv(&out.join("probes.csv"));
+    let still = rows[0][1];
+    let crest = rows.iter().map(|r| r[1]).fold(0.0, f64::max) - still;
+    assert!((crest - h).abs() < 0.3 * h, "wave at the gauge {crest} m high, asked for {h} m");
+}

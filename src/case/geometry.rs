@@ -83,7 +83,7 @@ impl Case {
             .sum();
         for w in &self.wall {
             v += match w {
-                Wall::Box { lo, hi } => volume(n, lo, hi),
+                Wall::Box { lo, hi } | Wall::Piston { lo, hi, .. } => volume(n, lo, hi),
                 Wall::Tank { lo, hi, layers, open_top } => {
                     let (olo, ohi) = tank_outer(self, lo, hi, *layers, *open_top);
                     volume(n, &olo, &ohi) - volume(n, lo, hi)
@@ -122,6 +122,16 @@ type Height<'a> = Box<dyn Fn(&[f64; 3]) -> f64 + 'a>;
 /// Builds the case's particles, refusing more than `max_particles` with the
 /// estimate in bytes (`bytes_per_particle` on the device) and the fix.
 pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64) -> Result<HostParticles> {
+    Ok(build_with_pistons(case, max_particles, bytes_per_particle)?.0)
+}
+
+/// As `build_particles`, with the particle ids of each piston wall (in
+/// wall order): its particles are built one after another.
+pub fn build_with_pistons(
+    case: &Case,
+    max_particles: u64,
+    bytes_per_particle: u64,
+) -> Result<(HostParticles, Vec<std::ops::Range<u32>>)> {
     let estimate = case.estimate_particles();
     if estimate > max_particles as f64 {
         let dx = case.dx * (estimate / max_particles as f64).powf(1.0 / case.dim as f64) * 1.05;
@@ -143,6 +153,7 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
     let v = n - 1;
     let gv = -case.physics.gravity[v];
     let mut host = HostParticles::default();
+    let mut pistons = Vec::new();
     let mut inside_wall: Vec<Region> = Vec::new();
     // Ground heights at a point's (x[, y]) (NaN: no data), one per terrain.
     let mut ground: Vec<(usize, Height)> = Vec::new();
@@ -150,6 +161,12 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
         match w {
             Wall::Box { lo, hi } => {
                 lattice(n, lo, hi, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
+                inside_wall.push(Box::new(move |p| in_box(n, p, lo, hi)));
+            }
+            Wall::Piston { lo, hi, .. } => {
+                let first = host.len() as u32;
+                lattice(n, lo, hi, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
+                pistons.push(first..host.len() as u32);
                 inside_wall.push(Box::new(move |p| in_box(n, p, lo, hi)));
             }
             Wall::Tank { lo, hi, layers, open_top } => {
@@ -260,7 +277,7 @@ pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64)
             );
         }
     }
-    Ok(host)
+    Ok((host, pistons))
 }
 
 #[cfg(test)]

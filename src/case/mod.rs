@@ -6,6 +6,6 @@ mod schema;
 pub mod terrain;
 mod toml_file;
 
-pub use geometry::{build_particles, GAMMA};
+pub use geometry::{build_particles, build_with_pistons, GAMMA};
 pub use schema::*;
 pub use toml_file::{load, parse};

@@ -380,6 +380,10 @@ pub enum Wall {
     /// ASCII `grid` (`.asc`, relative to the case file). Fluid blocks fill
     /// down to it: their particles below the ground are left out.
     Terrain { profile: Option<Vec<[f64; 2]>>, grid: Option<std::path::PathBuf>, layers: Option<u32> },
+    /// A piston wave maker: a box of wall particles moving along +x as
+    /// Goring's method says for a solitary wave of `height` in water `depth`
+    /// deep (default: the tallest fluid block's height), from rest at t = 0.
+    Piston { lo: Vec<f64>, hi: Vec<f64>, height: f64, depth: Option<f64> },
 }
 
 fn yes() -> bool {
@@ -723,6 +727,18 @@ impl Case {
                 Wall::Box { lo, hi } => {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
                     self.inside_domain(&field, lo, hi)?;
+                }
+                Wall::Piston { lo, hi, height, depth } => {
+                    check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
+                    self.inside_domain(&field, lo, hi)?;
+                    positive(&format!("{field}.height"), *height)?;
+                    let d = depth.unwrap_or_else(|| self.fluid_height());
+                    positive(&format!("{field}.depth"), d)?;
+                    ensure!(
+                        *height / d <= 0.78,
+                        "`{field}`: H/d = {:.3} is past the highest solitary wave (0.78)",
+                        height / d
+                    );
                 }
                 Wall::Tank { lo, hi, layers, open_top } => {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;

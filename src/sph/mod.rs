@@ -4,6 +4,7 @@ mod damping;
 mod density;
 mod inundation;
 pub mod isph;
+mod piston;
 mod probes;
 pub mod wcsph;
 
@@ -12,6 +13,7 @@ use anyhow::Result;
 pub use damping::{damping_factor, Damping};
 pub use density::SummationDensity;
 pub use inundation::{Inundation, Maps};
+pub use piston::{Goring, Pistons};
 pub use probes::Probes;
 
 use crate::case::Case;
