@@ -50,6 +50,13 @@ fn probes_match_the_twin() {
                 "[[probe]]\ntype = \"front\"\nname = \"f{toward}\"\nlo = {rlo}\nhi = {rhi}\ntoward = \"{toward}\"\n"
             ));
         }
+        // A velocity component at each pressure point, and a discharge.
+        for (k, &(x, y, z)) in at.iter().enumerate() {
+            let pa = if d == 2 { format!("[{x}, {z}]") } else { format!("[{x}, {y}, {z}]") };
+            probes.push_str(&format!("[[probe]]\ntype = \"velocity\"\nname = \"u{k}\"\nat = {pa}\naxis = {}\n", k % d));
+        }
+        let span = if d == 3 { "lo = 0.05\nhi = 0.25\n" } else { "" };
+        probes.push_str(&format!("[[probe]]\ntype = \"discharge\"\nname = \"q\"\nx = 0.15\n{span}"));
         let text = format!(
             "dim = {d}\ndx = {dx}\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
              gravity = {}\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n[[fluid]]\nlo = {lo}\nhi = {hi}\n{probes}",
@@ -77,7 +84,8 @@ fn probes_match_the_twin() {
                         }
                     }
                     let mass = (1000.0 * dx.powi(d as i32)) as f32;
-                    host.push(p, [0.0; 3], rng.range(990.0, 1010.0) as f32, mass, kind);
+                    let u = [0, 1, 2].map(|a| if a < d { rng.range(-1.0, 1.0) as f32 } else { 0.0 });
+                    host.push(p, u, rng.range(990.0, 1010.0) as f32, mass, kind);
                     *host.pressure.last_mut().unwrap() = rng.range(0.0, 3000.0) as f32;
                 }
             }
@@ -138,5 +146,27 @@ fn probes_match_the_twin() {
         let (west, east) = (xs.clone().fold(f64::MAX, f64::min), xs.fold(f64::MIN, f64::max));
         let (fw, fe) = (got[2 * at.len() + 2] as f64, got[2 * at.len() + 3] as f64);
         assert!((fw - west).abs() < 1e-5 && (fe - east).abs() < 1e-5, "{dim:?} fronts {fw}, {fe} vs {west}, {east}");
+        let base = 2 * at.len() + 4;
+        for (k, &(x, y, z)) in at.iter().enumerate() {
+            let q = if d == 2 { [x, z, 0.0] } else { [x, y, z] };
+            let (mut num, mut den) = (0.0, 0.0);
+            for j in (0..host.len()).filter(|&j| host.kind[j] == Kind::Fluid as u32) {
+                let w = weight(&q, j);
+                num += host.vel[j][k % d] as f64 * w;
+                den += w;
+            }
+            let want = if den > 0.0 { num / den } else { 0.0 };
+            let u = got[base + k] as f64;
+            assert!((u - want).abs() < 1e-4 * (1.0 + want.abs()), "{dim:?} u{k}: {u} vs {want}");
+        }
+        let want: f64 = (0..host.len())
+            .filter(|&j| host.kind[j] == Kind::Fluid as u32 && (host.pos[j][0] - 0.15).abs() < 0.5 * dx)
+            .filter(|&j| d == 2 || (host.pos[j][1] >= 0.05 && host.pos[j][1] <= 0.25))
+            .map(|j| host.mass[j] as f64 / host.density[j] as f64 * host.vel[j][0] as f64)
+            .sum::<f64>()
+            / dx;
+        let q = got[base + at.len()] as f64;
+        let scale: f64 = (0..host.len()).map(|j| host.mass[j] as f64 / host.density[j] as f64).sum::<f64>() / dx;
+        assert!((q - want).abs() < 1e-5 * scale, "{dim:?} discharge: {q} vs {want}");
     }
 }

@@ -1,7 +1,10 @@
 // Probes, one workgroup each (fixed-order tree reductions, so the values
 // repeat bit for bit):
-//  - pressure at a point: Shepard interpolation from fluid particles,
-//    sum p_f W V_f / sum W V_f with V_f = m_f / rho_f;
+//  - pressure (or one velocity component) at a point: Shepard
+//    interpolation from fluid particles, sum p_f W V_f / sum W V_f with
+//    V_f = m_f / rho_f;
+//  - discharge through the plane x = pos.x (y in pos.y..pos.z in 3D): the
+//    x-flux of the own fluid particles within dx/2 of it, sum V u_x / dx;
 //  - water level at a gauge: scanning up from the probe's bottom in steps
 //    of dx/4, the first height where the kernel-summed volume fraction of
 //    fluid and wall particles, sum V_j W, drops below 1/2. Spray and
@@ -41,6 +44,8 @@ struct Params {
 
 const PROBE_PRESSURE: u32 = 0u;
 const PROBE_EXTREME: u32 = 2u;
+const PROBE_VELOCITY: u32 = 3u;
+const PROBE_DISCHARGE: u32 = 4u;
 const NONE: f32 = -3.0e38;
 
 @group(0) @binding(0) var<uniform> grid: Grid;
@@ -55,11 +60,14 @@ const NONE: f32 = -3.0e38;
 @group(0) @binding(9) var<storage, read> kind: array<u32>;
 @group(0) @binding(10) var<storage, read_write> values: array<f32>;
 @group(0) @binding(11) var<uniform> count: Count;
+@group(0) @binding(12) var<storage, read> vel: array<vecd>;
 
 var<workgroup> red_a: array<f32, WG>;
 var<workgroup> red_b: array<f32, WG>;
 
-fn pressure_sums(p: vecd, t: u32) -> vec2<f32> {
+// Shepard sums of the pressure, or of velocity component `axis` when
+// `of_velocity`.
+fn shepard_sums(p: vecd, t: u32, of_velocity: bool, axis: u32) -> vec2<f32> {
     var acc = vec2<f32>(0.0);
     if t >= grid.n_strips {
         return acc;
@@ -73,7 +81,8 @@ fn pressure_sums(p: vecd, t: u32) -> vec2<f32> {
         let r2 = dot(d, d);
         if r2 < prm.support2 {
             let wv = wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] / density[j];
-            acc += vec2<f32>(pressure[j] * wv, wv);
+            let f = select(pressure[j], vel[j][axis], of_velocity);
+            acc += vec2<f32>(f * wv, wv);
         }
     }
     return acc;
@@ -97,6 +106,26 @@ fn fraction(p: vecd) -> f32 {
         }
     }
     return f;
+}
+
+// Sum of V u_x / dx over the own fluid particles within dx/2 of x = x0 (and
+// with y in y0..y1 in 3D).
+fn discharge(x0: f32, y0: f32, y1: f32, t: u32) -> f32 {
+    var q = 0.0;
+    for (var j = t; j < count.n; j += WG) {
+        if kind[j] != KIND_FLUID || is_halo(count, j) {
+            continue;
+        }
+        let p = pos_hi[j] + pos_lo[j];
+        var inside = abs(p[0] - x0) < 0.5 * prm.dx;
+        if DIM == 3u {
+            inside = inside && p[1] >= y0 && p[1] <= y1;
+        }
+        if inside {
+            q += mass[j] / density[j] * vel[j][0];
+        }
+    }
+    return q / prm.dx;
 }
 
 // The largest of s * x[axis] (s = +-1) over the region's fluid particles.
@@ -140,13 +169,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         @builtin(local_invocation_index) lid: u32) {
     let probe = probes[flat_group(wid, nwg)];
     let p = vecd_of(probe.pos);
-    let is_pressure = probe.kind == PROBE_PRESSURE;
+    let is_velocity = probe.kind == PROBE_VELOCITY;
+    let is_pressure = probe.kind == PROBE_PRESSURE || is_velocity;
     let is_extreme = probe.kind == PROBE_EXTREME;
+    let is_sum = probe.kind == PROBE_DISCHARGE;
     let sign = select(-1.0, 1.0, probe.largest == 1u);
     if is_pressure {
-        let s = pressure_sums(p, lid);
+        let s = shepard_sums(p, lid, is_velocity, probe.axis);
         red_a[lid] = s.x;
         red_b[lid] = s.y;
+    } else if is_sum {
+        red_a[lid] = discharge(probe.pos.x, probe.pos.y, probe.pos.z, lid);
     } else if is_extreme {
         red_a[lid] = extreme(probe.pos.xy, probe.pos.zw, probe.axis, sign, lid);
     } else {
@@ -158,6 +191,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if is_pressure {
                 red_a[lid] += red_a[lid + s];
                 red_b[lid] += red_b[lid + s];
+            } else if is_sum {
+                red_a[lid] += red_a[lid + s];
             } else if is_extreme {
                 red_a[lid] = max(red_a[lid], red_a[lid + s]);
             } else {
@@ -172,6 +207,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if red_b[0] > 0.0 {
                 value = red_a[0] / red_b[0];
             }
+        } else if is_sum {
+            value = red_a[0];
         } else if is_extreme {
             value = select(bitcast<f32>(0x7fc00000u), sign * red_a[0], red_a[0] > NONE);
         } else {

@@ -493,6 +493,18 @@ fn default_fields() -> Vec<String> {
 pub enum Probe {
     /// Pressure at a point, SPH-interpolated (Shepard) from fluid particles.
     Pressure { name: String, at: Vec<f64> },
+    /// One velocity component (`axis`, 0 = x) at a point, Shepard-interpolated
+    /// from fluid particles.
+    Velocity {
+        name: String,
+        at: Vec<f64>,
+        #[serde(default)]
+        axis: usize,
+    },
+    /// Discharge through the plane x = `x` [m³/s; m²/s in 2D]: the x-flux of
+    /// the fluid particles within dx/2 of it, Σ V u_x / dx, over y in `lo`..`hi`
+    /// in 3D (default: the domain's width).
+    Discharge { name: String, x: f64, lo: Option<f64>, hi: Option<f64> },
     /// Height of the free surface above `bottom` at a gauge position (x in
     /// 2D, x and y in 3D).
     Level {
@@ -521,6 +533,8 @@ impl Probe {
     pub fn name(&self) -> &str {
         match self {
             Probe::Pressure { name, .. }
+            | Probe::Velocity { name, .. }
+            | Probe::Discharge { name, .. }
             | Probe::Level { name, .. }
             | Probe::Runup { name, .. }
             | Probe::Front { name, .. } => name,
@@ -836,6 +850,20 @@ impl Case {
             ensure!(names.insert(p.name().to_string()), "`{field}.name`: probe `{}` is defined twice", p.name());
             match p {
                 Probe::Pressure { at, .. } => check_vec(&format!("{field}.at"), at, n)?,
+                Probe::Velocity { at, axis, .. } => {
+                    check_vec(&format!("{field}.at"), at, n)?;
+                    ensure!(*axis < n, "`{field}.axis` must be 0..{} (0 = x)", n - 1);
+                }
+                Probe::Discharge { x, lo, hi, .. } => {
+                    ensure!(x.is_finite(), "`{field}.x` must be finite");
+                    ensure!(
+                        n == 3 || (lo.is_none() && hi.is_none()),
+                        "`{field}`: `lo`/`hi` bound y in 3D; a 2D discharge is per unit width"
+                    );
+                    if let (Some(a), Some(b)) = (lo, hi) {
+                        ensure!(b > a, "`{field}`: hi = {b} must exceed lo = {a}");
+                    }
+                }
                 Probe::Level { at, .. } => check_vec(&format!("{field}.at"), at, n - 1)?,
                 Probe::Runup { lo, hi, .. } | Probe::Front { lo, hi, .. } => {
                     if let Probe::Front { toward, .. } = p {

@@ -34,6 +34,8 @@ enum Combine {
     Owner(u32),
     Max,
     Min,
+    /// The ranks' own particles' contributions, added in rank order.
+    Sum,
 }
 
 pub struct Probes {
@@ -58,7 +60,8 @@ impl Probes {
         let mut combine = Vec::new();
         for p in &case.probe {
             combine.push(match p {
-                Probe::Pressure { at, .. } => Combine::Owner(layer(at[slow])),
+                Probe::Pressure { at, .. } | Probe::Velocity { at, .. } => Combine::Owner(layer(at[slow])),
+                Probe::Discharge { .. } => Combine::Sum,
                 Probe::Level { at, name, .. } => {
                     anyhow::ensure!(
                         slow != v || state.halo.is_none(),
@@ -96,6 +99,24 @@ impl Probes {
                             pos[a] = (at[a] - origin[a]) as f32;
                         }
                         0
+                    }
+                    Probe::Velocity { at, axis: component, .. } => {
+                        for a in 0..case.dim {
+                            pos[a] = (at[a] - origin[a]) as f32;
+                        }
+                        axis = *component as u32;
+                        3
+                    }
+                    Probe::Discharge { x, lo, hi, .. } => {
+                        pos[0] = (x - origin[0]) as f32;
+                        let (y0, y1) = if case.dim == 3 {
+                            (lo.unwrap_or(case.domain.lo[1]), hi.unwrap_or(case.domain.hi[1]))
+                        } else {
+                            (0.0, 0.0)
+                        };
+                        pos[1] = (y0 - origin[1]) as f32;
+                        pos[2] = (y1 - origin[1]) as f32;
+                        4
                     }
                     Probe::Level { at, bottom, .. } => {
                         for a in 0..v {
@@ -167,6 +188,7 @@ impl Probes {
                 &b.kind,
                 &self.values,
                 &state.set.count,
+                &b.vel,
             ],
             self.names.len() as u32,
         );
@@ -194,6 +216,7 @@ impl Probes {
                         Combine::Owner(l) => all[h.slices.owner(l)][k],
                         Combine::Max => pick(f64::max, k),
                         Combine::Min => pick(f64::min, k),
+                        Combine::Sum => all.iter().map(|v| v[k]).sum(),
                     } as f32)
                     .collect()
             }
