@@ -8,6 +8,7 @@ mod density;
 mod inundation;
 mod isph;
 mod multigrid;
+mod piston;
 mod precision;
 mod probes;
 mod reduce;
