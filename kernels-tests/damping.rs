@@ -3,11 +3,11 @@
 //! opposite sense), some particles halo copies: only own fluid particles
 //! inside a zone slow down, by exp(-strength t² dt).
 use wgsph::case::{parse, Case};
-use wgsph::particles::{CountUniform, HostParticles, Kind};
+use wgsph::particles::{CountUniform, Kind};
 use wgsph::sph::{damping_factor, Damping, SphState};
 use wgsph::Dim;
 
-use crate::common::{gpu, Rng};
+use crate::common::{gpu, random_particles, Rng};
 
 #[test]
 fn damping_matches_the_formula() {
@@ -24,18 +24,7 @@ fn damping_matches_the_formula() {
         );
         let c: Case = parse(&text, &[]).unwrap();
         c.validate().unwrap();
-        let mut host = HostParticles::default();
-        for _ in 0..2000 {
-            let mut p = [0.0; 3];
-            let mut u = [0f32; 3];
-            for a in 0..d {
-                p[a] = rng.range(0.0, if a == 0 { 2.0 } else { 0.5 });
-                u[a] = rng.range(-1.0, 1.0) as f32;
-            }
-            let kind = if rng.range(0.0, 1.0) < 0.8 { Kind::Fluid } else { Kind::Wall };
-            host.push(p, u, 1000.0, 0.4, kind);
-            *host.vel.last_mut().unwrap() = u;
-        }
+        let host = random_particles(&mut rng, dim, 2000, [0.0; 3], [2.0, 0.5, 0.5]);
         let mut state = SphState::new(gpu, &c, &host).unwrap();
         let n = state.set.n;
         state.set.set_ranges(gpu, CountUniform::with_halo(n, 200..n - 300, n - 100));

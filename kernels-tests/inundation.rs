@@ -4,11 +4,11 @@
 //! as the kernel sums it) less the ground, and the highest speed, over the
 //! own fluid particles only.
 use wgsph::case::{parse, Case};
-use wgsph::particles::{CountUniform, HostParticles, Kind};
+use wgsph::particles::{CountUniform, Kind};
 use wgsph::sph::{Inundation, SphState};
 use wgsph::Dim;
 
-use crate::common::{gpu, Rng};
+use crate::common::{gpu, random_particles, Rng};
 
 #[test]
 fn inundation_maps_match_the_twin() {
@@ -44,18 +44,7 @@ fn inundation_maps_match_the_twin() {
         );
         let c: Case = parse(&text, &[]).unwrap();
         c.validate().unwrap();
-        let mut host = HostParticles::default();
-        for _ in 0..3000 {
-            let mut p = [0.0; 3];
-            let mut u = [0f32; 3];
-            for a in 0..d {
-                p[a] = rng.range(lo[a], hi[a]);
-                u[a] = rng.range(-1.0, 1.0) as f32;
-            }
-            let kind = if rng.range(0.0, 1.0) < 0.8 { Kind::Fluid } else { Kind::Wall };
-            host.push(p, u, 1000.0, 0.4, kind);
-            *host.vel.last_mut().unwrap() = u;
-        }
+        let host = random_particles(&mut rng, dim, 3000, lo, hi);
         let mut state = SphState::new(gpu, &c, &host).unwrap();
         let n = state.set.n;
         let ranges = CountUniform::with_halo(n, 300..n - 200, n - 100);

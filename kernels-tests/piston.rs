@@ -3,11 +3,10 @@
 //! path's displacement along x and take its velocity; every other particle
 //! keeps its bits.
 use wgsph::case::{parse, Case};
-use wgsph::particles::{HostParticles, Kind};
 use wgsph::sph::{Goring, Pistons, SphState};
 use wgsph::Dim;
 
-use crate::common::{gpu, Rng};
+use crate::common::{gpu, random_particles, Rng};
 
 #[test]
 fn piston_moves_its_id_range_by_the_path() {
@@ -28,17 +27,7 @@ fn piston_moves_its_id_range_by_the_path() {
         );
         let c: Case = parse(&text, &[]).unwrap();
         c.validate().unwrap();
-        let mut host = HostParticles::default();
-        for _ in 0..1500 {
-            let mut p = [0.0; 3];
-            let mut u = [0f32; 3];
-            for a in 0..d {
-                p[a] = rng.range(0.0, 0.5);
-                u[a] = rng.range(-1.0, 1.0) as f32;
-            }
-            host.push(p, u, 1000.0, 0.4, if rng.range(0.0, 1.0) < 0.5 { Kind::Fluid } else { Kind::Wall });
-            *host.vel.last_mut().unwrap() = u;
-        }
+        let host = random_particles(&mut rng, dim, 1500, [0.0; 3], [0.5; 3]);
         let ids = 300..700u32;
         let state = SphState::new(gpu, &c, &host).unwrap();
         let before = state.set.download(gpu).unwrap();

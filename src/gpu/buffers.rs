@@ -69,31 +69,10 @@ impl Gpu {
     /// As `read`, from element `first` on (4-byte elements or larger).
     pub fn read_at<T: Pod>(&self, buffer: &wgpu::Buffer, first: usize, count: usize) -> Result<Vec<T>> {
         let offset = (first * std::mem::size_of::<T>()) as u64;
-        let bytes = (count * std::mem::size_of::<T>()) as u64;
-        if bytes == 0 {
-            return Ok(Vec::new());
-        }
-        let padded = bytes.next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("readback"),
-            size: padded,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        let mut encoder = self.encoder("readback");
-        encoder.copy_buffer_to_buffer(buffer, offset, &staging, 0, padded);
-        self.submit(encoder);
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, .., move |r| {
-            let _ = tx.send(r);
-        });
-        self.wait()?;
-        rx.recv().map_err(|_| anyhow!("readback was never mapped"))?.map_err(|e| anyhow!("readback failed: {e}"))?;
-        let view = staging.get_mapped_range(..).map_err(|e| anyhow!("readback failed: {e:?}"))?;
-        let out = bytemuck::cast_slice::<u8, T>(&view[..bytes as usize]).to_vec();
-        drop(view);
-        staging.unmap();
-        Ok(out)
+        let bytes = count * std::mem::size_of::<T>();
+        let padded = (bytes as u64).next_multiple_of(wgpu::COPY_BUFFER_ALIGNMENT);
+        let raw = self.read_ranges(&[(buffer, offset, padded)])?;
+        Ok(bytemuck::pod_collect_to_vec(&raw[..bytes]))
     }
 
     /// The byte ranges `(buffer, offset, bytes)` back to the host in one
