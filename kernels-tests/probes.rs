@@ -126,7 +126,8 @@ fn probes_match_the_twin() {
             }
             let want = level.unwrap();
             assert!((got[2 * k + 1] as f64 - want).abs() <= step + 1e-6, "{dim:?} h{k}: {} vs {want}", got[2 * k + 1]);
-            let exact = surface(x, y);
+            // The lattice was cut at surface(x, 0) in 2D (no y there).
+            let exact = surface(x, if d == 3 { y } else { 0.0 });
             assert!(
                 (got[2 * k + 1] as f64 - exact).abs() < 1.5 * dx,
                 "{dim:?} h{k}: {} vs surface {exact}",
