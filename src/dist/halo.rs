@@ -21,7 +21,7 @@ use serde::Serialize;
 
 use super::slices::{rebalanced, Slices};
 use super::Comm;
-use crate::gpu::Gpu;
+use crate::gpu::{Gpu, Staging};
 use crate::grid::{CellSort, Grid};
 use crate::linalg::Ranks;
 use crate::particles::{CountUniform, Field, ParticleSet};
@@ -70,6 +70,7 @@ pub struct Halo<'c> {
     recv_hi: Range<u32>,
     /// Interior: refreshes happen while the state is borrowed by a solve.
     stats: RefCell<HaloStats>,
+    staging: Staging,
 }
 
 /// A run of particle arrays: (buffer, 32-bit words per particle).
@@ -96,6 +97,7 @@ impl<'c> Halo<'c> {
             recv_lo: 0..0,
             recv_hi: 0..0,
             stats: RefCell::new(HaloStats::default()),
+            staging: Staging::default(),
         }
     }
 
@@ -157,8 +159,11 @@ impl<'c> Halo<'c> {
             local as u32 * grid.layer_cells()
         };
         let (lo, hi) = (lo as i64, hi as i64);
-        let s =
-            sort.starts(gpu, &[key(lo - 1), key(lo), key(lo + 1), key(hi - 1), key(hi), key(hi + 1), nc, nc + 1])?;
+        let s = sort.starts(
+            gpu,
+            &[key(lo - 1), key(lo), key(lo + 1), key(hi - 1), key(hi), key(hi + 1), nc, nc + 1],
+            &self.staging,
+        )?;
         let (out_start, kept) = (s[6], s[7]);
         let prefix = if self.has_lower() { 0..s[2] } else { 0..0 };
         let suffix = if self.has_upper() { s[3]..out_start } else { 0..0 };
@@ -205,7 +210,11 @@ impl<'c> Halo<'c> {
         let own = self.slices.layers(self.rank());
         let nc = grid.n_cells;
         let key = |layer: u32| (layer + self.has_lower() as u32 - own.start) * grid.layer_cells();
-        let s = sort.starts(gpu, &[key(own.start), key(own.start + 1), key(own.end - 1), key(own.end), nc, nc + 1])?;
+        let s = sort.starts(
+            gpu,
+            &[key(own.start), key(own.start + 1), key(own.end - 1), key(own.end), nc, nc + 1],
+            &self.staging,
+        )?;
         set.set_ranges(gpu, CountUniform::with_halo(s[5], s[0]..s[3], s[4]));
         self.recv_lo = 0..s[0];
         self.send_lo = s[0]..s[1];
@@ -256,7 +265,7 @@ impl<'c> Halo<'c> {
                 ranges.push((buf, range.start as u64 * per, range.len() as u64 * per));
             }
         }
-        let bytes = gpu.read_ranges(&ranges)?;
+        let bytes = gpu.read_ranges_via(&ranges, &self.staging)?;
         let split = to_lower.len() * bytes_per_particle(arrays) as usize;
         let (lower, upper) = bytes.split_at(split);
         let got = self.comm.swap(lower, upper);
@@ -280,7 +289,7 @@ impl<'c> Halo<'c> {
         let per = grid.layer_cells() as u64 * words as u64 * 4;
         let own = self.slices.layers(self.rank());
         let first = (own.start - grid.layers.start) as u64;
-        let mine = gpu.read_ranges(&[(local, first * per, own.len() as u64 * per)])?;
+        let mine = gpu.read_ranges_via(&[(local, first * per, own.len() as u64 * per)], &self.staging)?;
         let all = self.comm.all_gather_bytes(&mine);
         for (r, bytes) in all.iter().enumerate() {
             let at = self.slices.bounds[r] as u64 * per;
@@ -302,7 +311,7 @@ impl<'c> Halo<'c> {
         let layers = *self.slices.bounds.last().unwrap();
         let local = grid.layers.end - grid.layers.start;
         let keys: Vec<u32> = (0..=local).map(|l| l * grid.layer_cells()).collect();
-        let starts = sort.starts(gpu, &keys)?;
+        let starts = sort.starts(gpu, &keys, &self.staging)?;
         let mut per_layer = vec![0u64; layers as usize];
         for l in 0..local as usize {
             per_layer[grid.layers.start as usize + l] = (starts[l + 1] - starts[l]) as u64;

@@ -77,23 +77,33 @@ impl Gpu {
 
     /// The byte ranges `(buffer, offset, bytes)` back to the host in one
     /// copy and one map, concatenated (offsets and sizes multiples of 4).
-    /// What the halo swaps stage through the host.
     pub fn read_ranges(&self, ranges: &[(&wgpu::Buffer, u64, u64)]) -> Result<Vec<u8>> {
+        self.read_ranges_via(ranges, &Staging::default())
+    }
+
+    /// As `read_ranges`, through `staging`, which keeps its buffer for the
+    /// next call (grown by doubling): the halo swaps of every step and
+    /// solver iteration allocate nothing.
+    pub fn read_ranges_via(&self, ranges: &[(&wgpu::Buffer, u64, u64)], staging: &Staging) -> Result<Vec<u8>> {
         let total: u64 = ranges.iter().map(|r| r.2).sum();
         if total == 0 {
             return Ok(Vec::new());
         }
-        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("staging"),
-            size: total,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let mut kept = staging.0.borrow_mut();
+        if kept.as_ref().is_none_or(|b| b.size() < total) {
+            *kept = Some(self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging"),
+                size: total.next_power_of_two(),
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            }));
+        }
+        let staging = kept.as_ref().expect("staging buffer just made");
         let mut encoder = self.encoder("staging");
         let mut at = 0;
         for &(buffer, offset, bytes) in ranges {
             if bytes > 0 {
-                encoder.copy_buffer_to_buffer(buffer, offset, &staging, at, bytes);
+                encoder.copy_buffer_to_buffer(buffer, offset, staging, at, bytes);
             }
             at += bytes;
         }
@@ -104,10 +114,14 @@ impl Gpu {
         });
         self.wait()?;
         rx.recv().map_err(|_| anyhow!("staging was never mapped"))?.map_err(|e| anyhow!("staging failed: {e}"))?;
-        let view = staging.get_mapped_range(..).map_err(|e| anyhow!("staging failed: {e:?}"))?;
+        let view = staging.get_mapped_range(..total).map_err(|e| anyhow!("staging failed: {e:?}"))?;
         let out = view.to_vec();
         drop(view);
         staging.unmap();
         Ok(out)
     }
 }
+
+/// A host-readable buffer kept between read-backs (`Gpu::read_ranges_via`).
+#[derive(Default)]
+pub struct Staging(std::cell::RefCell<Option<wgpu::Buffer>>);

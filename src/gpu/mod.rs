@@ -8,6 +8,7 @@ mod levels;
 mod profiler;
 pub mod shaders;
 
+pub use buffers::Staging;
 pub use context::{local_rank, rank_choice, DeviceReport, Gpu};
 pub use kernel::{dispatch_size, Kernel};
 pub use levels::{levels, Level};

@@ -6,7 +6,7 @@
 use anyhow::Result;
 
 use super::{Grid, Scan};
-use crate::gpu::{Gpu, Kernel};
+use crate::gpu::{Gpu, Kernel, Staging};
 use crate::particles::ParticleSet;
 use crate::Dim;
 
@@ -127,9 +127,9 @@ impl CellSort {
 
     /// The sorted-array start of each of `keys` (cell keys, or n_cells and
     /// n_cells + 1 for the out and discard buckets), in one read-back.
-    pub fn starts(&self, gpu: &Gpu, keys: &[u32]) -> Result<Vec<u32>> {
+    pub fn starts(&self, gpu: &Gpu, keys: &[u32], staging: &Staging) -> Result<Vec<u32>> {
         let ranges: Vec<_> = keys.iter().map(|&k| (&self.cell_start, k as u64 * 4, 4)).collect();
-        Ok(bytemuck::pod_collect_to_vec(&gpu.read_ranges(&ranges)?))
+        Ok(bytemuck::pod_collect_to_vec(&gpu.read_ranges_via(&ranges, staging)?))
     }
 
     /// Particles flagged out of the domain (reads back two words).
