@@ -98,7 +98,7 @@ fn spmv_matches_the_twin() {
     let bx = gpu.storage_init("x", &x).unwrap();
     let by = gpu.storage("y", 4 * x.len() as u64).unwrap();
     let mut enc = gpu.encoder("spmv");
-    m.apply(gpu, &mut enc, &bx, &by);
+    m.apply(gpu, &mut enc, &bx, &by).unwrap();
     gpu.submit(enc);
     let got: Vec<f32> = gpu.read(&by, x.len()).unwrap();
     let want = mul(

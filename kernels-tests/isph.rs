@@ -119,7 +119,7 @@ fn check_assembly(dim: Dim, corrected: bool) {
     let yb = gpu.storage("y", n as u64 * 4).unwrap();
     let op = isph.ppe.operator(&state, &isph.uniform);
     let mut enc = gpu.encoder("apply");
-    op.apply(gpu, &mut enc, &xb, &yb);
+    op.apply(gpu, &mut enc, &xb, &yb).unwrap();
     gpu.submit(enc);
     let y: Vec<f64> = gpu.read::<f32>(&yb, n).unwrap().iter().map(|&v| v as f64).collect();
     let want = m.apply(&x.iter().map(|&v| v as f64).collect::<Vec<_>>());
@@ -214,7 +214,7 @@ fn check_quadratic(dim: Dim) {
         let yb = gpu.storage("y", n as u64 * 4).unwrap();
         let op = isph.ppe.operator(&state, &isph.uniform);
         let mut enc = gpu.encoder("apply");
-        op.apply(gpu, &mut enc, &xb, &yb);
+        op.apply(gpu, &mut enc, &xb, &yb).unwrap();
         gpu.submit(enc);
         let y: Vec<f32> = gpu.read(&yb, n).unwrap();
         // Interior rows: every fluid row whose support holds no surface or

@@ -15,4 +15,5 @@ mod reduce;
 mod render;
 mod scan;
 mod sort;
+mod vms;
 mod wcsph;

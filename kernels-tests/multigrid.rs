@@ -222,7 +222,7 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
                 let xb = gpu.storage_init("x", &x.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap();
                 let yb = gpu.storage("y", n as u64 * 4).unwrap();
                 let mut enc = gpu.encoder("A x");
-                op.apply(gpu, &mut enc, &xb, &yb);
+                op.apply(gpu, &mut enc, &xb, &yb).unwrap();
                 gpu.submit(enc);
                 gpu.read::<f32>(&yb, n).unwrap().iter().map(|&v| v as f64).collect()
             };

@@ -21,6 +21,7 @@
 #import neighbours
 #import wendland
 #import isph
+#import correction
 
 @group(0) @binding(0) var<uniform> grid: Grid;
 @group(0) @binding(1) var<uniform> count: Count;
@@ -35,20 +36,6 @@
 @group(0) @binding(10) var<storage, read> kind: array<u32>;
 @group(0) @binding(11) var<storage, read_write> vel: array<vecd>;
 @group(0) @binding(12) var<storage, read_write> disp: array<vecd>;
-
-// B^-1 g for a symmetric B (2D: padded to 3x3 with B_zz = 1), or g itself
-// when B is near singular (a particle with almost no neighbours).
-fn corrected(b0: vec3<f32>, b1: vec3<f32>, b2: vec3<f32>, g: vec3<f32>) -> vec3<f32> {
-    let c0 = cross(b1, b2);
-    let c1 = cross(b2, b0);
-    let c2 = cross(b0, b1);
-    let det = dot(b0, c0);
-    let tr = (b0.x + b1.y + b2.z) / 3.0;
-    if !(abs(det) > 1e-3 * tr * tr * tr) {
-        return g;
-    }
-    return (c0 * g.x + c1 * g.y + c2 * g.z) / det;
-}
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -104,7 +91,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             g += vj * (p_j - p_i) * gw;
         }
     }
-    var grad_p = corrected(b0, b1, b2, g);
+    let grad_p = correction_inverse(b0, b1, b2) * g;
     var gp: vecd;
     for (var a = 0u; a < DIM; a++) {
         gp[a] = grad_p[a];

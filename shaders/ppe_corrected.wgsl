@@ -1,5 +1,6 @@
 // Third PPE pass when the case asks for the corrected Laplacian (see
-// `ls_basis` in shared/isph.wgsl): per fluid row, the weighted moment
+// `ls_basis` in shared/isph.wgsl): per fluid row (and wall row, where the
+// VMS scheme's walls carry Laplacian rows: `CORRECTED_WALLS`), the weighted moment
 // matrix M_i of the quadratic basis over its active neighbours, solved for
 // a_i = M_i^-1 e / h^2 by a scaled Cholesky factorisation, then the row's
 // diagonal sum_j c_ij (+ the free surface's term) replaces the one
@@ -63,7 +64,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if is_halo(count, i) {
         return;
     }
-    if row_class[i] != ROW_FLUID {
+    let wall = row_class[i] == ROW_WALL;
+    if !(row_class[i] == ROW_FLUID || (wall && (prm.corrected & CORRECTED_WALLS) != 0u)) {
         keep_shao_lo(i);
         return;
     }
@@ -98,7 +100,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         }
     }
     let ci = density[i] / prm.rho_ref;
-    let surface = in_surface_band(ci) && dot(m1, m1) > 0.0;
+    let surface = !wall && in_surface_band(ci) && dot(m1, m1) > 0.0;
     var q_v: array<f32, 9>;
     if surface {
         q_v = ls_basis(surface_distance(ci) * normalize(m1));

@@ -196,6 +196,9 @@ fn run(command: Command) -> Result<()> {
                 s.snapshots,
                 out.display()
             );
+            if let Some(h) = &s.hydrostatic {
+                print!("{}", h.report());
+            }
             let root = wgsph::validate::data_root();
             let report = match (parsed.validation.as_deref(), parsed.solitary_wave()) {
                 (Some("lobovsky2014"), _) => {

@@ -20,6 +20,7 @@ use crate::io::{write_pvtu, write_vtu, ProbeCsv, Series};
 use crate::particles::{bytes_per_particle, Field, HostParticles, Kind, FLAG_OUT};
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::isph::Isph;
+use crate::sph::vms::Vms;
 use crate::sph::wcsph::Wcsph;
 use crate::sph::{domain, Damping, Diverged, Inundation, Pistons, Probes, Scheme, SphState};
 
@@ -61,6 +62,10 @@ pub struct RunSummary {
     /// depth and speed over them.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub inundation: Option<InundationReport>,
+    /// With `validation = "hydrostatic"`: the final pressure against
+    /// rho g (H - y).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hydrostatic: Option<crate::validate::HydrostaticFigures>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -92,6 +97,7 @@ pub fn device_bytes_per_particle(case: &Case) -> u64 {
     let scheme = match case.scheme {
         SchemeKind::Wcsph(_) => Wcsph::bytes_per_particle(dim),
         SchemeKind::Isph(ref i) => Isph::bytes_per_particle(dim, i),
+        SchemeKind::Vms(_) => Vms::bytes_per_particle(dim),
     };
     2 * bytes_per_particle(dim) + 16 + scheme
 }
@@ -198,6 +204,7 @@ pub fn run_on(
     let mut scheme: Box<dyn Scheme> = match case.scheme {
         SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
         SchemeKind::Isph(_) => Box::new(Isph::new(gpu, case, &state)?),
+        SchemeKind::Vms(_) => Box::new(Vms::new(gpu, case, &state)?),
     };
     if let Some(step) = opts.dump_ppe {
         scheme.dump_system_at(step, &out.join("ppe"))?;
@@ -230,6 +237,7 @@ pub fn run_on(
         solver: None,
         ranks: None,
         inundation: None,
+        hydrostatic: None,
     };
     drop(host);
 
@@ -420,6 +428,16 @@ pub fn run_on(
         );
     }
     summary.solver = scheme.solver_report();
+    if case.validation.as_deref() == Some("hydrostatic") {
+        let mut sums = match &owned {
+            Ok(p) => crate::validate::hydrostatic_sums(case, p),
+            Err(_) => [0.0; 4],
+        };
+        let max = comm.all_max(sums[2]);
+        let total = comm.all_sum(&[sums[0], sums[1], sums[3]]);
+        sums = [total[0], total[1], max, total[2]];
+        summary.hydrostatic = Some(crate::validate::hydrostatic_figures(case, sums));
+    }
     if let Some(m) = &inundation {
         let maps = m.maps(gpu, &state)?;
         let top = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).fold(0.0, f64::max);

@@ -31,11 +31,13 @@ struct Isph {
     // surface: they place the surface (see `surface_distance`).
     c_top: f32,
     c_second: f32,
-    // 1: fluid rows use the corrected Laplacian (`ls_basis`) where
-    // `ppe_corrected` could build it.
+    // Bits: 1, fluid rows use the corrected Laplacian (`ls_basis`) where
+    // `ppe_corrected` could build it; 2, wall rows too (`CORRECTED_WALLS`).
     corrected: u32,
-    _pad1: f32,
-    _pad2: f32,
+    // Fluid rows with rho*/rho_ref below this couple to the vacuum (see
+    // `surface_distance`; 0: none).
+    band: f32,
+    _pad: f32,
 }
 
 // Row classes of the PPE (`linalg::multigrid::FREE_ROW` is 2): fixed rows
@@ -60,7 +62,7 @@ fn surface_distance(c: f32) -> f32 {
 }
 
 fn in_surface_band(c: f32) -> bool {
-    return c < 0.5 * (prm.c_second + 1.0);
+    return c < prm.band;
 }
 
 // -grad^2 p_i ~= sum_j K_ij (p_i - p_j): the Morris / Shao-Lo Laplacian with
@@ -86,6 +88,7 @@ fn ppe_coupling(r2: f32, m_i: f32, m_j: f32) -> f32 {
 const LS_LEN: u32 = DIM + DIM * (DIM + 1u) / 2u;
 const LS_STRIDE: u32 = 10u;
 const LS_FLAG: u32 = 9u;
+const CORRECTED_WALLS: u32 = 2u;
 
 // Basis q(y / h): the d linear terms, the d halves of squares, the crossed
 // terms (a < b).

@@ -48,6 +48,40 @@ fn in_polygon(p: &[f64; 3], poly: &[[f64; 2]]) -> bool {
     inside
 }
 
+/// The segments of a polyline (closed: back to its first point).
+fn segments(points: &[[f64; 2]], closed: bool) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
+    let n = points.len();
+    let count = if closed { n } else { n - 1 };
+    (0..count).map(move |k| (points[k], points[(k + 1) % n]))
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
+}
+
+/// Distance from p to the segment a..b.
+fn segment_distance(p: &[f64; 3], a: [f64; 2], b: [f64; 2]) -> f64 {
+    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+    let t = (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
+    dist([p[0], p[1]], [a[0] + t * ex, a[1] + t * ey])
+}
+
+/// One layer of points along a polyline, at most dx apart, vertices
+/// included.
+fn line_points(points: &[[f64; 2]], closed: bool, dx: f64, mut push: impl FnMut([f64; 3])) {
+    for (a, b) in segments(points, closed) {
+        let k = (dist(a, b) / dx * (1.0 - 1e-9)).ceil().max(1.0) as usize;
+        for m in 0..k {
+            let t = m as f64 / k as f64;
+            push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), 0.0]);
+        }
+    }
+    if !closed {
+        let last = points[points.len() - 1];
+        push([last[0], last[1], 0.0]);
+    }
+}
+
 /// The outer box of a tank's wall band.
 fn tank_outer(case: &Case, lo: &[f64], hi: &[f64], layers: Option<u32>, open_top: bool) -> (Vec<f64>, Vec<f64>) {
     let n = case.dim;
@@ -96,6 +130,10 @@ impl Case {
                         v *= d.hi[a] - d.lo[a];
                     }
                     v
+                }
+                Wall::Line { points, closed } => {
+                    let length: f64 = segments(points, *closed).map(|(a, b)| dist(a, b)).sum();
+                    (length / self.dx + points.len() as f64) * cell
                 }
                 Wall::Polygon { points } => {
                     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
@@ -157,6 +195,8 @@ pub fn build_with_pistons(
     let mut inside_wall: Vec<Region> = Vec::new();
     // Ground heights at a point's (x[, y]) (NaN: no data), one per terrain.
     let mut ground: Vec<(usize, Height)> = Vec::new();
+    // Line walls clip the fluid instead: true where a fluid point is kept.
+    let mut clear_of_lines: Vec<Region> = Vec::new();
     for (wi, w) in case.wall.iter().enumerate() {
         match w {
             Wall::Box { lo, hi } => {
@@ -177,6 +217,14 @@ pub fn build_with_pistons(
                     }
                 });
                 inside_wall.push(Box::new(move |p| in_box(n, p, &olo, &ohi) && !in_box(n, p, lo, hi)));
+            }
+            Wall::Line { points, closed } => {
+                line_points(points, *closed, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
+                let closed = *closed;
+                clear_of_lines.push(Box::new(move |p| {
+                    segments(points, closed).all(|(a, b)| segment_distance(p, a, b) >= 0.5 * dx * (1.0 - 1e-9))
+                        && (!closed || in_polygon(p, points))
+                }));
             }
             Wall::Polygon { points } => {
                 let lo = &case.domain.lo;
@@ -247,6 +295,9 @@ pub fn build_with_pistons(
                 if p[v] < z + 0.5 * dx * (1.0 - 1e-9) {
                     return;
                 }
+            }
+            if !clear_of_lines.iter().all(|clear| clear(&p)) {
+                return;
             }
             if let Some(w) = inside_wall.iter().position(|inside| inside(&p)) {
                 overlap.get_or_insert((w, p));

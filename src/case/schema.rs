@@ -37,11 +37,13 @@ pub struct Case {
     /// How a run on several ranks keeps its slices balanced.
     #[serde(default)]
     pub parallel: Parallel,
-    /// Compare the probes with an experiment after the run: "lobovsky2014".
+    /// Compare the run with a reference afterwards: "lobovsky2014",
+    /// "nthmp_bp4" (probes against experiments), "hydrostatic" (the final
+    /// pressure against rho g (H - y)).
     pub validation: Option<String>,
 }
 
-pub const VALIDATIONS: [&str; 2] = ["lobovsky2014", "nthmp_bp4"];
+pub const VALIDATIONS: [&str; 3] = ["lobovsky2014", "nthmp_bp4", "hydrostatic"];
 
 /// At h/dx = 1.5 the lattice moment of the Wendland C2 gradient,
 /// -sum V_j (x_j - x_i) dW/dx, is 0.997 (2D) and 1.001 (3D); at 1.3 it is
@@ -148,6 +150,7 @@ pub struct Physics {
 pub enum Scheme {
     Wcsph(Wcsph),
     Isph(Isph),
+    Vms(Vms),
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -192,6 +195,73 @@ pub struct Isph {
     pub laplacian: Laplacian,
     #[serde(default)]
     pub solver: Solver,
+}
+
+/// Velocity–pressure monolithic implicit SPH stabilised by variational
+/// multiscale subgrid scales (see `sph::vms`).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Vms {
+    /// dt = min(cfl h / |v|max, time.dt_max).
+    #[serde(default = "default_cfl")]
+    pub cfl: f64,
+    /// tau = (1/rho) (tau_dyn/dt + c2 |v|/h# + c1 nu/h#^2)^-1.
+    #[serde(default = "default_c1")]
+    pub c1: f64,
+    #[serde(default = "default_c2")]
+    pub c2: f64,
+    #[serde(default = "default_tau_dyn")]
+    pub tau_dyn: f64,
+    /// Weight of the odd-even pressure stabilisation beta (K + D G) q, the
+    /// narrow minus the wide Laplacian (zero for linear pressure fields).
+    #[serde(default = "default_stabilisation")]
+    pub stabilisation: f64,
+    /// Fluid particles with rho/rho_ref below this are the free surface,
+    /// p = 0; default: midway between the summation densities of a flat
+    /// surface's first and second lattice rows (the top row is the surface).
+    pub surface: Option<f64>,
+    /// A particle faster than this [m/s] stops the run as diverged; default 20 sqrt(2 g H).
+    pub max_speed: Option<f64>,
+    /// The pressure block's Laplacian: "corrected" (exact for quadratic
+    /// fields, at walls too: the default) or "shao-lo".
+    #[serde(default = "default_vms_laplacian")]
+    pub laplacian: Laplacian,
+    /// BiCGStab; preconditioner "mg" (the default) is Jacobi on the
+    /// velocity rows and the cell multigrid on the pressure block,
+    /// "jacobi" Jacobi on every row.
+    #[serde(default = "default_vms_solver", deserialize_with = "vms_solver")]
+    pub solver: Solver,
+}
+
+fn default_c1() -> f64 {
+    4.0
+}
+
+fn default_c2() -> f64 {
+    2.0
+}
+
+fn default_tau_dyn() -> f64 {
+    1.0
+}
+
+fn default_stabilisation() -> f64 {
+    1.0
+}
+
+fn default_vms_laplacian() -> Laplacian {
+    Laplacian::Corrected
+}
+
+fn default_vms_solver() -> Solver {
+    toml::from_str("method = \"bicgstab\"").expect("every solver field has a default")
+}
+
+/// A VMS solver table: BiCGStab unless it names a method.
+fn vms_solver<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Solver, D::Error> {
+    let mut table = toml::Table::deserialize(d)?;
+    table.entry("method").or_insert_with(|| "bicgstab".into());
+    toml::Value::Table(table).try_into().map_err(serde::de::Error::custom)
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
@@ -375,6 +445,15 @@ pub enum Wall {
     },
     /// A filled polygon of wall particles (2D), vertices in order.
     Polygon { points: Vec<[f64; 2]> },
+    /// One layer of wall particles along a polyline (2D) at spacing at most
+    /// dx, closed back to its first point unless `closed = false`: the VMS
+    /// scheme's Dirichlet walls, any shape. Fluid blocks are clipped to
+    /// stay dx/2 clear of it and, when closed, to its inside.
+    Line {
+        points: Vec<[f64; 2]>,
+        #[serde(default = "yes")]
+        closed: bool,
+    },
     /// Ground: wall particles `layers` thick (default as for tanks) below a
     /// surface, a 2D `profile` of [x, z] points (x increasing) or a 3D ESRI
     /// ASCII `grid` (`.asc`, relative to the case file). Fluid blocks fill
@@ -557,24 +636,19 @@ fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
     Ok(())
 }
 
+fn surface_fraction(v: f64) -> Result<()> {
+    ensure!(v > 0.0 && v < 1.0, "`scheme.surface` must lie between 0 and 1 (a fraction of the rest density), got {v}");
+    Ok(())
+}
+
 fn positive(field: &str, v: f64) -> Result<()> {
     ensure!(v.is_finite() && v > 0.0, "`{field}` must be positive, got {v}");
     Ok(())
 }
 
-impl Isph {
+impl Solver {
     fn validate(&self) -> Result<()> {
-        positive("scheme.cfl", self.cfl)?;
-        ensure!(self.alpha >= 0.0 && self.shifting >= 0.0, "`scheme.alpha` and `scheme.shifting` must not be negative");
-        ensure!(
-            self.surface > 0.0 && self.surface < 1.0,
-            "`scheme.surface` must lie between 0 and 1 (a fraction of the rest density), got {}",
-            self.surface
-        );
-        if let Some(v) = self.max_speed {
-            positive("scheme.max_speed", v)?;
-        }
-        let s = &self.solver;
+        let s = self;
         ensure!(
             METHODS.contains(&s.method.as_str()),
             "`scheme.solver.method` = {:?} is not one of {METHODS:?}",
@@ -592,6 +666,42 @@ impl Isph {
         );
         ensure!(s.mg_omega > 0.0 && s.mg_omega <= 1.0, "`scheme.solver.mg_omega` must lie in (0, 1]");
         positive("scheme.solver.mg_scale", s.mg_scale)?;
+        Ok(())
+    }
+}
+
+impl Vms {
+    fn validate(&self) -> Result<()> {
+        positive("scheme.cfl", self.cfl)?;
+        positive("scheme.c1", self.c1)?;
+        positive("scheme.c2", self.c2)?;
+        positive("scheme.tau_dyn", self.tau_dyn)?;
+        ensure!(self.stabilisation >= 0.0, "`scheme.stabilisation` must not be negative");
+        if let Some(s) = self.surface {
+            surface_fraction(s)?;
+        }
+        if let Some(v) = self.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        self.solver.validate()?;
+        ensure!(
+            self.solver.method == "bicgstab",
+            "the VMS block system is not symmetric, which CG cannot solve: set `scheme.solver.method = \"bicgstab\"`"
+        );
+        Ok(())
+    }
+}
+
+impl Isph {
+    fn validate(&self) -> Result<()> {
+        positive("scheme.cfl", self.cfl)?;
+        ensure!(self.alpha >= 0.0 && self.shifting >= 0.0, "`scheme.alpha` and `scheme.shifting` must not be negative");
+        surface_fraction(self.surface)?;
+        if let Some(v) = self.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        self.solver.validate()?;
+        let s = &self.solver;
         if self.laplacian == Laplacian::Corrected && s.method == "cg" {
             bail!(
                 "`scheme.laplacian = \"corrected\"` gives a non-symmetric matrix, which CG cannot solve: \
@@ -703,6 +813,21 @@ impl Case {
                 }
             }
             Scheme::Isph(i) => i.validate()?,
+            Scheme::Vms(v) => v.validate()?,
+        }
+        let vms = matches!(self.scheme, Scheme::Vms(_));
+        for (k, wall) in self.wall.iter().enumerate() {
+            match wall {
+                Wall::Line { .. } if !vms => bail!(
+                    "`wall[{k}]` is a line wall (one particle layer), which only the VMS scheme's Dirichlet walls \
+                     support: use `scheme.type = \"vms\"`, or a polygon or tank wall"
+                ),
+                Wall::Piston { .. } if vms => bail!(
+                    "`wall[{k}]`: the VMS scheme holds walls at rest (Dirichlet v = 0); moving pistons need \
+                     `scheme.type = \"wcsph\"` or `\"isph\"`"
+                ),
+                _ => {}
+            }
         }
         ensure!(!self.fluid.is_empty(), "no `[[fluid]]` block: add at least one box of fluid");
         for (k, b) in self.fluid.iter().enumerate() {
@@ -778,6 +903,20 @@ impl Case {
                     let hi =
                         vec![xs.iter().copied().fold(f64::MIN, f64::max), ys.iter().copied().fold(f64::MIN, f64::max)];
                     self.inside_domain(&field, &lo, &hi)?;
+                }
+                Wall::Line { points, closed } => {
+                    ensure!(n == 2, "`{field}`: line walls are 2D only");
+                    ensure!(
+                        points.len() >= if *closed { 3 } else { 2 },
+                        "`{field}.points` needs at least {} points",
+                        if *closed { 3 } else { 2 }
+                    );
+                    for (k, w) in points.windows(2).enumerate() {
+                        ensure!(w[0] != w[1], "`{field}.points`: points {k} and {} coincide", k + 1);
+                    }
+                    for p in points {
+                        self.inside_domain(&field, &p[..], &p[..])?;
+                    }
                 }
                 Wall::Terrain { profile, grid, layers } => {
                     ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");

@@ -363,6 +363,8 @@ fn write(gpu: &Gpu, arrays: &Arrays, bytes: &[u8], first: u32) {
 pub struct SliceRanks<'a> {
     pub halo: &'a Halo<'a>,
     pub grid: &'a Grid,
+    /// The solver's unknowns per particle (a block system's several).
+    pub words: u32,
 }
 
 impl Ranks for SliceRanks<'_> {
@@ -375,7 +377,7 @@ impl Ranks for SliceRanks<'_> {
     }
 
     fn refresh(&self, gpu: &Gpu, v: &wgpu::Buffer) -> Result<()> {
-        self.halo.refresh_arrays(gpu, &[(v, 1)])
+        self.halo.refresh_arrays(gpu, &[(v, self.words)])
     }
 
     fn gather_cells(&self, gpu: &Gpu, local: &wgpu::Buffer, global: &wgpu::Buffer, words: u32) -> Result<()> {

@@ -56,8 +56,9 @@ impl Operator for CsrMatrix {
         self.n
     }
 
-    fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) {
+    fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) -> Result<()> {
         self.spmv.run(gpu, encoder, &[&self.rows, &self.row_start, &self.col, &self.val, x, y], self.n);
+        Ok(())
     }
 
     fn inverse_diagonal(&self, _gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {

@@ -7,6 +7,7 @@
 //! by it made CG diverge once it reached the f32 floor).
 use anyhow::{ensure, Result};
 
+use super::field_split::ScalarBlock;
 use super::multigrid::CellOperator;
 use super::ranks::{sum_scalar, sync_halo, Ranks};
 use super::vec_ops::VecOps;
@@ -24,8 +25,9 @@ const STALL_CHECKS: u32 = 20;
 pub trait Operator {
     /// Rows (= columns).
     fn rows(&self) -> u32;
-    /// Records y = A x.
-    fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer);
+    /// Records y = A x (an operator of several passes may submit between
+    /// them, leaving a fresh encoder).
+    fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) -> Result<()>;
     /// Records out = 1 / diag(A) (for Jacobi).
     fn inverse_diagonal(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, out: &wgpu::Buffer);
     /// The operator as couplings between background cells, for the cell
@@ -35,6 +37,11 @@ pub trait Operator {
     }
     /// The ranks this operator's rows are spread over; None on one rank.
     fn ranks(&self) -> Option<&dyn Ranks> {
+        None
+    }
+    /// For a block system, the block of one unknown per particle that a
+    /// field split preconditions on its own; None for scalar operators.
+    fn scalar_block(&self) -> Option<ScalarBlock<'_>> {
         None
     }
 }
@@ -198,7 +205,7 @@ impl Workspace {
         y: &wgpu::Buffer,
     ) -> Result<()> {
         sync_halo(gpu, enc, a, x)?;
-        a.apply(gpu, enc, x, y);
+        a.apply(gpu, enc, x, y)?;
         Ok(())
     }
 

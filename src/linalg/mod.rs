@@ -1,10 +1,11 @@
 //! GPU linear algebra that knows nothing of SPH but "apply this operator":
 //! deterministic reductions, vector kernels, CG and BiCGStab, the
-//! preconditioners (none, Jacobi, the cell multigrid), a CSR matrix
-//! operator.
+//! preconditioners (none, Jacobi, the cell multigrid, a field split for
+//! block systems), a CSR matrix operator.
 mod bicgstab;
 mod cg;
 mod csr;
+mod field_split;
 mod krylov;
 pub mod multigrid;
 mod precondition;
@@ -15,6 +16,7 @@ mod vec_ops;
 pub use bicgstab::BiCgStab;
 pub use cg::Cg;
 pub use csr::CsrMatrix;
+pub use field_split::{FieldSplit, ScalarBlock};
 pub use krylov::{Operator, SolveOptions, SolveStats, FLOOR_FACTOR};
 pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Cycle, Form, MgOptions};
 pub use precondition::{Identity, Jacobi, Preconditioner};

@@ -6,6 +6,7 @@ mod inundation;
 pub mod isph;
 mod piston;
 mod probes;
+pub mod vms;
 pub mod wcsph;
 
 use anyhow::Result;

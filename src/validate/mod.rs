@@ -1,8 +1,11 @@
-//! Comparisons of a run's probes with experiments (`../shared/validation/`).
+//! Comparisons of a run's probes with experiments (`../shared/validation/`),
+//! and of a fluid at rest with the hydrostatic pressure.
 mod bp4;
+mod hydrostatic;
 mod lobovsky;
 
 pub use bp4::{runup_law, validate_bp4, Bp4Figures};
+pub use hydrostatic::{figures as hydrostatic_figures, partial_sums as hydrostatic_sums, HydrostaticFigures};
 pub use lobovsky::{validate_lobovsky, LobovskyFigures};
 
 use std::path::{Path, PathBuf};

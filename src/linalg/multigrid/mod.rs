@@ -258,7 +258,7 @@ impl CellMultigrid {
         z: &wgpu::Buffer,
     ) -> Result<()> {
         sync_halo(gpu, enc, a, z)?;
-        a.apply(gpu, enc, z, &self.az);
+        a.apply(gpu, enc, z, &self.az)?;
         self.ops.copy(enc, r, &self.t);
         self.ops.axmy(gpu, enc, &self.by_one, &self.scalars, &self.az, &self.t);
         Ok(())

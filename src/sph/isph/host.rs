@@ -198,7 +198,7 @@ pub fn assemble(p: &HostParticles, dim: Dim, prm: &Params, density: &[f64], clas
             -rho0 / dt * div - prm.alpha as f64 * (prm.rho_ref as f64 - density[i]) / (dt * prm.dt_flow as f64)
         });
         let c = density[i] / prm.rho_ref as f64;
-        let band = class[i] == ROW_FLUID && c < 0.5 * (prm.c_second as f64 + 1.0);
+        let band = class[i] == ROW_FLUID && c < prm.band as f64;
         if band {
             diag += m1.iter().map(|x| x * x).sum::<f64>().sqrt() / surface_distance(prm, c);
         }

@@ -51,7 +51,52 @@ pub struct Params {
     pub c_second: f32,
     /// 1 when fluid rows use the corrected Laplacian.
     pub corrected: u32,
-    pub _pad: [f32; 2],
+    /// Fluid rows with rho*/rho_ref below this couple to the vacuum
+    /// (0: no vacuum coupling).
+    pub band: f32,
+    pub _pad: f32,
+}
+
+impl Params {
+    /// The kernel, fluid and free-surface constants of `case` (the
+    /// scheme's own terms off: no density source, shifting or corrected
+    /// Laplacian); `max_speed` defaults to 20 sqrt(2 g H).
+    pub fn for_case(case: &Case, surface: f64, max_speed: Option<f64>) -> Self {
+        let dim = case.dimension();
+        let h = case.h();
+        let rho0 = case.physics.rho0;
+        let mut gravity = [0f32; 4];
+        for (a, g) in case.physics.gravity.iter().enumerate() {
+            gravity[a] = *g as f32;
+        }
+        let max_speed = max_speed.unwrap_or_else(|| 20.0 * (2.0 * case.g() * case.fluid_height()).sqrt());
+        let full = lattice_density(dim, case.h_ratio);
+        let (c_top, c_second) =
+            (surface_density(dim, case.h_ratio, 0) / full, surface_density(dim, case.h_ratio, 1) / full);
+        Params {
+            gravity,
+            inv_h: (1.0 / h) as f32,
+            norm: super::kernel_norm(dim, h) as f32,
+            support2: (4.0 * h * h) as f32,
+            h: h as f32,
+            rho0: rho0 as f32,
+            rho_ref: (rho0 * full) as f32,
+            nu: case.physics.nu as f32,
+            eta2: (0.01 * h * h) as f32,
+            dt: 0.0,
+            alpha: 0.0,
+            surface: surface as f32,
+            shift: 0.0,
+            max_speed: max_speed as f32,
+            dx: case.dx as f32,
+            dt_flow: 0.0,
+            c_top: c_top as f32,
+            c_second: c_second as f32,
+            corrected: 0,
+            band: (0.5 * (c_second + 1.0)) as f32,
+            _pad: 0.0,
+        }
+    }
 }
 
 /// Summation density of a regular lattice of spacing dx at h = h_ratio dx,
@@ -122,9 +167,68 @@ pub fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) ->
     })
 }
 
+/// Words per particle of the PPE's corrected-Laplacian coefficients.
+pub fn ppe_ls_stride() -> u64 {
+    ppe::LS_STRIDE
+}
+
+/// The multigrid settings of a case's solver table.
+pub fn mg_options(s: &case::Solver) -> MgOptions {
+    MgOptions {
+        form: Form::Multiplicative,
+        cycle: match s.mg_cycle {
+            case::MgCycle::V => Cycle::V,
+            case::MgCycle::W => Cycle::W,
+        },
+        sweeps: s.mg_sweeps,
+        omega: s.mg_omega as f32,
+        scale: s.mg_scale as f32,
+    }
+}
+
+/// One solve of an implicit scheme: a failure or a non-finite residual is
+/// divergence; the statistics go into `report`, and an unconverged solve
+/// is logged (the first five, then every hundredth).
+#[allow(clippy::too_many_arguments)]
+pub fn solve_reported(
+    gpu: &Gpu,
+    krylov: &Krylov,
+    a: &dyn crate::linalg::Operator,
+    pre: &dyn Preconditioner,
+    b: &wgpu::Buffer,
+    x: &wgpu::Buffer,
+    opts: SolveOptions,
+    report: &mut SolverReport,
+) -> Result<SolveStats> {
+    let stats = krylov
+        .solve(gpu, a, pre, b, x, opts)
+        .map_err(|e| Diverged(format!("the {} solve failed: {e:#}", report.system)))?;
+    if !(stats.residual.is_finite() && stats.true_residual.is_finite()) {
+        return Err(Diverged(format!("the {} solve produced a non-finite residual", report.system)).into());
+    }
+    report.add(&stats);
+    if !stats.converged {
+        let k = report.unconverged;
+        if k <= 5 || k % 100 == 0 {
+            tracing::warn!(
+                iterations = stats.iterations,
+                residual = stats.residual,
+                true_residual = stats.true_residual,
+                tol = opts.tol,
+                unconverged = k,
+                "{} solve did not converge (raise scheme.solver.max_iter, or use preconditioner = \"mg\")",
+                report.system
+            );
+        }
+    }
+    Ok(stats)
+}
+
 /// What summary.json says of a run's pressure solves.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct SolverReport {
+    /// What is solved: "pressure" (ISPH), "velocity-pressure" (VMS).
+    pub system: String,
     pub method: String,
     pub preconditioner: String,
     pub tol: f64,
@@ -151,7 +255,7 @@ pub struct ResidualStats {
 }
 
 impl SolverReport {
-    fn add(&mut self, s: &SolveStats) {
+    pub fn add(&mut self, s: &SolveStats) {
         self.solves += 1;
         self.iterations.total += s.iterations as u64;
         self.iterations.max = self.iterations.max.max(s.iterations);
@@ -193,53 +297,17 @@ impl Isph {
         let case::Scheme::Isph(cfg) = &case.scheme else {
             bail!("the ISPH scheme needs `scheme.type = \"isph\"`");
         };
+        let mut params = Params::for_case(case, cfg.surface, cfg.max_speed);
+        params.alpha = cfg.alpha as f32;
+        params.shift = cfg.shifting as f32;
+        params.corrected = (cfg.laplacian == case::Laplacian::Corrected) as u32;
         let dim = case.dimension();
         let h = case.h();
-        let rho0 = case.physics.rho0;
-        let mut gravity = [0f32; 4];
-        for (a, g) in case.physics.gravity.iter().enumerate() {
-            gravity[a] = *g as f32;
-        }
-        let max_speed = cfg.max_speed.unwrap_or_else(|| 20.0 * (2.0 * case.g() * case.fluid_height()).sqrt());
-        let full = lattice_density(dim, case.h_ratio);
-        let (c_top, c_second) =
-            (surface_density(dim, case.h_ratio, 0) / full, surface_density(dim, case.h_ratio, 1) / full);
-        let params = Params {
-            gravity,
-            inv_h: (1.0 / h) as f32,
-            norm: super::kernel_norm(dim, h) as f32,
-            support2: (4.0 * h * h) as f32,
-            h: h as f32,
-            rho0: rho0 as f32,
-            rho_ref: (rho0 * full) as f32,
-            nu: case.physics.nu as f32,
-            eta2: (0.01 * h * h) as f32,
-            dt: 0.0,
-            alpha: cfg.alpha as f32,
-            surface: cfg.surface as f32,
-            shift: cfg.shifting as f32,
-            max_speed: max_speed as f32,
-            dx: case.dx as f32,
-            dt_flow: 0.0,
-            c_top: c_top as f32,
-            c_second: c_second as f32,
-            corrected: (cfg.laplacian == case::Laplacian::Corrected) as u32,
-            _pad: [0.0; 2],
-        };
         let n = state.set.capacity as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         let s = &cfg.solver;
-        let mg = MgOptions {
-            form: Form::Multiplicative,
-            cycle: match s.mg_cycle {
-                case::MgCycle::V => Cycle::V,
-                case::MgCycle::W => Cycle::W,
-            },
-            sweeps: s.mg_sweeps,
-            omega: s.mg_omega as f32,
-            scale: s.mg_scale as f32,
-        };
+        let mg = mg_options(s);
         let drift = Drift::new(gpu, dim)?;
         drift.set_dt(gpu, 1.0);
         let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
@@ -261,6 +329,7 @@ impl Isph {
             cfl: cfg.cfl,
             dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
             report: SolverReport {
+                system: "pressure".into(),
                 method: s.method.clone(),
                 preconditioner: s.preconditioner.clone(),
                 tol: s.tol,
@@ -375,49 +444,11 @@ impl Isph {
             self.pre_spec.2 = state.grid_version;
         }
         let op = self.ppe.operator(state, &self.uniform);
-        let stats = self
-            .krylov
-            .solve(gpu, &op, self.pre.as_ref(), &self.ppe.rhs, &state.set.bufs.pressure, self.opts)
-            .map_err(|e| Diverged(format!("the pressure solve failed: {e:#}")))?;
-        if !(stats.residual.is_finite() && stats.true_residual.is_finite()) {
-            return Err(Diverged("the pressure solve produced a non-finite residual".into()).into());
-        }
-        self.report.add(&stats);
+        let p = &state.set.bufs.pressure;
+        let stats =
+            solve_reported(gpu, &self.krylov, &op, self.pre.as_ref(), &self.ppe.rhs, p, self.opts, &mut self.report)?;
         self.last = Some(stats);
-        if !stats.converged {
-            let k = self.report.unconverged;
-            if k <= 5 || k % 100 == 0 {
-                tracing::warn!(
-                    iterations = stats.iterations,
-                    residual = stats.residual,
-                    true_residual = stats.true_residual,
-                    tol = self.opts.tol,
-                    unconverged = k,
-                    "pressure solve did not converge (raise scheme.solver.max_iter, or use preconditioner = \"mg\")"
-                );
-            }
-        }
         Ok(stats)
-    }
-
-    /// A system with neither a free-surface (vacuum) coupling nor a spray
-    /// row fixes the pressure only up to a constant: refused at the first
-    /// step, with the fix.
-    fn check_free_surface(&self, gpu: &Gpu, state: &SphState) -> Result<()> {
-        let n = state.set.n as usize;
-        let class: Vec<u32> = gpu.read(&self.ppe.row_class, n)?;
-        let vacuum: Vec<f32> = gpu.read(&self.ppe.vacuum, n)?;
-        let diag: Vec<f32> = gpu.read(&self.ppe.inv_diag, n)?;
-        // Vacuum couplings of a full support are rounding noise.
-        let own = |i: &usize| state.set.is_owned(*i as u32);
-        let here = (0..n).filter(own).any(|i| class[i] == host::ROW_SURFACE || vacuum[i] * diag[i] > 1e-3);
-        let anchored = state.comm().all_max(here as u8 as f64) > 0.0;
-        anyhow::ensure!(
-            anchored,
-            "the pressure equation has no free surface (no fluid particle next to empty space), so the \
-             pressure is undetermined: leave room above the fluid, or open the tank (`open_top = true`)"
-        );
-        Ok(())
     }
 
     /// Writes the step's PPE (the host twin of the matrix the GPU applied,
@@ -488,7 +519,7 @@ impl Scheme for Isph {
         let dt = self.time_step(gpu, state, dt_limit)?;
         self.predict_and_assemble(gpu, state, dt)?;
         if self.steps == 1 {
-            self.check_free_surface(gpu, state)?;
+            self.ppe.check_free_surface(gpu, state)?;
         }
         self.solve(gpu, state)?;
         if let Some((step, dir)) = self.dump.clone().filter(|(s, _)| *s == self.steps) {

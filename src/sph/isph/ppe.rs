@@ -4,6 +4,8 @@
 //! Galerkin product on the background cells for the cell multigrid.
 use anyhow::Result;
 
+use super::host;
+
 use crate::dist::halo::SliceRanks;
 use crate::gpu::{Gpu, Kernel};
 use crate::linalg::{CellLayout, CellOperator, Operator, Ranks};
@@ -124,9 +126,29 @@ impl Ppe {
         Ok(enc)
     }
 
+    /// A system with neither a free-surface (vacuum) coupling nor a spray
+    /// row fixes the pressure only up to a constant: refused at the first
+    /// step, with the fix.
+    pub fn check_free_surface(&self, gpu: &Gpu, state: &SphState) -> Result<()> {
+        let n = state.set.n as usize;
+        let class: Vec<u32> = gpu.read(&self.row_class, n)?;
+        let vacuum: Vec<f32> = gpu.read(&self.vacuum, n)?;
+        let diag: Vec<f32> = gpu.read(&self.inv_diag, n)?;
+        // Vacuum couplings of a full support are rounding noise.
+        let own = |i: &usize| state.set.is_owned(*i as u32);
+        let here = (0..n).filter(own).any(|i| class[i] == host::ROW_SURFACE || vacuum[i] * diag[i] > 1e-3);
+        let anchored = state.comm().all_max(here as u8 as f64) > 0.0;
+        anyhow::ensure!(
+            anchored,
+            "the pressure equation has no free surface (no fluid particle next to empty space), so the \
+             pressure is undetermined: leave room above the fluid, or open the tank (`open_top = true`)"
+        );
+        Ok(())
+    }
+
     /// The operator of the assembled system.
     pub fn operator<'a>(&'a self, state: &'a SphState<'a>, params: &'a wgpu::Buffer) -> PpeOperator<'a> {
-        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, grid: &state.grid });
+        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, grid: &state.grid, words: 1 });
         PpeOperator { ppe: self, state, params, ranks }
     }
 }
@@ -145,7 +167,7 @@ impl Operator for PpeOperator<'_> {
         self.state.set.n
     }
 
-    fn apply(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) {
+    fn apply(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) -> Result<()> {
         let s = &self.state.set;
         let b = &s.bufs;
         let g = &self.state.grid;
@@ -168,6 +190,7 @@ impl Operator for PpeOperator<'_> {
             ],
             s.n,
         );
+        Ok(())
     }
 
     fn inverse_diagonal(&self, _gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {

@@ -1,0 +1,36 @@
+// The VMS monolithic scheme (see `sph::vms`): its parameters, the layout
+// of the block vector and the stabilisation weight. Kernels also bind the
+// ISPH parameters `prm` (kernel, surface, dt, nu) and the PPE's row classes.
+// Mirrors `sph::vms::Params`.
+
+#import isph
+
+struct Vms {
+    c1: f32,
+    c2: f32,
+    tau_dyn: f32,
+    // Diameter of the circle / sphere of one background cell's area / volume.
+    h_sharp: f32,
+    // Multiplies tau: 1 for the scheme, 0 for the unstabilised saddle-point
+    // system (tests).
+    tau_scale: f32,
+    max_speed: f32,
+    // Weight of the pressure stabilisation beta (K + D G) q (see `vms_apply`).
+    stab: f32,
+    _pad: f32,
+}
+
+// Unknowns per particle, interleaved: [q, v_0, .., v_{d-1}] with
+// q = dt p / rho0 (velocity and q rows then weigh alike in the solver).
+const STRIDE: u32 = DIM + 1u;
+
+// Rows of the block system (classes from `ppe_surface`): a q row for fluid
+// and wall particles with fluid about (spray and inactive rows are q = 0),
+// velocity rows for fluid in the system; walls are Dirichlet v = 0.
+fn has_q(cls: u32) -> bool {
+    return cls >= ROW_FLUID;
+}
+
+fn has_v(k: u32, cls: u32) -> bool {
+    return k == KIND_FLUID && cls != ROW_INACTIVE;
+}

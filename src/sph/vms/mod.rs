@@ -1,0 +1,277 @@
+//! Velocity–pressure monolithic implicit SPH stabilised by variational
+//! multiscale subgrid scales (method.md §5). Each step solves, for every
+//! particle at x^n, the velocity v = v̄^{n+1} and q = dt p^{n+1} / rho0 of
+//!
+//! ```text
+//! [ I + (1 - β) dt ν K_ν             G ] [v]   [ v^n + β dt ν L v^n + dt g ]
+//! [ D_m(1 - β)·   -D_m(β G·) + β S     ] [q] = [ -D_m(β (v^n + dt g))      ]
+//! ```
+//!
+//! — the stabilised system (7) with its continuity rows divided by rho0 and
+//! p scaled to q, so that both kinds of rows weigh alike in the solver —
+//! where β = τ rho0 / dt ∈ (0, 1] from (6) at v^n, then x^{n+1} = x^n + dt v.
+//! The SPH forms, and why:
+//! - G, D: kernel-gradient-corrected gradient and divergence (B^-1, see
+//!   `correction.wgsl`), exact for linear fields on any support, so the
+//!   hydrostatic field needs no wall normals or ghost particles, however
+//!   many walls a support cuts.
+//! - The continuity row is ∇·(v̄ + v′) = 0 with the subgrid velocity
+//!   v′ = τ(−ρ (v̄ − v̄^n)/dt − ∇p + ρ g) per particle, both zero on the
+//!   walls (Dirichlet): D_m is D of such a field. So −τρ∇²p is
+//!   −D_m(β G q), consistent with the momentum rows' G, and the gravity
+//!   term stays: its divergence is zero inside the fluid but not at a wall,
+//!   and it is what holds the pressure up there — no Neumann condition. (Its
+//!   viscous term, a third derivative, is dropped as in (7).)
+//! - S = K + D G, the narrow Laplacian (the ISPH PPE's corrected,
+//!   second-order consistent K) minus the wide one: zero for every linear
+//!   field, it pins the odd-even pressure modes the wide form leaves free
+//!   (`scheme.stabilisation` weighs it; rows where the corrected K cannot be
+//!   built go without).
+//! - K_ν, L = −K_ν: the Morris viscous Laplacian (symmetric; walls no-slip).
+//! - Free surface: Dirichlet p = 0 on the surface particles (summation
+//!   density below `scheme.surface`; by default the top row of a flat
+//!   surface), so a tank at rest holds ρ g (H′ − y) with H′ the top row,
+//!   dx/2 below the fill level: that offset is the whole hydrostatic error.
+//!
+//! Walls are one layer of wall particles at rest: each carries a pressure
+//! unknown with a continuity row and no momentum row. BiCGStab solves the
+//! system, preconditioned by Jacobi or by a field split: Jacobi on the
+//! velocity rows, the cell multigrid of K on the pressure block.
+pub mod host;
+mod system;
+
+use anyhow::{bail, Context as _, Result};
+use bytemuck::{Pod, Zeroable};
+
+pub use system::{stride, BlockOperator, BlockSystem, Uniforms};
+
+use super::isph::{self, mg_options, solve_reported, Krylov, SolverReport};
+use super::{Diverged, Scheme, SphState};
+use crate::case::{self, Case};
+use crate::gpu::Gpu;
+use crate::linalg::{
+    FieldSplit, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction, SolveOptions, SolveStats,
+};
+use crate::particles::Drift;
+use crate::Dim;
+
+/// Matches `Vms` in `shaders/shared/vms.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct Params {
+    pub c1: f32,
+    pub c2: f32,
+    pub tau_dyn: f32,
+    pub h_sharp: f32,
+    pub tau_scale: f32,
+    pub max_speed: f32,
+    pub stab: f32,
+    pub _pad: f32,
+}
+
+/// h#: the diameter of the circle (2D) or sphere (3D) with the area or
+/// volume of one background cell of edge `edge`.
+pub fn h_sharp(dim: Dim, edge: f64) -> f64 {
+    use std::f64::consts::PI;
+    match dim {
+        Dim::Two => 2.0 * edge / PI.sqrt(),
+        Dim::Three => 2.0 * edge * (3.0 / (4.0 * PI)).cbrt(),
+    }
+}
+
+/// β = τ rho0 / dt of (6) for speed |v|.
+pub fn beta(p: &Params, dt: f64, nu: f64, speed: f64) -> f64 {
+    let h = p.h_sharp as f64;
+    let rate = p.tau_dyn as f64 / dt + p.c2 as f64 * speed / h + p.c1 as f64 * nu / (h * h);
+    p.tau_scale as f64 / (dt * rate)
+}
+
+/// A preconditioner of the block system by its case-file name.
+fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) -> Result<Box<dyn Preconditioner>> {
+    let rows = state.set.capacity * stride(state.set.dim);
+    Ok(match name {
+        "none" => Box::new(Identity::new(rows)),
+        "jacobi" => Box::new(Jacobi::new(gpu, rows)?),
+        "mg" | "mg-additive" => {
+            let inner = isph::preconditioner(gpu, name, state, mg)?;
+            let label = if name == "mg" { "mg" } else { "mg-additive" };
+            Box::new(FieldSplit::new(gpu, label, rows, state.set.capacity, inner)?)
+        }
+        other => bail!("unknown preconditioner {other:?}: use one of {:?}", case::PRECONDITIONERS),
+    })
+}
+
+pub struct Vms {
+    pub system: BlockSystem,
+    drift: Drift,
+    isph: isph::Params,
+    params: Params,
+    pub isph_uniform: wgpu::Buffer,
+    pub uniform: wgpu::Buffer,
+    reducer: Reducer,
+    krylov: Krylov,
+    pre: Box<dyn Preconditioner>,
+    /// What `pre` was built from: its name, options and the state's grid.
+    pre_spec: (String, MgOptions, u64),
+    opts: SolveOptions,
+    cfl: f64,
+    dt_max: f64,
+    report: SolverReport,
+    last: Option<SolveStats>,
+    steps: u64,
+}
+
+impl Vms {
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
+        let case::Scheme::Vms(cfg) = &case.scheme else {
+            bail!("the VMS scheme needs `scheme.type = \"vms\"`");
+        };
+        let dim = case.dimension();
+        let mut isph = isph::Params::for_case(case, 0.5, cfg.max_speed);
+        // The free surface is Dirichlet on its particles (the top row of a
+        // flat one), with no vacuum coupling below it.
+        isph.surface = cfg.surface.map_or(0.5 * (isph.c_top + isph.c_second), |s| s as f32);
+        isph.band = 0.0;
+        let corrected = cfg.laplacian == case::Laplacian::Corrected;
+        if corrected {
+            isph.corrected = 1 | 2;
+        }
+        let params = Params {
+            c1: cfg.c1 as f32,
+            c2: cfg.c2 as f32,
+            tau_dyn: cfg.tau_dyn as f32,
+            h_sharp: h_sharp(dim, 2.0 * case.h()) as f32,
+            tau_scale: 1.0,
+            max_speed: isph.max_speed,
+            stab: cfg.stabilisation as f32,
+            _pad: 0.0,
+        };
+        let s = &cfg.solver;
+        let mg = mg_options(s);
+        let drift = Drift::new(gpu, dim)?;
+        drift.set_dt(gpu, 1.0);
+        let rows = state.set.capacity * stride(dim);
+        Ok(Self {
+            system: BlockSystem::new(gpu, state, corrected)?,
+            drift,
+            isph,
+            params,
+            isph_uniform: gpu.uniform("vms isph params", &isph),
+            uniform: gpu.uniform("vms params", &params),
+            reducer: Reducer::new(gpu, state.set.capacity)?,
+            krylov: Krylov::new(gpu, &s.method, rows)?,
+            pre: preconditioner(gpu, &s.preconditioner, state, mg).context("the VMS preconditioner")?,
+            pre_spec: (s.preconditioner.clone(), mg, state.grid_version),
+            opts: SolveOptions { tol: s.tol as f32, max_iter: s.max_iter, check_every: s.check_every },
+            cfl: cfg.cfl,
+            dt_max: case.time.dt_max.unwrap_or(f64::INFINITY),
+            report: SolverReport {
+                system: "velocity-pressure".into(),
+                method: s.method.clone(),
+                preconditioner: s.preconditioner.clone(),
+                tol: s.tol,
+                ..Default::default()
+            },
+            last: None,
+            steps: 0,
+        })
+    }
+
+    /// Transient bytes per particle this scheme adds on the device.
+    pub fn bytes_per_particle(dim: Dim) -> u64 {
+        let s = stride(dim) as u64;
+        // rhs, diagonal, x, BiCGStab's 8 and its workspace's 3 block
+        // vectors, the field split's diagonal; beta, B^-1, the PPE's
+        // arrays, the displacement, the bound, the multigrid's vectors.
+        (s * 14 + 1 + 9 + 4 + isph::ppe_ls_stride() + dim.vec_words() as u64 + 1 + 8) * 4
+    }
+
+    pub fn uniforms(&self) -> Uniforms<'_> {
+        Uniforms { isph: &self.isph_uniform, vms: &self.uniform }
+    }
+
+    /// Multiplies τ (1: the scheme; 0: the unstabilised system, for tests).
+    pub fn set_tau_scale(&mut self, gpu: &Gpu, scale: f32) {
+        self.params.tau_scale = scale;
+        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+    }
+
+    pub fn params(&self) -> (&isph::Params, &Params) {
+        (&self.isph, &self.params)
+    }
+
+    pub fn last_solve(&self) -> Option<SolveStats> {
+        self.last
+    }
+
+    /// Sorts, takes dt from the flow (one read-back) and assembles the
+    /// block system at x^n (what the bench and the twin tests take).
+    pub fn assemble(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        state.bin(gpu)?;
+        self.reducer.set_len(gpu, state.set.n);
+        let mut enc = gpu.encoder("vms: bound");
+        self.system.bound(gpu, &mut enc, state, self.uniforms());
+        self.reducer.record(gpu, &mut enc, Reduction::Min, &self.system.dt_bound, None);
+        gpu.submit(enc);
+        let bound = state.all_min(gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64);
+        if bound == -1.0 {
+            return Err(Diverged("a particle has a non-finite velocity".into()).into());
+        }
+        if bound == -2.0 {
+            return Err(Diverged(format!(
+                "a particle is faster than scheme.max_speed = {} m/s (lower time.dt_max or scheme.cfl, or check the case)",
+                self.isph.max_speed
+            ))
+            .into());
+        }
+        let dt = (self.cfl * bound).min(self.dt_max).min(dt_limit);
+        if dt.is_nan() || dt <= 0.0 {
+            return Err(Diverged(format!("time step collapsed to {dt:e} s")).into());
+        }
+        self.isph.dt = dt as f32;
+        self.isph.dt_flow = dt as f32;
+        gpu.queue.write_buffer(&self.isph_uniform, 0, bytemuck::bytes_of(&self.isph));
+        let enc = self.system.assemble(gpu, gpu.encoder("vms: system"), state, self.uniforms())?;
+        gpu.submit(enc);
+        Ok(dt)
+    }
+
+    fn solve(&mut self, gpu: &Gpu, state: &SphState) -> Result<SolveStats> {
+        if self.pre_spec.2 != state.grid_version {
+            let (name, mg, _) = self.pre_spec.clone();
+            self.pre = preconditioner(gpu, &name, state, mg).context("rebuilding the VMS preconditioner")?;
+            self.pre_spec.2 = state.grid_version;
+        }
+        let u = Uniforms { isph: &self.isph_uniform, vms: &self.uniform };
+        let op = self.system.operator(state, u);
+        let sys = &self.system;
+        let stats =
+            solve_reported(gpu, &self.krylov, &op, self.pre.as_ref(), &sys.rhs, &sys.x, self.opts, &mut self.report)?;
+        self.last = Some(stats);
+        Ok(stats)
+    }
+}
+
+impl Scheme for Vms {
+    fn name(&self) -> &'static str {
+        "vms"
+    }
+
+    fn step(&mut self, gpu: &Gpu, state: &mut SphState, dt_limit: f64) -> Result<f64> {
+        self.steps += 1;
+        let dt = self.assemble(gpu, state, dt_limit)?;
+        if self.steps == 1 {
+            self.system.ppe.check_free_surface(gpu, state)?;
+        }
+        self.solve(gpu, state)?;
+        let mut enc = gpu.encoder("vms: advance");
+        self.system.unpack(gpu, &mut enc, state, self.uniforms());
+        self.drift.record_by(gpu, &mut enc, &state.set, &self.system.disp, 1);
+        gpu.submit(enc);
+        Ok(dt)
+    }
+
+    fn solver_report(&self) -> Option<serde_json::Value> {
+        serde_json::to_value(&self.report).ok()
+    }
+}

@@ -1,0 +1,243 @@
+//! The VMS block system on the GPU: the PPE's row classes and pressure
+//! Laplacian K (`isph::Ppe`, wall rows included), the stabilisation, the
+//! gradient correction and the right-hand side (`vms_prepare`), and the
+//! matrix-free block operator (`vms_apply`) with its pressure block for the
+//! field split.
+use anyhow::Result;
+
+use crate::dist::halo::SliceRanks;
+use crate::gpu::{Gpu, Kernel};
+use crate::linalg::{Operator, Ranks, ScalarBlock};
+use crate::sph::isph::{Ppe, PpeOperator};
+use crate::sph::SphState;
+
+const WG: u32 = 64;
+
+/// Unknowns per particle: q and the velocity.
+pub fn stride(dim: crate::Dim) -> u32 {
+    dim.n() as u32 + 1
+}
+
+/// The uniforms every VMS kernel binds.
+#[derive(Clone, Copy)]
+pub struct Uniforms<'a> {
+    /// `isph::Params`: kernel, free surface, dt, nu.
+    pub isph: &'a wgpu::Buffer,
+    /// `vms::Params`: the stabilisation.
+    pub vms: &'a wgpu::Buffer,
+}
+
+pub struct BlockSystem {
+    bound: Kernel,
+    prepare: Kernel,
+    gradient: Kernel,
+    apply: Kernel,
+    pack: Kernel,
+    unpack: Kernel,
+    pub ppe: Ppe,
+    /// beta = tau rho0 / dt per particle.
+    pub beta: wgpu::Buffer,
+    /// B^-1 per particle, 9 floats (column-major 3x3).
+    pub corr: wgpu::Buffer,
+    pub rhs: wgpu::Buffer,
+    pub inv_diag: wgpu::Buffer,
+    /// The unknowns: the initial guess, then the solution.
+    pub x: wgpu::Buffer,
+    /// G q of the vector the operator applies to.
+    pub grad: wgpu::Buffer,
+    pub disp: wgpu::Buffer,
+    pub dt_bound: wgpu::Buffer,
+}
+
+impl BlockSystem {
+    pub fn new(gpu: &Gpu, state: &SphState, corrected: bool) -> Result<Self> {
+        let dim = state.set.dim;
+        let n = state.set.capacity as u64;
+        let s = stride(dim) as u64;
+        let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
+        Ok(Self {
+            bound: k("vms_bound", "main")?,
+            prepare: k("vms_prepare", "main")?,
+            gradient: k("vms_gradient", "main")?,
+            apply: k("vms_apply", "main")?,
+            pack: k("vms_unknowns", "pack")?,
+            unpack: k("vms_unknowns", "unpack")?,
+            ppe: Ppe::new(gpu, state, corrected)?,
+            beta: gpu.storage("vms beta", n * 4)?,
+            corr: gpu.storage("vms gradient correction", n * 36)?,
+            rhs: gpu.storage("vms rhs", n * s * 4)?,
+            inv_diag: gpu.storage("vms inverse diagonal", n * s * 4)?,
+            x: gpu.storage("vms unknowns", n * s * 4)?,
+            grad: gpu.storage("vms pressure gradient", n * dim.vec_words() as u64 * 4)?,
+            disp: gpu.storage("vms displacement", n * dim.vec_words() as u64 * 4)?,
+            dt_bound: gpu.storage("vms dt bound", n * 4)?,
+        })
+    }
+
+    /// Records the time-step bounds at v^n.
+    pub fn bound(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, u: Uniforms) {
+        let s = &state.set;
+        let b = &s.bufs;
+        self.bound.run(gpu, enc, &[&s.count, u.isph, u.vms, &b.kind, &b.vel, &self.dt_bound], s.n);
+    }
+
+    /// Records the system at x^n, v^n (dt in the uniforms): the PPE's row
+    /// classes and K, then beta, B^-1, right-hand side, diagonal and the
+    /// initial guess. On several ranks the solver's vectors are cleared
+    /// past the particle count.
+    pub fn assemble(
+        &self,
+        gpu: &Gpu,
+        enc: wgpu::CommandEncoder,
+        state: &SphState,
+        u: Uniforms,
+    ) -> Result<wgpu::CommandEncoder> {
+        let mut enc = self.ppe.assemble(gpu, enc, state, u.isph)?;
+        let s = &state.set;
+        let b = &s.bufs;
+        let g = &state.grid;
+        if state.halo.is_some() {
+            enc.clear_buffer(&self.rhs, 0, None);
+            enc.clear_buffer(&self.inv_diag, 0, None);
+        }
+        self.prepare.run(
+            gpu,
+            &mut enc,
+            &[
+                &g.uniform,
+                &s.count,
+                u.isph,
+                u.vms,
+                state.sort.cell_start(),
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.vel,
+                &b.mass,
+                &b.kind,
+                &self.ppe.row_class,
+                &self.ppe.inv_diag,
+                &self.beta,
+                &self.corr,
+                &self.rhs,
+                &self.inv_diag,
+            ],
+            s.n,
+        );
+        self.pack.run(
+            gpu,
+            &mut enc,
+            &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp],
+            s.n,
+        );
+        Ok(enc)
+    }
+
+    /// Records v^{n+1}, p^{n+1} and the step's displacement from the solution.
+    pub fn unpack(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, u: Uniforms) {
+        let s = &state.set;
+        let b = &s.bufs;
+        self.unpack.run(
+            gpu,
+            enc,
+            &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp],
+            s.n,
+        );
+    }
+
+    /// The operator of the assembled system.
+    pub fn operator<'a>(&'a self, state: &'a SphState<'a>, u: Uniforms<'a>) -> BlockOperator<'a> {
+        let words = stride(state.set.dim);
+        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, grid: &state.grid, words });
+        BlockOperator { sys: self, state, u, pressure: self.ppe.operator(state, u.isph), ranks }
+    }
+}
+
+/// A of the assembled block system, bound to the state's current bank.
+pub struct BlockOperator<'a> {
+    sys: &'a BlockSystem,
+    state: &'a SphState<'a>,
+    u: Uniforms<'a>,
+    /// K, whose rows times beta are the q rows' pressure block.
+    pressure: PpeOperator<'a>,
+    ranks: Option<SliceRanks<'a>>,
+}
+
+impl Operator for BlockOperator<'_> {
+    fn rows(&self) -> u32 {
+        self.state.set.n * stride(self.state.set.dim)
+    }
+
+    fn apply(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) -> Result<()> {
+        let s = &self.state.set;
+        let b = &s.bufs;
+        let g = &self.state.grid;
+        let ppe = &self.sys.ppe;
+        let cs = self.state.sort.cell_start();
+        let sys = self.sys;
+        sys.gradient.run(
+            gpu,
+            enc,
+            &[
+                &g.uniform,
+                &s.count,
+                self.u.isph,
+                cs,
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.mass,
+                &ppe.row_class,
+                &sys.corr,
+                x,
+                &sys.grad,
+            ],
+            s.n,
+        );
+        // The second pass reads G q at the halo copies.
+        if let Some(h) = &self.state.halo {
+            gpu.submit(std::mem::replace(enc, gpu.encoder("vms apply after halo refresh")));
+            h.refresh_arrays(gpu, &[(&sys.grad, s.dim.vec_words())])?;
+        }
+        sys.apply.run(
+            gpu,
+            enc,
+            &[
+                &g.uniform,
+                &s.count,
+                self.u.isph,
+                self.u.vms,
+                cs,
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.mass,
+                &b.kind,
+                &ppe.row_class,
+                &ppe.vacuum,
+                &ppe.ls,
+                &sys.beta,
+                &sys.corr,
+                &sys.grad,
+                x,
+                y,
+            ],
+            s.n,
+        );
+        Ok(())
+    }
+
+    fn inverse_diagonal(&self, _gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {
+        enc.copy_buffer_to_buffer(&self.sys.inv_diag, 0, out, 0, self.rows() as u64 * 4);
+    }
+
+    fn ranks(&self) -> Option<&dyn Ranks> {
+        self.ranks.as_ref().map(|r| r as &dyn Ranks)
+    }
+
+    fn scalar_block(&self) -> Option<ScalarBlock<'_>> {
+        Some(ScalarBlock {
+            op: &self.pressure,
+            stride: stride(self.state.set.dim),
+            component: 0,
+            scale: &self.sys.beta,
+        })
+    }
+}
