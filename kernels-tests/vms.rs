@@ -3,11 +3,12 @@
 use wgsph::case::{build_particles, parse, Case};
 use wgsph::linalg::Operator;
 use wgsph::sph::isph::host as ppe_host;
+use wgsph::sph::vms::host::{HostVms, Inputs};
 use wgsph::sph::vms::{stride, Vms};
 use wgsph::sph::SphState;
 use wgsph::Dim;
 
-use crate::common::gpu;
+use crate::common::{gpu, Rng};
 
 /// A tank of one wall layer (a U-shaped line), water at rest 0.3 m deep.
 pub fn line_tank(dx: f64, extra: &str) -> Case {
@@ -73,4 +74,156 @@ fn hydrostatic_state_solves_the_block_system() {
     eprintln!("wall rows {walls}, corrected {built}");
     let scale = 9.81e-3; // dt g
     assert!(worst[0].0 < 1e-3 * scale, "largest residual {} of dt g", worst[0].0 / scale);
+}
+
+/// A jittered, moving tank for the twin: one-layer line walls in 2D, a
+/// tank's wall band in 3D; viscous enough that the viscous terms count.
+fn moving_case(dim: Dim, rng: &mut Rng) -> (Case, wgsph::particles::HostParticles) {
+    let mut case = match dim {
+        Dim::Two => line_tank(0.02, ""),
+        Dim::Three => {
+            let text = "dim = 3\ndx = 0.025\n[domain]\nlo = [-0.1, -0.1, -0.1]\nhi = [0.3, 0.3, 0.3]\n\
+                        [physics]\nrho0 = 1000.0\nnu = 1e-6\ngravity = [0.0, 0.0, -9.81]\n[scheme]\ntype = \"vms\"\n\
+                        [time]\nend = 1.0\ndt_max = 1e-3\n[[fluid]]\nlo = [0.0, 0.0, 0.0]\nhi = [0.2, 0.2, 0.12]\n\
+                        [[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.2, 0.2, 0.2]\n";
+            let c: Case = parse(text, &[]).unwrap();
+            c.validate().unwrap();
+            c
+        }
+    };
+    case.physics.nu = 0.01;
+    let mut host = build_particles(&case, u64::MAX, 0).unwrap();
+    for i in 0..host.len() {
+        if host.kind[i] == 0 {
+            for a in 0..case.dim {
+                host.pos[i][a] += rng.range(-0.1, 0.1) * case.dx;
+                host.vel[i][a] = rng.range(-0.5, 0.5) as f32;
+            }
+        }
+    }
+    (case, host)
+}
+
+fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |m, x| m.max(x.abs())).max(1e-30);
+    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) / scale
+}
+
+/// max_rel over each field of a block vector: q rows weighed by 1/10,
+/// since a corrected K fitted at a sparsely supported wall particle has
+/// large coefficients whose f32 sums carry ~1e-3 of rounding on a random
+/// vector; the velocity rows are held to f32 sums of a few terms.
+fn max_rel_fields(a: &[f64], b: &[f64], s: usize) -> f64 {
+    let field = |v: &[f64], q: bool| -> Vec<f64> {
+        v.iter().enumerate().filter(|(k, _)| (k % s == 0) == q).map(|(_, &x)| x).collect()
+    };
+    (0.1 * max_rel(&field(a, true), &field(b, true))).max(max_rel(&field(a, false), &field(b, false)))
+}
+
+fn read64(buf: &wgpu::Buffer, n: usize) -> Vec<f64> {
+    gpu().read::<f32>(buf, n).unwrap().iter().map(|&v| v as f64).collect()
+}
+
+/// beta, the right-hand side and A x on a random vector against the f64
+/// twin; with tau -> 0 the operator is the unstabilised saddle-point one.
+fn check_block_system(dim: Dim) {
+    let gpu = gpu();
+    let mut rng = Rng::fresh(&format!("vms block system {dim:?}"));
+    let (case, parts) = moving_case(dim, &mut rng);
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut vms = Vms::new(gpu, &case, &state).unwrap();
+    for tau_scale in [1.0, 0.0] {
+        vms.set_tau_scale(gpu, tau_scale);
+        vms.assemble(gpu, &mut state, 1.0).unwrap();
+        let n = state.set.n as usize;
+        let s = stride(dim) as usize;
+        let down = state.set.download(gpu).unwrap();
+        let class: Vec<u32> = gpu.read(&vms.system.ppe.row_class, n).unwrap();
+        let ls: Vec<f32> = gpu.read(&vms.system.ppe.ls, n * 10).unwrap();
+        let (isph, prm) = vms.params();
+        let twin = HostVms::new(Inputs { parts: &down, dim, isph, vms: prm, class: &class, ls: &ls });
+        let beta = read64(&vms.system.beta, n);
+        assert!(max_rel(&beta, &twin.beta) < 1e-5, "{dim:?}: beta differs by {}", max_rel(&beta, &twin.beta));
+        let x: Vec<f32> = (0..n * s).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let xb = gpu.storage_init("x", &x).unwrap();
+        let yb = gpu.storage("y", (n * s) as u64 * 4).unwrap();
+        let op = vms.system.operator(&state, vms.uniforms());
+        let mut enc = gpu.encoder("apply");
+        op.apply(gpu, &mut enc, &xb, &yb).unwrap();
+        gpu.submit(enc);
+        let y = read64(&yb, n * s);
+        let x64: Vec<f64> = x.iter().map(|&v| v as f64).collect();
+        if tau_scale == 1.0 {
+            assert!(beta.iter().all(|&b| b > 0.9 && b <= 1.0), "{dim:?}: beta outside (0.9, 1]");
+            let rhs = read64(&vms.system.rhs, n * s);
+            let e = max_rel_fields(&rhs, &twin.rhs(), s);
+            assert!(e < 1e-4, "{dim:?}: rhs differs by {e}");
+            let want = twin.apply(&x64);
+            let e = max_rel_fields(&y, &want, s);
+            assert!(e < 1e-3, "{dim:?}: A x differs by {e}");
+            continue;
+        }
+        // tau = 0: [I + dt nu K_nu, G; D_m, 0], written out here.
+        assert!(beta.iter().all(|&b| b == 0.0));
+        let want = unstabilised(&twin, &down, dim, isph, &class, &x64);
+        let e = max_rel_fields(&y, &want, s);
+        assert!(e < 1e-3, "{dim:?}: tau -> 0 differs by {e}");
+    }
+}
+
+/// The implicit-Euler saddle-point operator without stabilisation.
+fn unstabilised(
+    twin: &HostVms,
+    p: &wgsph::particles::HostParticles,
+    dim: Dim,
+    prm: &wgsph::sph::isph::Params,
+    class: &[u32],
+    x: &[f64],
+) -> Vec<f64> {
+    let s = dim.n() + 1;
+    let h = prm.h as f64;
+    let n = p.len();
+    let active = |j: usize| class[j] != ppe_host::ROW_INACTIVE;
+    let moving = |j: usize| p.kind[j] == 0 && active(j);
+    let q = |j: usize| if class[j] >= ppe_host::ROW_FLUID { x[j * s] } else { 0.0 };
+    let v = |j: usize, a: usize| if moving(j) { x[j * s + 1 + a] } else { 0.0 };
+    let nb = ppe_host::neighbours(p, dim, 2.0 * h);
+    let mut y = x.to_vec();
+    for i in 0..n {
+        let (q_row, v_row) = (class[i] >= ppe_host::ROW_FLUID, moving(i));
+        let (mut div, mut grad, mut kv) = (0.0, [0.0; 3], [0.0; 3]);
+        for &(j, d, r2) in &nb[i] {
+            if !active(j) || r2 == 0.0 {
+                continue;
+            }
+            let f = p.mass[j] as f64 / prm.rho0 as f64 * wgsph::sph::wendland_grad(dim, r2.sqrt(), h);
+            let m = twin.binv[i];
+            let w: Vec<f64> = (0..3).map(|r| (0..3).map(|c| m[r][c] * f * d[c]).sum()).collect();
+            let k = ppe_host::coupling(dim, prm, r2, p.mass[i] as f64, p.mass[j] as f64);
+            for a in 0..dim.n() {
+                div += (v(j, a) - v(i, a)) * w[a];
+                grad[a] += (q(j) - q(i)) * w[a];
+                kv[a] += k * (v(i, a) - v(j, a));
+            }
+        }
+        if q_row {
+            y[i * s] = div;
+        }
+        if v_row {
+            for a in 0..dim.n() {
+                y[i * s + 1 + a] = v(i, a) + prm.dt as f64 * prm.nu as f64 * kv[a] + grad[a];
+            }
+        }
+    }
+    y
+}
+
+#[test]
+fn block_system_matches_the_twin_2d() {
+    check_block_system(Dim::Two);
+}
+
+#[test]
+fn block_system_matches_the_twin_3d() {
+    check_block_system(Dim::Three);
 }
