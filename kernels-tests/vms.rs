@@ -58,22 +58,21 @@ fn hydrostatic_state_solves_the_block_system() {
         }
     }
     worst.sort_by(|a, b| b.0.total_cmp(&a.0));
-    for &(r, i, k) in worst.iter().take(12) {
-        eprintln!(
-            "row {i}.{k} class {} kind {} at {:?}: Ax {} b {} |r| {r}",
-            class[i],
-            down.kind[i],
-            &down.pos[i][..2],
-            ax[i * s + k],
-            b[i * s + k]
-        );
-    }
-    let ls: Vec<f32> = gpu.read(&vms.system.ppe.ls, n * 10).unwrap();
-    let walls = (0..n).filter(|&i| class[i] == ppe_host::ROW_WALL).count();
-    let built = (0..n).filter(|&i| class[i] == ppe_host::ROW_WALL && ls[i * 10 + 9] > 0.5).count();
-    eprintln!("wall rows {walls}, corrected {built}");
+    let (r, i, k) = worst[0];
     let scale = 9.81e-3; // dt g
-    assert!(worst[0].0 < 1e-3 * scale, "largest residual {} of dt g", worst[0].0 / scale);
+    assert!(
+        r < 1e-3 * scale,
+        "row {i}.{k} (class {}, kind {}, at {:?}): A x = {}, b = {}",
+        class[i],
+        down.kind[i],
+        &down.pos[i][..2],
+        ax[i * s + k],
+        b[i * s + k]
+    );
+    // Every kind of row took part.
+    for c in [ppe_host::ROW_SURFACE, ppe_host::ROW_FLUID, ppe_host::ROW_WALL] {
+        assert!(class.contains(&c), "no row of class {c}");
+    }
 }
 
 /// A jittered, moving tank for the twin: one-layer line walls in 2D, a
