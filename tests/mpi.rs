@@ -252,6 +252,49 @@ fn isph_tank_on_two_ranks_matches_one_rank() {
     assert!(ranks.iter().all(|r| r["particles"].as_u64().unwrap() > 0), "{ranks:?}");
 }
 
+/// The VMS constriction tank on 2 ranks (slices along y, through the
+/// neck): the same pressures and pressure error as on one rank, each solve
+/// within a few iterations of the one-rank count.
+#[test]
+fn vms_constriction_on_two_ranks_matches_one_rank() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/hydrostatic_constriction_2d.toml");
+    let tmp = std::env::temp_dir().join("wgsph-mpi-vms");
+    let (one, two) = (tmp.join("one"), tmp.join("two"));
+    let args = |dir: &std::path::Path| {
+        let d = dir.to_str().unwrap().to_string();
+        ["run", case, "--out", &d, "--set", "time.end=0.03", "--quiet"].map(String::from).to_vec()
+    };
+    let a1 = args(&one);
+    ok(&wgsph(&a1.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let a2 = args(&two);
+    ok(&mpirun(2, &a2.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let rows = |dir: &std::path::Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(dir.join("probes.csv"))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
+            .collect()
+    };
+    let (r1, r2) = (rows(&one), rows(&two));
+    assert_eq!(r1.len(), r2.len());
+    let rho_g_h = 1000.0 * 9.81 * 0.36;
+    for (a, b) in r1.iter().zip(&r2) {
+        for k in 1..a.len() {
+            assert!((a[k] - b[k]).abs() < 1e-4 * rho_g_h, "t = {}: {} vs {} Pa", a[0], a[k], b[k]);
+        }
+    }
+    let (s1, s2) = (summary(&one), summary(&two));
+    assert_eq!(s1["steps"], s2["steps"]);
+    let (e1, e2) = (s1["hydrostatic"]["rse"].as_f64().unwrap(), s2["hydrostatic"]["rse"].as_f64().unwrap());
+    assert!(e2 < 0.0047 && (e1 - e2).abs() < 0.05 * e1, "RSE {e1} on one rank, {e2} on two");
+    assert_eq!(s2["solver"]["unconverged"].as_u64(), Some(0), "{}", s2["solver"]);
+    let (i1, i2) = (&s1["solver"]["iterations"], &s2["solver"]["iterations"]);
+    assert!((i1["mean"].as_f64().unwrap() - i2["mean"].as_f64().unwrap()).abs() <= 2.0, "{i1} vs {i2}");
+    let ranks = s2["ranks"].as_array().unwrap();
+    assert!(ranks.iter().all(|r| r["particles"].as_u64().unwrap() > 0), "{ranks:?}");
+}
+
 /// A run that diverges on 2 ranks: every rank sees the global time-step
 /// bound's divergence flag at once, rank 0 writes the failed summary, and
 /// the launch ends with a non-zero exit and a message naming the rank, the

@@ -44,7 +44,9 @@ fn inverse_or_identity(b: &Mat3) -> Mat3 {
     let c = [cross(b[1], b[2]), cross(b[2], b[0]), cross(b[0], b[1])];
     let det = dot(b[0], c[0]);
     let tr = (b[0][0] + b[1][1] + b[2][2]) / 3.0;
-    if !(det.abs() > 1e-3 * tr * tr * tr) {
+    // NaN counts as singular, as on the GPU.
+    let regular = det.abs() > 1e-3 * tr * tr * tr;
+    if !regular {
         return [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     }
     // Column k of the inverse is c_k / det.
