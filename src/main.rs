@@ -133,6 +133,13 @@ enum Command {
         /// MPI build and mpirun).
         #[arg(long, value_delimiter = ',', default_values_t = vec![1usize, 2, 4])]
         ranks: Vec<usize>,
+        /// Spacings of the VMS table (`--filter vms`: the constriction tank
+        /// with each preconditioner).
+        #[arg(long, value_delimiter = ',', default_values_t = vec![0.01f64, 0.0075, 0.005])]
+        vms_dx: Vec<f64>,
+        /// Steps of each VMS table run.
+        #[arg(long, default_value_t = 20)]
+        vms_steps: u32,
     },
 }
 
@@ -269,10 +276,19 @@ fn run(command: Command) -> Result<()> {
             println!("wrote         {}/summary.json, {}/particles.csv", out.display(), out.display());
             Ok(())
         }
-        Command::Bench { json, filter, sizes, repeats, solver_sizes, solver_sizes_3d, ranks } => {
+        Command::Bench { json, filter, sizes, repeats, solver_sizes, solver_sizes_3d, ranks, vms_dx, vms_steps } => {
             let gpu = Gpu::new()?;
-            let opts =
-                wgsph::bench::BenchOptions { filter, sizes, repeats, json, solver_sizes, solver_sizes_3d, ranks };
+            let opts = wgsph::bench::BenchOptions {
+                filter,
+                sizes,
+                repeats,
+                json,
+                solver_sizes,
+                solver_sizes_3d,
+                ranks,
+                vms_spacings: vms_dx,
+                vms_steps,
+            };
             let report = wgsph::bench::run(&gpu, &opts)?;
             println!("{}", wgsph::bench::table(&report));
             Ok(())

@@ -49,6 +49,16 @@ fn ok(out: &std::process::Output) {
     assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
 }
 
+/// The rows of a run's probes.csv (time first).
+fn probe_rows(dir: &std::path::Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(dir.join("probes.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
+        .collect()
+}
+
 fn summary(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
 }
@@ -221,15 +231,7 @@ fn isph_tank_on_two_ranks_matches_one_rank() {
     ok(&wgsph(&a1.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
     let a2 = args(&two);
     ok(&mpirun(2, &a2.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
-    let rows = |dir: &std::path::Path| -> Vec<Vec<f64>> {
-        std::fs::read_to_string(dir.join("probes.csv"))
-            .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
-            .collect()
-    };
-    let (r1, r2) = (rows(&one), rows(&two));
+    let (r1, r2) = (probe_rows(&one), probe_rows(&two));
     assert_eq!(r1.len(), r2.len());
     let rho_g_h = 1000.0 * 9.81 * 0.5;
     for (a, b) in r1.iter().zip(&r2) {
@@ -268,15 +270,7 @@ fn vms_constriction_on_two_ranks_matches_one_rank() {
     ok(&wgsph(&a1.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
     let a2 = args(&two);
     ok(&mpirun(2, &a2.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
-    let rows = |dir: &std::path::Path| -> Vec<Vec<f64>> {
-        std::fs::read_to_string(dir.join("probes.csv"))
-            .unwrap()
-            .lines()
-            .skip(1)
-            .map(|l| l.split(',').map(|x| x.trim().parse().unwrap()).collect())
-            .collect()
-    };
-    let (r1, r2) = (rows(&one), rows(&two));
+    let (r1, r2) = (probe_rows(&one), probe_rows(&two));
     assert_eq!(r1.len(), r2.len());
     let rho_g_h = 1000.0 * 9.81 * 0.36;
     for (a, b) in r1.iter().zip(&r2) {

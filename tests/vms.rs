@@ -99,3 +99,21 @@ fn vms_tank_at_rest_for_1000_steps() {
     // Against the fill level H the error is the surface's half spacing.
     assert!(h.rse < 0.75 * (c.dx / 0.16f64).powi(2) * 1.05, "RSE {:.4} %", 100.0 * h.rse);
 }
+
+/// Case rules of the VMS scheme and its line walls, each refused with the
+/// field and the fix.
+#[test]
+fn vms_case_rules_name_the_field_and_the_fix() {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/hydrostatic_constriction_2d.toml");
+    let refused = |sets: &[&str], expect: &str| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let err = format!("{:#}", wgsph::case::load_case(&file, &sets).unwrap_err());
+        assert!(err.contains(expect), "{sets:?}: {err}");
+    };
+    refused(&["scheme.type=\"isph\""], "only the VMS scheme's Dirichlet walls");
+    refused(&["scheme.solver.method=\"cg\""], "set `scheme.solver.method = \"bicgstab\"`");
+    refused(&["scheme.c1=0"], "`scheme.c1` must be positive");
+    refused(&["wall.0.points=[[0.0, 0.0], [0.0, 0.0], [0.3, 0.0]]"], "points 0 and 1 coincide");
+    refused(&["wall.0.points=[[0.0, 0.0], [0.3, 0.0]]"], "needs at least 3 points");
+    refused(&["wall.0.points=[[0.0, 0.0], [0.3, 0.0], [0.9, 0.4]]"], "outside the domain");
+}

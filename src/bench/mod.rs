@@ -8,6 +8,7 @@ mod lattice;
 mod ranks;
 mod solver;
 mod step;
+mod vms;
 
 use std::path::PathBuf;
 
@@ -19,6 +20,7 @@ pub use lattice::block_lattice;
 pub use ranks::{ranks_table, RankRow};
 pub use solver::{solver_table, Combo, SolverRow, COMBOS};
 pub use step::{dam_break_case, wcsph_kernels, wcsph_step};
+pub use vms::{vms_table, VmsRow};
 
 use crate::gpu::{DeviceReport, Gpu, Profiler};
 use crate::grid::{CellSort, Grid};
@@ -39,6 +41,9 @@ pub struct BenchOptions {
     pub solver_sizes_3d: Vec<usize>,
     /// Rank counts of the rank table (run only when the filter names it).
     pub ranks: Vec<usize>,
+    /// Spacings and steps of the VMS table (run only for `--filter vms`).
+    pub vms_spacings: Vec<f64>,
+    pub vms_steps: u32,
 }
 
 impl Default for BenchOptions {
@@ -51,6 +56,8 @@ impl Default for BenchOptions {
             solver_sizes: vec![1_000, 4_000, 10_000, 24_000],
             solver_sizes_3d: vec![20_000],
             ranks: vec![1, 2, 4],
+            vms_spacings: vec![0.01, 0.0075, 0.005],
+            vms_steps: 20,
         }
     }
 }
@@ -80,6 +87,9 @@ pub struct Report {
     /// Step time split over rank counts (`--filter ranks`).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub ranks: Vec<RankRow>,
+    /// The VMS solve per spacing and preconditioner (`--filter vms`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub vms: Vec<VmsRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -302,6 +312,12 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
         Some(f) if "ranks".contains(f) => ranks_table(&opts.ranks, &std::env::temp_dir().join("wgsph-bench-ranks"))?,
         _ => Vec::new(),
     };
+    let vms = match opts.filter.as_deref() {
+        Some("vms") => {
+            vms_table(gpu, &opts.vms_spacings, opts.vms_steps, &std::env::temp_dir().join("wgsph-bench-vms"))?
+        }
+        _ => Vec::new(),
+    };
     let report = Report {
         device: gpu.report(),
         timing: prof.method().into(),
@@ -310,6 +326,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
         rows,
         solvers,
         ranks,
+        vms,
     };
     if let Some(path) = &opts.json {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -398,6 +415,25 @@ pub fn table(report: &Report) -> String {
                 r.compute_ms,
                 r.bytes_per_step,
                 r.iterations_mean.map_or("–".into(), |m| format!("{m:.2}")),
+            ));
+        }
+    }
+    if !report.vms.is_empty() {
+        s.push_str("\n| VMS constriction dx | particles | preconditioner | steps | ms/step | iterations mean | max | unconverged | RSE |\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|\n");
+        for r in &report.vms {
+            s.push_str(&format!(
+                "| {} | {} | {} | {}{} | {:.1} | {:.2} | {} | {} | {:.4} % |\n",
+                r.dx,
+                r.particles,
+                r.preconditioner,
+                r.steps,
+                if r.failed.is_some() { " (diverged)" } else { "" },
+                r.step_ms,
+                r.iterations_mean,
+                r.iterations_max,
+                r.unconverged,
+                100.0 * r.rse
             ));
         }
     }

@@ -195,7 +195,8 @@ pub fn build_with_pistons(
     let mut inside_wall: Vec<Region> = Vec::new();
     // Ground heights at a point's (x[, y]) (NaN: no data), one per terrain.
     let mut ground: Vec<(usize, Height)> = Vec::new();
-    // Line walls clip the fluid instead: true where a fluid point is kept.
+    // Line and polygon walls clip the fluid instead: true where a fluid
+    // point is kept.
     let mut clear_of_lines: Vec<Region> = Vec::new();
     for (wi, w) in case.wall.iter().enumerate() {
         match w {
@@ -233,7 +234,8 @@ pub fn build_with_pistons(
                         host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
                     }
                 });
-                inside_wall.push(Box::new(move |p| in_polygon(p, points)));
+                // Fluid blocks fill around polygons (a vessel's outline).
+                clear_of_lines.push(Box::new(move |p| !in_polygon(p, points)));
             }
             Wall::Terrain { profile, grid, layers } => {
                 let height: Height = match (profile, grid) {

@@ -443,7 +443,8 @@ pub enum Wall {
         #[serde(default = "yes")]
         open_top: bool,
     },
-    /// A filled polygon of wall particles (2D), vertices in order.
+    /// A filled polygon of wall particles (2D), vertices in order; fluid
+    /// blocks fill around it.
     Polygon { points: Vec<[f64; 2]> },
     /// One layer of wall particles along a polyline (2D) at spacing at most
     /// dx, closed back to its first point unless `closed = false`: the VMS
