@@ -49,9 +49,7 @@ use super::isph::{self, mg_options, solve_reported, Krylov, SolverReport};
 use super::{Diverged, Scheme, SphState};
 use crate::case::{self, Case};
 use crate::gpu::Gpu;
-use crate::linalg::{
-    FieldSplit, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction, SolveOptions, SolveStats,
-};
+use crate::linalg::{FieldSplit, Identity, Jacobi, MgOptions, Preconditioner, Reducer, Reduction, SolveOptions};
 use crate::particles::Drift;
 use crate::Dim;
 
@@ -117,7 +115,6 @@ pub struct Vms {
     cfl: f64,
     dt_max: f64,
     report: SolverReport,
-    last: Option<SolveStats>,
     steps: u64,
 }
 
@@ -172,7 +169,6 @@ impl Vms {
                 tol: s.tol,
                 ..Default::default()
             },
-            last: None,
             steps: 0,
         })
     }
@@ -198,10 +194,6 @@ impl Vms {
 
     pub fn params(&self) -> (&isph::Params, &Params) {
         (&self.isph, &self.params)
-    }
-
-    pub fn last_solve(&self) -> Option<SolveStats> {
-        self.last
     }
 
     /// Sorts, takes dt from the flow (one read-back) and assembles the
@@ -236,7 +228,7 @@ impl Vms {
         Ok(dt)
     }
 
-    fn solve(&mut self, gpu: &Gpu, state: &SphState) -> Result<SolveStats> {
+    fn solve(&mut self, gpu: &Gpu, state: &SphState) -> Result<()> {
         if self.pre_spec.2 != state.grid_version {
             let (name, mg, _) = self.pre_spec.clone();
             self.pre = preconditioner(gpu, &name, state, mg).context("rebuilding the VMS preconditioner")?;
@@ -245,10 +237,8 @@ impl Vms {
         let u = Uniforms { isph: &self.isph_uniform, vms: &self.uniform };
         let op = self.system.operator(state, u);
         let sys = &self.system;
-        let stats =
-            solve_reported(gpu, &self.krylov, &op, self.pre.as_ref(), &sys.rhs, &sys.x, self.opts, &mut self.report)?;
-        self.last = Some(stats);
-        Ok(stats)
+        solve_reported(gpu, &self.krylov, &op, self.pre.as_ref(), &sys.rhs, &sys.x, self.opts, &mut self.report)?;
+        Ok(())
     }
 }
 
