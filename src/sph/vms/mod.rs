@@ -265,3 +265,36 @@ impl Scheme for Vms {
         serde_json::to_value(&self.report).ok()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// h# is the diameter of the circle (sphere) with one cell's area
+    /// (volume); beta is 1 at rest without viscosity and falls with speed.
+    #[test]
+    fn h_sharp_and_beta_follow_the_definitions() {
+        use std::f64::consts::PI;
+        let edge = 0.03;
+        let h2 = h_sharp(Dim::Two, edge);
+        assert!((PI * (h2 / 2.0).powi(2) - edge * edge).abs() < 1e-15);
+        let h3 = h_sharp(Dim::Three, edge);
+        assert!((4.0 / 3.0 * PI * (h3 / 2.0).powi(3) - edge.powi(3)).abs() < 1e-15);
+        let p = Params {
+            c1: 4.0,
+            c2: 2.0,
+            tau_dyn: 1.0,
+            h_sharp: h2 as f32,
+            tau_scale: 1.0,
+            max_speed: 1.0,
+            stab: 1.0,
+            _pad: 0.0,
+        };
+        let dt = 1e-4;
+        assert!((beta(&p, dt, 0.0, 0.0) - 1.0).abs() < 1e-12);
+        let (nu, v) = (1e-6, 2.0);
+        let want = 1.0 / (1.0 + dt * (2.0 * v / h2 + 4.0 * nu / (h2 * h2)));
+        assert!((beta(&p, dt, nu, v) - want).abs() < 1e-6);
+        assert!(beta(&p, dt, nu, 2.0 * v) < beta(&p, dt, nu, v));
+    }
+}
