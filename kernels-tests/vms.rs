@@ -160,6 +160,21 @@ fn check_block_system(dim: Dim) {
             let want = twin.apply(&x64);
             let e = max_rel_fields(&y, &want, s);
             assert!(e < 1e-3, "{dim:?}: A x differs by {e}");
+            // Jacobi's q entries are the true diagonal of A; rows whose
+            // diagonal is nearly nil (a wall in the kernel's tail: its
+            // terms cancel) may stay unscaled.
+            let inv: Vec<f64> = read64(&vms.system.inv_diag, n * s);
+            let want = twin.q_diagonal();
+            let scale = want.iter().fold(0.0f64, |m, d| m.max(d.abs()));
+            let (mut worst, mut rows) = (0.0f64, 0);
+            for k in (0..n * s).step_by(s).filter(|&k| want[k] != 0.0) {
+                let e = if want[k] < 1e-2 * scale && inv[k] == 1.0 { 0.0 } else { inv[k] * want[k] - 1.0 };
+                worst = worst.max(e.abs());
+                rows += 1;
+            }
+            // The GPU keeps a diagonal down to 1e-3 of its terms' sizes, so
+            // f32 inputs (B^-1, ~1e-6) may leave it ~1e-3 off there.
+            assert!(rows > 0 && worst < 1e-2, "{dim:?}: q diagonal differs by {worst} (of {rows} rows)");
             continue;
         }
         // tau = 0: [I + dt nu K_nu, G; D_m, 0], written out here.

@@ -8,7 +8,7 @@
 // (see `vms_apply`: the subgrid velocity's v^n and gravity terms, whose
 // divergence is zero inside the fluid but not where it meets a wall),
 // L v_i = -sum_j K_ij (v_i - v_j) the Morris Laplacian (walls at rest),
-// and the inverse diagonal of the system (q rows: beta K_ii).
+// and the velocity rows' inverse diagonal (`vms_diagonal` the q rows').
 
 #import dispatch
 #import particle
@@ -29,12 +29,10 @@
 @group(0) @binding(8) var<storage, read> mass: array<f32>;
 @group(0) @binding(9) var<storage, read> kind: array<u32>;
 @group(0) @binding(10) var<storage, read> row_class: array<u32>;
-// 1 / K_ii of the PPE (`ppe_rhs`, `ppe_corrected`).
-@group(0) @binding(11) var<storage, read> k_inv_diag: array<f32>;
-@group(0) @binding(12) var<storage, read_write> beta: array<f32>;
-@group(0) @binding(13) var<storage, read_write> corr: array<f32>;
-@group(0) @binding(14) var<storage, read_write> rhs: array<f32>;
-@group(0) @binding(15) var<storage, read_write> inv_diag: array<f32>;
+@group(0) @binding(11) var<storage, read_write> beta: array<f32>;
+@group(0) @binding(12) var<storage, read_write> corr: array<f32>;
+@group(0) @binding(13) var<storage, read_write> rhs: array<f32>;
+@group(0) @binding(14) var<storage, read_write> inv_diag: array<f32>;
 
 // beta = tau rho0 / dt, tau = (1/rho0) (tau_dyn/dt + c2 |v|/h# + c1 nu/h#^2)^-1.
 fn beta_of(v: vecd) -> f32 {
@@ -122,13 +120,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         corr[i * 9u + k] = binv[k / 3u][k % 3u];
     }
     let div = dot(binv[0], n0) + dot(binv[1], n1) + dot(binv[2], n2);
-    if has_q(cls) {
-        rhs[o] = -div;
-        inv_diag[o] = k_inv_diag[i] / b;
-    } else {
-        rhs[o] = 0.0;
-        inv_diag[o] = 1.0;
-    }
+    rhs[o] = select(0.0, -div, has_q(cls));
+    inv_diag[o] = 1.0;
     let dt = prm.dt;
     let moving = has_v(kind[i], cls);
     let f = v_i + b * dt * prm.nu * lap + dt * vecd_of(prm.gravity);

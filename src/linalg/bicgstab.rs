@@ -17,6 +17,8 @@ const BETA: u32 = 4;
 const RHAT_V: u32 = 5;
 const TS: u32 = 6;
 const TT: u32 = 7;
+/// Restarts after a stalled leg.
+const RESTARTS: u32 = 3;
 
 pub struct BiCgStab {
     ws: Workspace,
@@ -75,6 +77,39 @@ impl BiCgStab {
         let Some(b_norm) = ws.begin(gpu, System { a, b, x }, pre)? else {
             return Ok(EXACT);
         };
+        // A leg that stalls (a breakdown, or the recursion's residual
+        // drifting from the true one in f32) restarts from its x, while
+        // legs still gain and the true residual is far from the target.
+        let (mut used, mut legs, mut last_true) = (0, 0, f32::INFINITY);
+        loop {
+            let left = SolveOptions { max_iter: opts.max_iter - used, ..opts };
+            let mut stats = self.leg(gpu, a, pre, b, x, b_norm, left)?;
+            used += stats.iterations;
+            legs += 1;
+            let gained = stats.true_residual < 0.5 * last_true;
+            let far = stats.true_residual > 10.0 * opts.tol.max(stats.floor);
+            let done = stats.converged || used >= opts.max_iter || !stats.true_residual.is_finite();
+            if done || !gained || !far || legs > RESTARTS || stats.iterations == 0 {
+                stats.iterations = used;
+                return Ok(stats);
+            }
+            last_true = stats.true_residual;
+        }
+    }
+
+    /// One leg of BiCGStab from the current x.
+    #[allow(clippy::too_many_arguments)]
+    fn leg(
+        &self,
+        gpu: &Gpu,
+        a: &dyn Operator,
+        pre: &dyn Preconditioner,
+        b: &wgpu::Buffer,
+        x: &wgpu::Buffer,
+        b_norm: f32,
+        opts: SolveOptions,
+    ) -> Result<SolveStats> {
+        let ws = &self.ws;
         // r = rhat = b - A x; rho = alpha = omega = 1; p = v = 0.
         let mut enc = gpu.encoder("bicgstab start");
         ws.residual(gpu, &mut enc, a, b, x, &self.r)?;

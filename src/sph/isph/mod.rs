@@ -207,6 +207,14 @@ pub fn solve_reported(
         return Err(Diverged(format!("the {} solve produced a non-finite residual", report.system)).into());
     }
     report.add(&stats);
+    tracing::debug!(
+        iterations = stats.iterations,
+        residual = stats.residual,
+        true_residual = stats.true_residual,
+        converged = stats.converged,
+        "{} solve",
+        report.system
+    );
     if !stats.converged {
         let k = report.unconverged;
         if k <= 5 || k % 100 == 0 {

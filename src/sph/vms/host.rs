@@ -115,11 +115,12 @@ impl<'a> HostVms<'a> {
 
     /// sum_j (f_j - f_i) . B_i^-1 V_j grad W_ij.
     fn div(&self, i: usize, f: &dyn Fn(usize) -> [f64; 3]) -> f64 {
+        let c = &self.binv[i];
         let fi = f(i);
         self.pairs(i)
             .map(|(j, _, _, gw)| {
                 let fj = f(j);
-                dot([fj[0] - fi[0], fj[1] - fi[1], fj[2] - fi[2]], mul(&self.binv[i], gw))
+                dot([fj[0] - fi[0], fj[1] - fi[1], fj[2] - fi[2]], mul(c, gw))
             })
             .sum()
     }
@@ -237,6 +238,21 @@ impl<'a> HostVms<'a> {
             }
         }
         y
+    }
+
+    /// The q rows' diagonal of A by its definition, (A e_k)_k, row by row
+    /// (what `vms_diagonal` computes in closed form); 0 off the q rows.
+    pub fn q_diagonal(&self) -> Vec<f64> {
+        let s = self.inp.dim.n() + 1;
+        let rows = self.inp.parts.len() * s;
+        let mut d = vec![0.0; rows];
+        let mut e = vec![0.0; rows];
+        for i in (0..self.inp.parts.len()).filter(|&i| has_q(self.inp.class[i])) {
+            e[i * s] = 1.0;
+            d[i * s] = self.apply(&e)[i * s];
+            e[i * s] = 0.0;
+        }
+        d
     }
 
     /// The right-hand side (`vms_prepare`).

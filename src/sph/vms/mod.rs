@@ -116,6 +116,8 @@ pub struct Vms {
     dt_max: f64,
     report: SolverReport,
     steps: u64,
+    /// The step whose system `--dump-ppe` writes, and where.
+    dump: Option<(u64, std::path::PathBuf)>,
 }
 
 impl Vms {
@@ -170,6 +172,7 @@ impl Vms {
                 ..Default::default()
             },
             steps: 0,
+            dump: None,
         })
     }
 
@@ -240,6 +243,70 @@ impl Vms {
         solve_reported(gpu, &self.krylov, &op, self.pre.as_ref(), &sys.rhs, &sys.x, self.opts, &mut self.report)?;
         Ok(())
     }
+
+    /// Writes the step's block system (the host twin of the operator the
+    /// GPU applied, with the GPU's row classes), its right-hand side and the
+    /// GPU's solution as Matrix Market files.
+    fn write_system(&self, gpu: &Gpu, state: &SphState, step: u64, dir: &std::path::Path) -> Result<()> {
+        use crate::io::matrix_market::{write_matrix, write_vector};
+        let n = state.set.n as usize;
+        let s = stride(state.set.dim) as usize;
+        let parts = state.set.download(gpu)?;
+        let class: Vec<u32> = gpu.read(&self.system.ppe.row_class, n)?;
+        let ls: Vec<f32> = gpu.read(&self.system.ppe.ls, n * isph::ppe_ls_stride() as usize)?;
+        let twin = host::HostVms::new(host::Inputs {
+            parts: &parts,
+            dim: state.set.dim,
+            isph: &self.isph,
+            vms: &self.params,
+            class: &class,
+            ls: &ls,
+        });
+        // Column by column: A e_k (the twin is matrix-free too).
+        let rows = n * s;
+        let mut cols: Vec<Vec<(u32, f64)>> = vec![Vec::new(); rows];
+        let mut e = vec![0.0; rows];
+        for k in 0..rows {
+            e[k] = 1.0;
+            for (r, &v) in twin.apply(&e).iter().enumerate() {
+                if v != 0.0 {
+                    cols[r].push((k as u32, v));
+                }
+            }
+            e[k] = 0.0;
+        }
+        let mut row_start = vec![0u32];
+        let (mut col, mut val) = (Vec::new(), Vec::new());
+        for row in cols {
+            for (c, v) in row {
+                col.push(c);
+                val.push(v);
+            }
+            row_start.push(col.len() as u32);
+        }
+        let rhs: Vec<f64> = gpu.read::<f32>(&self.system.rhs, rows)?.iter().map(|&x| x as f64).collect();
+        let x: Vec<f64> = gpu.read::<f32>(&self.system.x, rows)?.iter().map(|&x| x as f64).collect();
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let note = format!(
+            "wgsph VMS block system A x = b, step {step}, dt = {:e} s, {n} particles x {s} unknowns [q = dt p / rho0, v] \
+             (sorted order; fixed rows are identities)\nrow classes: 0 inactive, 1 surface (p = 0), 2 fluid, 3 wall",
+            self.isph.dt
+        );
+        let stem = dir.join(format!("vms_step{step:06}"));
+        write_matrix(&stem.with_extension("A.mtx"), &row_start, &col, &val, &note)?;
+        write_vector(&stem.with_extension("b.mtx"), &rhs, &note)?;
+        write_vector(&stem.with_extension("x.mtx"), &x, "the GPU solver's solution")?;
+        let inv_diag: Vec<f64> = gpu.read::<f32>(&self.system.inv_diag, rows)?.iter().map(|&x| x as f64).collect();
+        write_vector(&stem.with_extension("inv_diag.mtx"), &inv_diag, "the GPU's inverse diagonal (Jacobi)")?;
+        let classes: Vec<f64> = class.iter().map(|&c| c as f64).collect();
+        write_vector(&stem.with_extension("class.mtx"), &classes, "row classes")?;
+        let pos: Vec<f64> = (0..n).flat_map(|i| [parts.pos[i][0], parts.pos[i][1]]).collect();
+        write_vector(&stem.with_extension("pos.mtx"), &pos, "positions x0 y0 x1 y1 ... (first two axes)")?;
+        let kinds: Vec<f64> = parts.kind.iter().map(|&k| k as f64).collect();
+        write_vector(&stem.with_extension("kind.mtx"), &kinds, "particle kinds")?;
+        tracing::info!(step, dir = %dir.display(), "wrote the VMS block system in Matrix Market format");
+        Ok(())
+    }
 }
 
 impl Scheme for Vms {
@@ -254,6 +321,10 @@ impl Scheme for Vms {
             self.system.ppe.check_free_surface(gpu, state)?;
         }
         self.solve(gpu, state)?;
+        if let Some((step, dir)) = self.dump.clone().filter(|(s, _)| *s == self.steps) {
+            anyhow::ensure!(state.halo.is_none(), "--dump-ppe writes one rank's system: run without mpirun");
+            self.write_system(gpu, state, step, &dir)?;
+        }
         let mut enc = gpu.encoder("vms: advance");
         self.system.unpack(gpu, &mut enc, state, self.uniforms());
         self.drift.record_by(gpu, &mut enc, &state.set, &self.system.disp, 1);
@@ -263,6 +334,12 @@ impl Scheme for Vms {
 
     fn solver_report(&self) -> Option<serde_json::Value> {
         serde_json::to_value(&self.report).ok()
+    }
+
+    fn dump_system_at(&mut self, step: u64, dir: &std::path::Path) -> Result<()> {
+        anyhow::ensure!(step >= 1, "--dump-ppe counts steps from 1");
+        self.dump = Some((step, dir.to_path_buf()));
+        Ok(())
     }
 }
 

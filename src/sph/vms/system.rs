@@ -30,6 +30,7 @@ pub struct Uniforms<'a> {
 pub struct BlockSystem {
     bound: Kernel,
     prepare: Kernel,
+    diagonal: Kernel,
     gradient: Kernel,
     apply: Kernel,
     pack: Kernel,
@@ -58,6 +59,7 @@ impl BlockSystem {
         Ok(Self {
             bound: k("vms_bound", "main")?,
             prepare: k("vms_prepare", "main")?,
+            diagonal: k("vms_diagonal", "main")?,
             gradient: k("vms_gradient", "main")?,
             apply: k("vms_apply", "main")?,
             pack: k("vms_unknowns", "pack")?,
@@ -84,7 +86,8 @@ impl BlockSystem {
     /// Records the system at x^n, v^n (dt in the uniforms): the PPE's row
     /// classes and K, then beta, B^-1, right-hand side, diagonal and the
     /// initial guess. On several ranks the solver's vectors are cleared
-    /// past the particle count.
+    /// past the particle count, and B^-1 is refreshed over the halo (the
+    /// diagonal reads it at the neighbours).
     pub fn assemble(
         &self,
         gpu: &Gpu,
@@ -115,10 +118,35 @@ impl BlockSystem {
                 &b.mass,
                 &b.kind,
                 &self.ppe.row_class,
-                &self.ppe.inv_diag,
                 &self.beta,
                 &self.corr,
                 &self.rhs,
+                &self.inv_diag,
+            ],
+            s.n,
+        );
+        if let Some(h) = &state.halo {
+            gpu.submit(std::mem::replace(&mut enc, gpu.encoder("vms system after halo refresh")));
+            h.refresh_arrays(gpu, &[(&self.corr, 9)])?;
+        }
+        self.diagonal.run(
+            gpu,
+            &mut enc,
+            &[
+                &g.uniform,
+                &s.count,
+                u.isph,
+                u.vms,
+                state.sort.cell_start(),
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.mass,
+                &b.kind,
+                &self.ppe.row_class,
+                &self.ppe.vacuum,
+                &self.ppe.ls,
+                &self.beta,
+                &self.corr,
                 &self.inv_diag,
             ],
             s.n,

@@ -1,0 +1,105 @@
+// The q rows' diagonal of the VMS block operator, exactly as `vms_gradient`
+// + `vms_apply` build those rows (after `vms_prepare`: it reads B^-1 and
+// beta at the neighbours). With e_ij = W'(r) (x_i - x_j) / r, V = m / rho0
+// and s_i = sum_j V_j e_ij, q_i enters
+//   g_i = G q at i    as  -B_i^-1 s_i,
+//   g_j at neighbour  as  -V_i B_j^-1 e_ij,
+// so, with w_ij = B_i^-1 V_j e_ij the row's divergence weights,
+//   d(D_m flux)/dq_i = sum_j [v at j] beta_j V_i B_j^-1 e_ij . w_ij
+//                      - [v at i] beta_i B_i^-1 s_i . B_i^-1 s_i
+//   d(D g)/dq_i      = -sum_j V_i B_j^-1 e_ij . w_ij + |B_i^-1 s_i|^2
+// and the stabilisation adds beta_i (K_ii + d(D g)/dq_i) on corrected rows.
+// Near a wall or the free surface this is far from beta K_ii (a wall
+// particle at the edge of the wet zone couples to the fluid through the
+// kernel's tail alone), which is what Jacobi needs to see.
+
+#import dispatch
+#import particle
+#import ds
+#import neighbours
+#import wendland
+#import vms
+#import stored_correction
+
+@group(0) @binding(0) var<uniform> grid: Grid;
+@group(0) @binding(1) var<uniform> count: Count;
+@group(0) @binding(2) var<uniform> prm: Isph;
+@group(0) @binding(3) var<uniform> vms: Vms;
+@group(0) @binding(4) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(5) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(6) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(7) var<storage, read> mass: array<f32>;
+@group(0) @binding(8) var<storage, read> kind: array<u32>;
+@group(0) @binding(9) var<storage, read> row_class: array<u32>;
+@group(0) @binding(10) var<storage, read> vacuum: array<f32>;
+@group(0) @binding(11) var<storage, read> ls: array<f32>;
+@group(0) @binding(12) var<storage, read> beta: array<f32>;
+@group(0) @binding(13) var<storage, read> corr: array<f32>;
+@group(0) @binding(14) var<storage, read_write> inv_diag: array<f32>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n || is_halo(count, i) || !has_q(row_class[i]) {
+        return;
+    }
+    let hi = pos_hi[i];
+    let lo = pos_lo[i];
+    let m_i = mass[i];
+    let v_i = m_i / prm.rho0;
+    let c = cell_of(hi + lo);
+    let binv = load_correction(i);
+    let corrected = prm.corrected != 0u && ls[i * LS_STRIDE + LS_FLAG] > 0.5;
+    var a: array<f32, 9>;
+    if corrected {
+        for (var k = 0u; k < LS_LEN; k++) {
+            a[k] = ls[i * LS_STRIDE + k];
+        }
+    }
+    var s_i = vec3<f32>(0.0);
+    var d_flux = 0.0;
+    var d_g = 0.0;
+    var k_ii = vacuum[i];
+    // The sizes of the terms, against which the sum is judged.
+    var mag_flux = 0.0;
+    var mag_g = 0.0;
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            if row_class[j] == ROW_INACTIVE {
+                continue;
+            }
+            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let r2 = dot(d, d);
+            if r2 >= prm.support2 || r2 == 0.0 {
+                continue;
+            }
+            let e = vec3_of(wendland_grad(sqrt(r2), prm.inv_h, prm.norm) * d);
+            let v_j = mass[j] / prm.rho0;
+            s_i += v_j * e;
+            let w = binv * (v_j * e);
+            let from_j = dot(load_correction(j) * (v_i * e), w);
+            if has_v(kind[j], row_class[j]) {
+                d_flux += beta[j] * from_j;
+                mag_flux += abs(beta[j] * from_j);
+            }
+            d_g -= from_j;
+            let k = select(ppe_coupling(r2, m_i, mass[j]), ls_coupling(a, d, mass[j]), corrected);
+            k_ii += k;
+            mag_g += abs(from_j) + abs(k);
+        }
+    }
+    let own = dot(binv * s_i, binv * s_i);
+    if has_v(kind[i], row_class[i]) {
+        d_flux -= beta[i] * own;
+        mag_flux += beta[i] * own;
+    }
+    d_g += own;
+    let stab = select(0.0, vms.stab, corrected);
+    let diag = d_flux + stab * beta[i] * (k_ii + d_g);
+    let mag = mag_flux + stab * beta[i] * (abs(vacuum[i]) + mag_g + own);
+    // A diagonal lost in the f32 sum of its terms, or negative, is no
+    // guide: that row stays unscaled.
+    inv_diag[i * STRIDE] = select(1.0, 1.0 / diag, diag > 1e-3 * mag);
+}
