@@ -613,6 +613,41 @@ fn inconsistent_terrain_is_refused() {
     assert!(e.contains("bad.asc:7") && e.contains("1 values in this row, ncols = 2"), "{e}");
 }
 
+/// The bowl's ground as an `x y z` point file builds the same particles as
+/// the ESRI grid it was written from.
+#[test]
+fn terrain_from_a_point_file_builds_the_grids_particles() {
+    let asc = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain/bowl.asc"));
+    let d = wgsph::case::terrain::Dem::load(asc).unwrap();
+    let dir = out_dir("terrain_points");
+    std::fs::create_dir_all(&dir).unwrap();
+    let xyz = dir.join("bowl.xyz");
+    let mut text = String::from("# the bowl, as points\n");
+    for (k, z) in d.z.iter().enumerate() {
+        let (x, y) = (d.x0 + (k % d.ncols) as f64 * d.cellsize, d.y0 + (k / d.ncols) as f64 * d.cellsize);
+        text += &format!("{x:.6} {y:.6} {z}\n");
+    }
+    std::fs::write(&xyz, text).unwrap();
+    let case_text =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_bowl_3d.toml")).unwrap();
+    let from_points = case(&case_text.replace("terrain/bowl.asc", &xyz.display().to_string()), &[]).unwrap();
+    let from_grid = config("terrain_bowl_3d.toml", &[]);
+    let (a, b) = (
+        wgsph::case::build_particles(&from_grid, u64::MAX, 0).unwrap(),
+        wgsph::case::build_particles(&from_points, u64::MAX, 0).unwrap(),
+    );
+    assert_eq!(a.len(), b.len());
+    assert!(a.kind.iter().filter(|&&k| k != 0).count() > 1000, "no terrain walls");
+    assert_eq!(a.kind, b.kind);
+    let worst = a
+        .pos
+        .iter()
+        .zip(&b.pos)
+        .map(|(p, q)| (0..3).map(|k| (p[k] - q[k]).abs()).fold(0.0, f64::max))
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "positions differ by {worst}");
+}
+
 /// The BP4 case is laid out as the benchmark says: the shoreline at x = 0
 /// (no water on the dry beach), the crest H = 0.3 d above the still water
 /// at X1 = X0 + L/2 = 6.644 m, the non-breaking wave selectable by its

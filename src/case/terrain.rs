@@ -1,7 +1,9 @@
 //! Terrain for `[[wall]] type = "terrain"`: a ground surface z(x) from a 2D
 //! profile (polyline) or z(x, y) from an ESRI ASCII grid (`.asc`, what every
-//! GIS exports), and the height queries the particle builder needs. A
-//! malformed grid is refused with the file, the line and the fix.
+//! GIS exports) or an `x y z` point file on a regular grid (`.xyz`, `.txt`,
+//! `.csv`: what survey and GIS tools export as points), and the height
+//! queries the particle builder needs. A malformed grid is refused with the
+//! file, the line and the fix.
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, ensure, Context as _, Result};
@@ -26,10 +28,116 @@ fn fail<T>(path: &Path, line: usize, what: String) -> Result<T> {
 }
 
 impl Dem {
+    /// An `.asc` grid or an `x y z` point file, by the file's extension.
     pub fn load(path: &Path) -> Result<Self> {
         let text =
             std::fs::read_to_string(path).with_context(|| format!("cannot read terrain grid {}", path.display()))?;
-        Self::parse(path, &text)
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+        match ext.as_str() {
+            "asc" => Self::parse(path, &text),
+            "xyz" | "txt" | "csv" => Self::parse_points(path, &text),
+            _ => bail!(
+                "{}: unknown terrain file type: use an ESRI ASCII grid (.asc) or an x y z point file (.xyz, .txt, .csv)",
+                path.display()
+            ),
+        }
+    }
+
+    /// An `x y z` point file: one point a line (spaces, tabs or commas
+    /// between the numbers; `#` comments and a header line of words
+    /// skipped), the points of a regular grid with square cells in any
+    /// order. Every grid point must be there exactly once.
+    pub fn parse_points(path: &Path, text: &str) -> Result<Self> {
+        let mut points = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let no = i + 1;
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let words: Vec<&str> =
+                line.split(|c: char| c == ',' || c.is_whitespace()).filter(|w| !w.is_empty()).collect();
+            if points.is_empty() && words.iter().all(|w| w.starts_with(|c: char| c.is_ascii_alphabetic())) {
+                continue;
+            }
+            if words.len() != 3 {
+                return fail(
+                    path,
+                    no,
+                    format!("{} values on this line: a point file has `x y z` per line", words.len()),
+                );
+            }
+            let mut p = [0.0; 3];
+            for (k, w) in words.iter().enumerate() {
+                let Ok(v) = w.parse::<f64>() else {
+                    return fail(path, no, format!("value {} is `{w}`, not a number", k + 1));
+                };
+                if !v.is_finite() {
+                    return fail(
+                        path,
+                        no,
+                        format!(
+                            "value {} is `{w}`: give a finite height, or leave the point out of the wet region's grid",
+                            k + 1
+                        ),
+                    );
+                }
+                p[k] = v;
+            }
+            points.push((no, p));
+        }
+        ensure!(points.len() >= 4, "{}: {} points: a grid needs at least 2 x 2", path.display(), points.len());
+        // The distinct coordinates along each axis, and their spacing.
+        let axis = |a: usize| -> Result<(f64, f64, usize)> {
+            let mut v: Vec<f64> = points.iter().map(|(_, p)| p[a]).collect();
+            v.sort_by(f64::total_cmp);
+            let span = v[v.len() - 1] - v[0];
+            let tol = 1e-6 * span.max(1.0);
+            v.dedup_by(|b, a| (*b - *a).abs() <= tol);
+            let name = ["x", "y"][a];
+            ensure!(v.len() >= 2, "{}: every point has the same {name}: a grid needs two or more", path.display());
+            // The mean step, to 12 digits: the coordinates are decimals, and
+            // their f64 differences carry rounding the grid should not.
+            let first = v[1] - v[0];
+            for w in v.windows(2) {
+                if ((w[1] - w[0]) - first).abs() > 1e-6 * first {
+                    let no = points.iter().find(|(_, p)| (p[a] - w[1]).abs() <= tol).map_or(0, |(no, _)| *no);
+                    return fail(
+                        path,
+                        no,
+                        format!(
+                            "non-uniform spacing in {name}: {} after {} (step {first}): resample the points to a regular grid",
+                            w[1], w[0]
+                        ),
+                    );
+                }
+            }
+            let step = (v[v.len() - 1] - v[0]) / (v.len() - 1) as f64;
+            Ok((v[0], format!("{step:.11e}").parse().unwrap_or(step), v.len()))
+        };
+        let (x0, dx, ncols) = axis(0)?;
+        let (y0, dy, nrows) = axis(1)?;
+        if (dx - dy).abs() > 1e-6 * dx {
+            bail!("{}: non-uniform spacing dx = {dx}, dy = {dy}: resample the points to square cells", path.display());
+        }
+        let mut z = vec![f64::NAN; ncols * nrows];
+        for &(no, [x, y, h]) in &points {
+            let (c, r) = (((x - x0) / dx).round() as usize, ((y - y0) / dy).round() as usize);
+            let k = r * ncols + c;
+            if !z[k].is_nan() {
+                return fail(path, no, format!("a second point at ({x}, {y}): keep one height per grid point"));
+            }
+            z[k] = h;
+        }
+        if let Some(k) = z.iter().position(|h| h.is_nan()) {
+            let (x, y) = (x0 + (k % ncols) as f64 * dx, y0 + (k / ncols) as f64 * dy);
+            bail!(
+                "{}: {} of the {ncols} x {nrows} grid points are missing, the first at ({x}, {y}): give every point of the grid",
+                path.display(),
+                z.iter().filter(|h| h.is_nan()).count()
+            );
+        }
+        Ok(Self { path: path.to_path_buf(), ncols, nrows, x0, y0, cellsize: dx, z })
     }
 
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
@@ -256,6 +364,83 @@ mod tests {
     fn a_non_positive_size_is_refused() {
         assert!(err(&GOOD.replace("cellsize 2.0", "cellsize -1")).contains("cellsize must be positive"));
         assert!(err(&GOOD.replace("ncols 3", "ncols 2.5")).contains("positive whole number"));
+    }
+
+    const POINTS: &str = "# survey\nx y z\n3 11 3\n1 11 1\n5 11 2\n1 13 4\n3 13 5\n5 13 6\n";
+
+    fn points_err(text: &str) -> String {
+        format!("{:#}", Dem::parse_points(Path::new("t.xyz"), text).unwrap_err())
+    }
+
+    #[test]
+    fn reads_a_point_file_in_any_order() {
+        let d = Dem::parse_points(Path::new("t.xyz"), POINTS).unwrap();
+        assert_eq!((d.ncols, d.nrows, d.x0, d.y0, d.cellsize), (3, 2, 1.0, 11.0, 2.0));
+        assert_eq!(d.z, vec![1.0, 3.0, 2.0, 4.0, 5.0, 6.0]);
+        // Commas and tabs separate too; the same grid as an .asc.
+        let csv = POINTS.replace(' ', ",").replacen(",", "\t", 3);
+        assert_eq!(Dem::parse_points(Path::new("t.csv"), &csv).unwrap().z, d.z);
+        let asc = "ncols 3\nnrows 2\nxllcenter 1\nyllcenter 11\ncellsize 2\n4 5 6\n1 3 2\n";
+        assert_eq!(Dem::parse(Path::new("t.asc"), asc).unwrap().z, d.z);
+    }
+
+    /// The shipped bowl grid written as points, last row first, reads back
+    /// as the same grid.
+    #[test]
+    fn the_bowl_as_points_is_the_bowl() {
+        let asc = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain/bowl.asc"));
+        let d = Dem::load(asc).unwrap();
+        let mut text = String::from("x,y,z\n");
+        for k in (0..d.z.len()).rev() {
+            let (x, y) = (d.x0 + (k % d.ncols) as f64 * d.cellsize, d.y0 + (k / d.ncols) as f64 * d.cellsize);
+            text += &format!("{x},{y},{}\n", d.z[k]);
+        }
+        let p = Dem::parse_points(Path::new("bowl.csv"), &text).unwrap();
+        assert_eq!((p.ncols, p.nrows), (d.ncols, d.nrows));
+        assert!((p.x0 - d.x0).abs() < 1e-12 && (p.y0 - d.y0).abs() < 1e-12 && (p.cellsize - d.cellsize).abs() < 1e-12);
+        assert_eq!(p.z, d.z);
+    }
+
+    #[test]
+    fn a_point_file_line_with_two_values_is_named() {
+        let e = points_err(&POINTS.replace("5 11 2", "5 11"));
+        assert!(e.contains("t.xyz:5") && e.contains("2 values on this line"), "{e}");
+    }
+
+    #[test]
+    fn a_point_file_value_that_is_no_number_is_named() {
+        let e = points_err(&POINTS.replace("5 11 2", "5 11 two"));
+        assert!(e.contains("t.xyz:5") && e.contains("value 3 is `two`"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_grid_point_is_named() {
+        let e = points_err(&POINTS.replace("3 13 5\n", ""));
+        assert!(e.contains("1 of the 3 x 2 grid points are missing, the first at (3, 13)"), "{e}");
+    }
+
+    #[test]
+    fn a_duplicate_grid_point_is_refused() {
+        let e = points_err(&format!("{POINTS}1 13 9\n"));
+        assert!(e.contains("t.xyz:9") && e.contains("a second point at (1, 13)"), "{e}");
+    }
+
+    #[test]
+    fn non_uniform_point_spacing_is_refused() {
+        let e = points_err(&POINTS.replace("5 11 2", "6 11 2").replace("5 13 6", "6 13 6"));
+        assert!(e.contains("non-uniform spacing in x: 6 after 3") && e.contains("resample"), "{e}");
+        let e = points_err(&POINTS.replace(" 13 ", " 14 "));
+        assert!(e.contains("dx = 2, dy = 3") && e.contains("square cells"), "{e}");
+    }
+
+    #[test]
+    fn an_unknown_terrain_file_type_is_refused() {
+        let dir = std::env::temp_dir().join("wgsph-terrain-type");
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("ground.tif");
+        std::fs::write(&f, "x").unwrap();
+        let e = format!("{:#}", Dem::load(&f).unwrap_err());
+        assert!(e.contains("unknown terrain file type") && e.contains(".xyz"), "{e}");
     }
 
     #[test]
