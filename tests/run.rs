@@ -737,7 +737,50 @@ at = [0.9]
 /// depth let the crest decay a little on the way).
 #[test]
 fn piston_wave_maker_moves_as_goring_and_makes_the_wave() {
-    let text = r#"
+    piston_flume("piston", "height = 0.03");
+}
+
+/// The same paddle driven by a time series of its displacement: Goring's
+/// path sampled every 10 ms into a file, as a lab's paddle log would give.
+#[test]
+fn piston_from_a_paddle_series_moves_and_makes_the_wave() {
+    let dir = out_dir("piston_series_input");
+    std::fs::create_dir_all(&dir).unwrap();
+    let goring = wgsph::sph::Goring::new(0.03, 0.1, 9.81);
+    let mut text = String::from("t, X\n");
+    let (mut x, mut t) = (0.0, 0.0);
+    while t < 1.9 + 1e-9 {
+        text += &format!("{t:.3}, {x:.9}\n");
+        x = goring.advance(x, t, t + 0.01);
+        t += 0.01;
+    }
+    let file = dir.join("paddle.csv");
+    std::fs::write(&file, text).unwrap();
+    piston_flume("piston_series", &format!("series = {:?}", file.display().to_string()));
+}
+
+/// A piston is driven by exactly one of `height` and `series`; a bad series
+/// is named with its file and line.
+#[test]
+fn piston_drive_rules_name_the_fix() {
+    for drive in ["", "height = 0.03\nseries = \"p.csv\""] {
+        let e = format!("{:#}", case(&FLUME.replace("DRIVE", drive), &[]).unwrap_err());
+        assert!(e.contains("one of `height`") && e.contains("`series`"), "{drive}: {e}");
+    }
+    let dir = out_dir("piston_bad_series");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("bad.csv");
+    std::fs::write(&file, "0 0\n0.5 0.1\n0.4 0.2\n").unwrap();
+    let e = format!(
+        "{:#}",
+        case(&FLUME.replace("DRIVE", &format!("series = {:?}", file.display().to_string())), &[]).unwrap_err()
+    );
+    assert!(e.contains("bad.csv:3") && e.contains("times must increase"), "{e}");
+}
+
+/// A flume 1.5 m long, d = 0.1 m, a piston at its left end (`DRIVE`: what
+/// moves it) and a gauge at x = 0.8 m.
+const FLUME: &str = r#"
 dim = 2
 dx = 0.02
 [domain]
@@ -759,7 +802,7 @@ hi = [1.5, 0.1]
 type = "piston"
 lo = [-0.06, 0.0]
 hi = [0.0, 0.3]
-height = 0.03
+DRIVE
 [[wall]]
 type = "box"
 lo = [-0.2, -0.06]
@@ -776,9 +819,14 @@ type = "level"
 name = "gauge"
 at = [0.8]
 "#;
-    let c = case(text, &[]).unwrap();
-    let out = out_dir("piston");
-    let s = wgsph::run::run(gpu(), &c, "piston", &out, false).unwrap();
+
+/// The flume of the piston tests, its paddle moved as `drive` says (a
+/// solitary wave H = 0.03 m in d = 0.1 m either way).
+fn piston_flume(name: &str, drive: &str) {
+    let text = FLUME;
+    let c = case(&text.replace("DRIVE", drive), &[]).unwrap();
+    let out = out_dir(name);
+    let s = wgsph::run::run(gpu(), &c, name, &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0);
     let (h, d) = (0.03, 0.1);
     let stroke = (16.0 * h * d / 3.0f64).sqrt();

@@ -460,10 +460,13 @@ pub enum Wall {
     /// ASCII `grid` (`.asc`, relative to the case file). Fluid blocks fill
     /// down to it: their particles below the ground are left out.
     Terrain { profile: Option<Vec<[f64; 2]>>, grid: Option<std::path::PathBuf>, layers: Option<u32> },
-    /// A piston wave maker: a box of wall particles moving along +x as
-    /// Goring's method says for a solitary wave of `height` in water `depth`
-    /// deep (default: the tallest fluid block's height), from rest at t = 0.
-    Piston { lo: Vec<f64>, hi: Vec<f64>, height: f64, depth: Option<f64> },
+    /// A piston wave maker: a box of wall particles moving along +x, either
+    /// as Goring's method says for a solitary wave of `height` in water
+    /// `depth` deep (default: the tallest fluid block's height), from rest
+    /// at t = 0, or along a time series of its displacement (`series`, a
+    /// file of `t X` rows relative to the case file: what a lab's paddle
+    /// log or a wave-maker transfer function gives).
+    Piston { lo: Vec<f64>, hi: Vec<f64>, height: Option<f64>, depth: Option<f64>, series: Option<std::path::PathBuf> },
 }
 
 fn yes() -> bool {
@@ -868,17 +871,27 @@ impl Case {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
                     self.inside_domain(&field, lo, hi)?;
                 }
-                Wall::Piston { lo, hi, height, depth } => {
+                Wall::Piston { lo, hi, height, depth, series } => {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
                     self.inside_domain(&field, lo, hi)?;
-                    positive(&format!("{field}.height"), *height)?;
-                    let d = depth.unwrap_or_else(|| self.fluid_height());
-                    positive(&format!("{field}.depth"), d)?;
-                    ensure!(
-                        *height / d <= 0.78,
-                        "`{field}`: H/d = {:.3} is past the highest solitary wave (0.78)",
-                        height / d
-                    );
+                    match (height, series) {
+                        (Some(height), None) => {
+                            positive(&format!("{field}.height"), *height)?;
+                            let d = depth.unwrap_or_else(|| self.fluid_height());
+                            positive(&format!("{field}.depth"), d)?;
+                            ensure!(
+                                *height / d <= 0.78,
+                                "`{field}`: H/d = {:.3} is past the highest solitary wave (0.78)",
+                                height / d
+                            );
+                        }
+                        (None, Some(path)) => {
+                            crate::sph::piston::Series::load(path).with_context(|| format!("`{field}.series`"))?;
+                        }
+                        _ => bail!(
+                            "`{field}`: give the piston one of `height` (Goring's solitary wave) or `series` (a file of t X rows)"
+                        ),
+                    }
                 }
                 Wall::Tank { lo, hi, layers, open_top } => {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
@@ -1048,10 +1061,10 @@ impl Case {
 /// Reads, overrides and validates a case file.
 pub fn load_case(path: &std::path::Path, sets: &[String]) -> Result<Case> {
     let mut case: Case = super::load(path, sets)?;
-    // Terrain grids are named relative to the case file.
+    // Terrain grids and paddle series are named relative to the case file.
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
     for w in &mut case.wall {
-        if let Wall::Terrain { grid: Some(g), .. } = w {
+        if let Wall::Terrain { grid: Some(g), .. } | Wall::Piston { series: Some(g), .. } = w {
             if g.is_relative() {
                 *g = dir.join(&*g);
             }

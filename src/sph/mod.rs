@@ -4,7 +4,7 @@ mod damping;
 mod density;
 mod inundation;
 pub mod isph;
-mod piston;
+pub mod piston;
 mod probes;
 pub mod vms;
 pub mod wcsph;

@@ -2,12 +2,14 @@
 //! by Goring's method for a solitary wave (Goring 1978): the paddle moves
 //! with the water under the wave it makes, dX/dt = c η(X, t) / (d + η(X, t)),
 //! η(x, t) = H sech²(k (c t − x − x₀)), k = √(3H / 4d³), c = √(g (d + H)),
-//! x₀ = 3.8 / k so it starts at rest (η/H < 1e-3 at the paddle). The host
-//! integrates X (RK4, substeps of at most 1 ms) and the GPU moves the
-//! paddle's particles (`shaders/piston.wgsl`) after every step.
+//! x₀ = 3.8 / k so it starts at rest (η/H < 1e-3 at the paddle); or from a
+//! time series of X (`Series`). The host integrates X (RK4, substeps of at
+//! most 1 ms) or interpolates it, and the GPU moves the paddle's particles
+//! (`shaders/piston.wgsl`) after every step.
 use std::ops::Range;
+use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{bail, ensure, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::SphState;
@@ -59,6 +61,103 @@ impl Goring {
     }
 }
 
+/// A paddle displacement series X(t): linear between its rows, at rest
+/// before the first and after the last. X is measured from where the
+/// case places the paddle at the first time.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    pub t: Vec<f64>,
+    pub x: Vec<f64>,
+}
+
+impl Series {
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("cannot read paddle series {}", path.display()))?;
+        Self::parse(path, &text)
+    }
+
+    /// Rows of `t X` (spaces, tabs or commas; `#` comments and a header
+    /// line of words skipped), t strictly increasing.
+    pub fn parse(path: &Path, text: &str) -> Result<Self> {
+        let (mut t, mut x) = (Vec::new(), Vec::new());
+        for (i, line) in text.lines().enumerate() {
+            let at = |what: String| -> Result<Self> { bail!("{}:{}: {what}", path.display(), i + 1) };
+            let line = line.split('#').next().unwrap_or("").trim();
+            let words: Vec<&str> =
+                line.split(|c: char| c == ',' || c.is_whitespace()).filter(|w| !w.is_empty()).collect();
+            if words.is_empty()
+                || (t.is_empty() && words.iter().all(|w| w.starts_with(|c: char| c.is_ascii_alphabetic())))
+            {
+                continue;
+            }
+            if words.len() != 2 {
+                return at(format!("{} values on this line: a paddle series has `t X` per line", words.len()));
+            }
+            let mut v = [0.0; 2];
+            for (k, w) in words.iter().enumerate() {
+                match w.parse::<f64>() {
+                    Ok(f) if f.is_finite() => v[k] = f,
+                    _ => return at(format!("value {} is `{w}`, not a finite number", k + 1)),
+                }
+            }
+            if let Some(&last) = t.last() {
+                if v[0] <= last {
+                    return at(format!("t = {} after t = {last}: times must increase", v[0]));
+                }
+            }
+            t.push(v[0]);
+            x.push(v[1]);
+        }
+        ensure!(t.len() >= 2, "{}: {} rows: a paddle series needs at least two `t X` rows", path.display(), t.len());
+        Ok(Self { t, x })
+    }
+
+    fn segment(&self, t: f64) -> Option<usize> {
+        (t >= self.t[0] && t < self.t[self.t.len() - 1]).then(|| self.t.partition_point(|&s| s <= t) - 1)
+    }
+
+    /// X(t) − X(first time).
+    pub fn displacement(&self, t: f64) -> f64 {
+        let x = match self.segment(t) {
+            Some(k) => self.x[k] + (self.x[k + 1] - self.x[k]) * (t - self.t[k]) / (self.t[k + 1] - self.t[k]),
+            None if t < self.t[0] => self.x[0],
+            None => self.x[self.x.len() - 1],
+        };
+        x - self.x[0]
+    }
+
+    /// dX/dt at `t` (the segment's slope; 0 outside the series).
+    pub fn speed(&self, t: f64) -> f64 {
+        self.segment(t).map_or(0.0, |k| (self.x[k + 1] - self.x[k]) / (self.t[k + 1] - self.t[k]))
+    }
+}
+
+/// What a paddle follows.
+#[derive(Debug, Clone)]
+pub enum PaddlePath {
+    Goring(Goring),
+    Series(Series),
+}
+
+impl PaddlePath {
+    /// X at `t1` from X = `x` at `t0`.
+    pub fn advance(&self, x: f64, t0: f64, t1: f64) -> f64 {
+        match self {
+            PaddlePath::Goring(g) => g.advance(x, t0, t1),
+            PaddlePath::Series(s) => s.displacement(t1),
+        }
+    }
+
+    /// dX/dt at displacement `x`, time `t`.
+    pub fn speed(&self, x: f64, t: f64) -> f64 {
+        match self {
+            PaddlePath::Goring(g) => g.speed(x, t),
+            PaddlePath::Series(s) => s.speed(t),
+        }
+    }
+}
+
 /// Matches `Piston` in `shaders/piston.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
@@ -71,7 +170,7 @@ struct PistonUniform {
 /// The case's pistons on the GPU and their paths so far.
 pub struct Pistons {
     kernel: Kernel,
-    paddles: Vec<(Goring, Range<u32>, wgpu::Buffer)>,
+    paddles: Vec<(PaddlePath, Range<u32>, wgpu::Buffer)>,
     /// Displacement of each paddle now, and the time.
     x: Vec<f64>,
     t: f64,
@@ -81,14 +180,18 @@ impl Pistons {
     /// `ids`: each piston wall's particle ids, in wall order (from
     /// `build_with_pistons`). None without pistons.
     pub fn new(gpu: &Gpu, case: &Case, ids: &[Range<u32>]) -> Result<Option<Self>> {
-        let walls: Vec<_> = case
-            .wall
-            .iter()
-            .filter_map(|w| match w {
-                Wall::Piston { height, depth, .. } => Some((*height, depth.unwrap_or_else(|| case.fluid_height()))),
-                _ => None,
-            })
-            .collect();
+        let mut walls = Vec::new();
+        for w in &case.wall {
+            if let Wall::Piston { height, depth, series, .. } = w {
+                walls.push(match (height, series) {
+                    (_, Some(path)) => PaddlePath::Series(Series::load(path)?),
+                    (Some(h), None) => {
+                        PaddlePath::Goring(Goring::new(*h, depth.unwrap_or_else(|| case.fluid_height()), case.g()))
+                    }
+                    (None, None) => bail!("a piston needs `height` or `series`"),
+                });
+            }
+        }
         if walls.is_empty() {
             return Ok(None);
         }
@@ -96,9 +199,9 @@ impl Pistons {
         let paddles = walls
             .iter()
             .zip(ids)
-            .map(|(&(h, d), r)| {
+            .map(|(path, r)| {
                 let u = PistonUniform { ids: [r.start, r.end], shift: 0.0, speed: 0.0 };
-                (Goring::new(h, d, case.g()), r.clone(), gpu.uniform("piston", &u))
+                (path.clone(), r.clone(), gpu.uniform("piston", &u))
             })
             .collect();
         Ok(Some(Self {
@@ -139,6 +242,33 @@ mod tests {
 
     /// The path starts at rest and ends at the stroke √(16 H d / 3), and
     /// halfway (when the crest leaves the paddle) it is at half the stroke.
+    /// A series interpolates linearly, rests outside its times, and is
+    /// measured from its first row.
+    #[test]
+    fn series_interpolates_and_rests_outside() {
+        let s = Series::parse(Path::new("p.csv"), "# paddle\nt, X\n0.5, 0.1\n1.5, 0.3\n2.5, 0.2\n").unwrap();
+        assert_eq!(s.displacement(0.0), 0.0);
+        assert!((s.displacement(1.0) - 0.1).abs() < 1e-12);
+        assert!((s.displacement(2.0) - 0.15).abs() < 1e-12);
+        assert!((s.displacement(9.0) - 0.1).abs() < 1e-12);
+        assert!((s.speed(1.0) - 0.2).abs() < 1e-12 && (s.speed(2.0) + 0.1).abs() < 1e-12);
+        assert_eq!((s.speed(0.1), s.speed(3.0)), (0.0, 0.0));
+        let p = PaddlePath::Series(s);
+        assert!((p.advance(123.0, 0.0, 2.0) - 0.15).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_series_are_refused_with_line_and_fix() {
+        let err = |text: &str| format!("{:#}", Series::parse(Path::new("p.txt"), text).unwrap_err());
+        let e = err("0 0\n1 0.1\n1 0.2\n");
+        assert!(e.contains("p.txt:3") && e.contains("times must increase"), "{e}");
+        let e = err("0 0\n1 x\n");
+        assert!(e.contains("p.txt:2") && e.contains("value 2 is `x`"), "{e}");
+        let e = err("0 0 0\n");
+        assert!(e.contains("p.txt:1") && e.contains("3 values"), "{e}");
+        assert!(err("0 0\n").contains("at least two"));
+    }
+
     #[test]
     fn goring_path_runs_the_stroke() {
         let p = Goring::new(0.03, 0.1, 9.81);
