@@ -648,6 +648,41 @@ fn terrain_from_a_point_file_builds_the_grids_particles() {
     assert!(worst < 1e-9, "positions differ by {worst}");
 }
 
+/// A building from an STL file standing in a tank of water at rest (3D,
+/// WCSPH): its wall particles are the shell `layers` thick inside the
+/// box the mesh describes (counted from the box itself: 5 x 5 x 7 lattice
+/// points, a core of 1 x 1 x 3 deeper than 2 dx), the water fills around
+/// it half a spacing clear, and after 0.1 s none has got into it.
+#[test]
+fn stl_building_is_a_wall_shell_that_keeps_the_water_out() {
+    let dir = out_dir("stl_building");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (lo, hi) = ([0.2, 0.2, 0.0], [0.4, 0.4, 0.28]);
+    let stl = dir.join("building.stl");
+    std::fs::write(&stl, wgsph::case::stl::box_stl(lo, hi)).unwrap();
+    let text = format!(
+        "dim = 3\ndx = 0.04\n[domain]\nlo = [-0.2, -0.2, -0.2]\nhi = [0.8, 0.8, 0.6]\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
+         gravity = [0.0, 0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 0.1\n[[fluid]]\nlo = [0.0, 0.0, 0.0]\n\
+         hi = [0.6, 0.6, 0.2]\n[[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0, 0.0]\nhi = [0.6, 0.6, 0.4]\n[[wall]]\ntype = \"stl\"\n\
+         path = {:?}\nlayers = 2\n[output]\nvtk_interval = 0.1\n",
+        stl.display().to_string()
+    );
+    let c = case(&text, &[]).unwrap();
+    let inside = |p: &[f64; 3], pad: f64| (0..3).all(|a| p[a] > lo[a] - pad && p[a] < hi[a] + pad);
+    let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
+    let walls = (0..host.len()).filter(|&i| host.kind[i] != 0 && inside(&host.pos[i], 0.0)).count();
+    assert_eq!(walls, 5 * 5 * 7 - 3);
+    let near = (0..host.len()).filter(|&i| host.kind[i] == 0 && inside(&host.pos[i], 0.5 * c.dx - 1e-9)).count();
+    assert_eq!(near, 0, "fluid within dx/2 of the building");
+    assert!((0..host.len()).filter(|&i| host.kind[i] == 0).count() > 15 * 15 * 5 - 5 * 5 * 5 - 100);
+    let out = dir.join("run");
+    let s = wgsph::run::run(gpu(), &c, "stl", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let v = read_vtu(&out.join("vtk/00001.vtu"));
+    let got_in = (0..v.points.len()).filter(|&i| v.kind[i] == 0 && inside(&v.points[i], 0.0)).count();
+    assert_eq!(got_in, 0, "water inside the building");
+}
+
 /// The BP4 case is laid out as the benchmark says: the shoreline at x = 0
 /// (no water on the dry beach), the crest H = 0.3 d above the still water
 /// at X1 = X0 + L/2 = 6.644 m, the non-breaking wave selectable by its

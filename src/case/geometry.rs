@@ -135,6 +135,10 @@ impl Case {
                     let length: f64 = segments(points, *closed).map(|(a, b)| dist(a, b)).sum();
                     (length / self.dx + points.len() as f64) * cell
                 }
+                Wall::Stl { path, .. } => match super::stl::Mesh::load(path) {
+                    Ok(m) => volume(3, &m.lo, &m.hi),
+                    Err(_) => 0.0,
+                },
                 Wall::Polygon { points } => {
                     let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
                     for p in points {
@@ -226,6 +230,17 @@ pub fn build_with_pistons(
                     segments(points, closed).all(|(a, b)| segment_distance(p, a, b) >= 0.5 * dx * (1.0 - 1e-9))
                         && (!closed || in_polygon(p, points))
                 }));
+            }
+            Wall::Stl { path, layers } => {
+                let mesh = super::stl::Mesh::load(path)?;
+                let depth = case.tank_layers(*layers) as f64 * dx;
+                lattice(n, &mesh.lo, &mesh.hi, dx, |p| {
+                    if mesh.contains(p) && mesh.distance(p) < depth {
+                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                    }
+                });
+                clear_of_lines
+                    .push(Box::new(move |p| !mesh.contains(*p) && mesh.distance(*p) >= 0.5 * dx * (1.0 - 1e-9)));
             }
             Wall::Polygon { points } => {
                 let lo = &case.domain.lo;

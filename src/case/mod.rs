@@ -3,6 +3,7 @@
 //! terrain surfaces from profiles and GIS grids (`terrain`).
 mod geometry;
 mod schema;
+pub mod stl;
 pub mod terrain;
 mod toml_file;
 

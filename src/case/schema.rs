@@ -467,6 +467,11 @@ pub enum Wall {
     /// file of `t X` rows relative to the case file: what a lab's paddle
     /// log or a wave-maker transfer function gives).
     Piston { lo: Vec<f64>, hi: Vec<f64>, height: Option<f64>, depth: Option<f64>, series: Option<std::path::PathBuf> },
+    /// A solid from an STL file (3D; ASCII or binary, a closed mesh, path
+    /// relative to the case file): a shell of wall particles `layers` thick
+    /// inside its surface (default as for tanks); fluid blocks fill around
+    /// it, half a spacing clear.
+    Stl { path: std::path::PathBuf, layers: Option<u32> },
 }
 
 fn yes() -> bool {
@@ -907,6 +912,12 @@ impl Case {
                     }
                     self.inside_domain(&format!("{field} (with its {band} m of wall layers)"), &olo, &ohi)?;
                 }
+                Wall::Stl { path, layers } => {
+                    ensure!(n == 3, "`{field}`: STL walls are 3D; use `polygon` or `line` walls in 2D");
+                    ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+                    let mesh = super::stl::Mesh::load(path).with_context(|| format!("`{field}.path`"))?;
+                    self.inside_domain(&format!("{field} ({})", path.display()), &mesh.lo, &mesh.hi)?;
+                }
                 Wall::Polygon { points } => {
                     ensure!(n == 2, "`{field}`: polygons are 2D only; use boxes in 3D");
                     ensure!(points.len() >= 3, "`{field}.points` needs at least 3 vertices");
@@ -1064,7 +1075,9 @@ pub fn load_case(path: &std::path::Path, sets: &[String]) -> Result<Case> {
     // Terrain grids and paddle series are named relative to the case file.
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
     for w in &mut case.wall {
-        if let Wall::Terrain { grid: Some(g), .. } | Wall::Piston { series: Some(g), .. } = w {
+        if let Wall::Terrain { grid: Some(g), .. } | Wall::Piston { series: Some(g), .. } | Wall::Stl { path: g, .. } =
+            w
+        {
             if g.is_relative() {
                 *g = dir.join(&*g);
             }
