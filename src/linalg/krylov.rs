@@ -20,6 +20,8 @@ const RR: u32 = 14;
 const ONE: u32 = 15;
 /// Checks without a new best true residual before a solve counts as stalled.
 const STALL_CHECKS: u32 = 20;
+/// A solve ending this far above its best check returns the best iterate.
+const BLOW_UP: f32 = 10.0;
 
 /// A linear operator on GPU vectors of f32.
 pub trait Operator {
@@ -115,6 +117,8 @@ pub(super) struct Workspace {
     ax: wgpu::Buffer,
     res: wgpu::Buffer,
     dinv: wgpu::Buffer,
+    /// The iterate with the smallest residual so far.
+    best_x: wgpu::Buffer,
 }
 
 impl Workspace {
@@ -131,6 +135,7 @@ impl Workspace {
             ax: v("krylov A x")?,
             res: v("krylov true residual")?,
             dinv: v("krylov inverse diagonal")?,
+            best_x: v("krylov best iterate")?,
             ops,
         })
     }
@@ -277,7 +282,9 @@ impl Workspace {
 
     /// The outer loop: records `iteration` `opts.check_every` times per
     /// submission, then judges the true residual; stops at `tol`,
-    /// `max_iter`, or after `STALL_CHECKS` checks without a new best.
+    /// `max_iter`, or after `STALL_CHECKS` checks without a new best. A
+    /// solve that ends well above its best check (an f32 breakdown can
+    /// blow the iterate up) returns the best iterate instead.
     pub fn iterate(
         &self,
         gpu: &Gpu,
@@ -291,6 +298,9 @@ impl Workspace {
         let System { a, b, x } = sys;
         let mut residual = self.read_norm(gpu, gpu.encoder("krylov |r0|"), a, r)? / b_norm;
         let (mut best, mut stalled, mut it) = (residual, 0, 0);
+        let mut enc = gpu.encoder("krylov keep start");
+        self.copy(&mut enc, x, &self.best_x);
+        gpu.submit(enc);
         while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
             let mut enc = gpu.encoder("krylov iterations");
             for _ in 0..check_every.max(1).min(max_iter - it) {
@@ -303,9 +313,19 @@ impl Workspace {
             }
             if residual < best {
                 (best, stalled) = (residual, 0);
+                let mut enc = gpu.encoder("krylov keep best");
+                self.copy(&mut enc, x, &self.best_x);
+                gpu.submit(enc);
             } else {
                 stalled += 1;
             }
+        }
+        if residual.is_nan() || residual > BLOW_UP * best {
+            tracing::debug!(residual, best, iterations = it, "krylov: back to the best iterate");
+            let mut enc = gpu.encoder("krylov restore best");
+            self.copy(&mut enc, &self.best_x, x);
+            gpu.submit(enc);
+            residual = best;
         }
         let true_residual = self.true_residual(gpu, a, b, x)? / b_norm;
         let floor = self.floor(gpu, a, x, b_norm)?;
