@@ -1,9 +1,11 @@
 //! Case files: the TOML schema (`schema`), validation with messages that
-//! name the field and the fix, the particles a case builds (`geometry`), and
-//! terrain surfaces from profiles and GIS grids (`terrain`).
+//! name the field and the fix, the particles a case builds (`geometry`),
+//! terrain surfaces from profiles, GIS grids and point files (`terrain`),
+//! STL solids (`stl`) and the numeric tables cases name (`table`).
 mod geometry;
 mod schema;
 pub mod stl;
+pub mod table;
 pub mod terrain;
 mod toml_file;
 

@@ -48,44 +48,10 @@ impl Dem {
     /// skipped), the points of a regular grid with square cells in any
     /// order. Every grid point must be there exactly once.
     pub fn parse_points(path: &Path, text: &str) -> Result<Self> {
-        let mut points = Vec::new();
-        for (i, line) in text.lines().enumerate() {
-            let no = i + 1;
-            let line = line.split('#').next().unwrap_or("").trim();
-            if line.is_empty() {
-                continue;
-            }
-            let words: Vec<&str> =
-                line.split(|c: char| c == ',' || c.is_whitespace()).filter(|w| !w.is_empty()).collect();
-            if points.is_empty() && words.iter().all(|w| w.starts_with(|c: char| c.is_ascii_alphabetic())) {
-                continue;
-            }
-            if words.len() != 3 {
-                return fail(
-                    path,
-                    no,
-                    format!("{} values on this line: a point file has `x y z` per line", words.len()),
-                );
-            }
-            let mut p = [0.0; 3];
-            for (k, w) in words.iter().enumerate() {
-                let Ok(v) = w.parse::<f64>() else {
-                    return fail(path, no, format!("value {} is `{w}`, not a number", k + 1));
-                };
-                if !v.is_finite() {
-                    return fail(
-                        path,
-                        no,
-                        format!(
-                            "value {} is `{w}`: give a finite height, or leave the point out of the wet region's grid",
-                            k + 1
-                        ),
-                    );
-                }
-                p[k] = v;
-            }
-            points.push((no, p));
-        }
+        let points: Vec<(usize, [f64; 3])> = super::table::rows(path, text, "x y z", "a point file")?
+            .into_iter()
+            .map(|(no, r)| (no, [r[0], r[1], r[2]]))
+            .collect();
         ensure!(points.len() >= 4, "{}: {} points: a grid needs at least 2 x 2", path.display(), points.len());
         // The distinct coordinates along each axis, and their spacing.
         let axis = |a: usize| -> Result<(f64, f64, usize)> {

@@ -81,33 +81,14 @@ impl Series {
     /// line of words skipped), t strictly increasing.
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
         let (mut t, mut x) = (Vec::new(), Vec::new());
-        for (i, line) in text.lines().enumerate() {
-            let at = |what: String| -> Result<Self> { bail!("{}:{}: {what}", path.display(), i + 1) };
-            let line = line.split('#').next().unwrap_or("").trim();
-            let words: Vec<&str> =
-                line.split(|c: char| c == ',' || c.is_whitespace()).filter(|w| !w.is_empty()).collect();
-            if words.is_empty()
-                || (t.is_empty() && words.iter().all(|w| w.starts_with(|c: char| c.is_ascii_alphabetic())))
-            {
-                continue;
-            }
-            if words.len() != 2 {
-                return at(format!("{} values on this line: a paddle series has `t X` per line", words.len()));
-            }
-            let mut v = [0.0; 2];
-            for (k, w) in words.iter().enumerate() {
-                match w.parse::<f64>() {
-                    Ok(f) if f.is_finite() => v[k] = f,
-                    _ => return at(format!("value {} is `{w}`, not a finite number", k + 1)),
-                }
-            }
+        for (no, row) in crate::case::table::rows(path, text, "t X", "a paddle series")? {
             if let Some(&last) = t.last() {
-                if v[0] <= last {
-                    return at(format!("t = {} after t = {last}: times must increase", v[0]));
+                if row[0] <= last {
+                    bail!("{}:{no}: t = {} after t = {last}: times must increase", path.display(), row[0]);
                 }
             }
-            t.push(v[0]);
-            x.push(v[1]);
+            t.push(row[0]);
+            x.push(row[1]);
         }
         ensure!(t.len() >= 2, "{}: {} rows: a paddle series needs at least two `t X` rows", path.display(), t.len());
         Ok(Self { t, x })

@@ -1,0 +1,37 @@
+//! Plain numeric tables that cases name: terrain point files and paddle
+//! series. One row a line, spaces, tabs or commas between the numbers, `#`
+//! comments and a header line of words before the data skipped; a row of
+//! the wrong width or a value that is not a finite number is refused with
+//! the file and line.
+use std::path::Path;
+
+use anyhow::{bail, Result};
+
+/// The (line number, values) of each data row, each `names.len()` wide
+/// (`names` says what a row holds, for the message: e.g. "x y z").
+pub fn rows(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<(usize, Vec<f64>)>> {
+    let width = names.split_whitespace().count();
+    let mut out: Vec<(usize, Vec<f64>)> = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let no = i + 1;
+        let line = line.split('#').next().unwrap_or("").trim();
+        let words: Vec<&str> = line.split(|c: char| c == ',' || c.is_whitespace()).filter(|w| !w.is_empty()).collect();
+        if words.is_empty()
+            || (out.is_empty() && words.iter().all(|w| w.starts_with(|c: char| c.is_ascii_alphabetic())))
+        {
+            continue;
+        }
+        if words.len() != width {
+            bail!("{}:{no}: {} values on this line: {what} has `{names}` per line", path.display(), words.len());
+        }
+        let mut row = Vec::with_capacity(width);
+        for (k, w) in words.iter().enumerate() {
+            match w.parse::<f64>() {
+                Ok(v) if v.is_finite() => row.push(v),
+                _ => bail!("{}:{no}: value {} is `{w}`, not a finite number", path.display(), k + 1),
+            }
+        }
+        out.push((no, row));
+    }
+    Ok(out)
+}
