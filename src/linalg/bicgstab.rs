@@ -79,7 +79,7 @@ impl BiCgStab {
         };
         // A leg that stalls (a breakdown, or the recursion's residual
         // drifting from the true one in f32) restarts from its x, while
-        // legs still gain and the true residual is far from the target.
+        // legs still gain and the true residual is above the target.
         let (mut used, mut legs, mut last_true) = (0, 0, f32::INFINITY);
         loop {
             let left = SolveOptions { max_iter: opts.max_iter - used, ..opts };
@@ -87,7 +87,7 @@ impl BiCgStab {
             used += stats.iterations;
             legs += 1;
             let gained = stats.true_residual < 0.5 * last_true;
-            let far = stats.true_residual > 10.0 * opts.tol.max(stats.floor);
+            let far = stats.true_residual > opts.tol.max(stats.floor);
             let done = stats.converged || used >= opts.max_iter || !stats.true_residual.is_finite();
             if done || !gained || !far || legs > RESTARTS || stats.iterations == 0 {
                 stats.iterations = used;
