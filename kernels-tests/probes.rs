@@ -34,7 +34,9 @@ fn probes_match_the_twin() {
                 (format!("[{x}, {y}, {z}]"), format!("[{x}, {y}]"))
             };
             probes.push_str(&format!("[[probe]]\ntype = \"pressure\"\nname = \"p{k}\"\nat = {pa}\n"));
-            probes.push_str(&format!("[[probe]]\ntype = \"level\"\nname = \"h{k}\"\nat = {la}\n"));
+            // Every other gauge's bottom lies under the wall layers, in empty ground.
+            let bottom = if k % 2 == 1 { -0.1 } else { 0.0 };
+            probes.push_str(&format!("[[probe]]\ntype = \"level\"\nname = \"h{k}\"\nat = {la}\nbottom = {bottom}\n"));
             at.push((x, y, z));
         }
         // Runup over a strip of the surface, and over a region with no water.
@@ -112,24 +114,32 @@ fn probes_match_the_twin() {
                 "{dim:?} p{k}: {} vs {want}",
                 got[2 * k]
             );
-            // Level: first sample above the bottom where sum V W < 1/2.
+            // Level: first sample above the bottom where sum m W / rho0 drops
+            // below 1/2 from at least 1/2, interpolated linearly between the two.
             let step = 0.25 * dx;
-            let mut level = None;
-            for s in 1..400 {
+            let bottom = if k % 2 == 1 { -0.1 } else { 0.0 };
+            let fraction = |z: f64| {
                 let mut q = [x, y, 0.0];
-                q[v] = s as f64 * step;
-                let f: f64 = (0..host.len()).map(|j| weight(&q, j)).sum();
-                if f < 0.5 {
-                    level = Some((s as f64 - 0.5) * step);
-                    break;
-                }
-            }
-            let want = level.unwrap();
-            assert!((got[2 * k + 1] as f64 - want).abs() <= step + 1e-6, "{dim:?} h{k}: {} vs {want}", got[2 * k + 1]);
+                q[v] = bottom + z;
+                // Rest volumes m / rho0.
+                (0..host.len())
+                    .map(|j| wendland(dim, dist(&q, &host.pos[j]), h) * host.mass[j] as f64 / 1000.0)
+                    .sum::<f64>()
+            };
+            let s = (1..400)
+                .find(|&s| fraction(s as f64 * step) < 0.5 && fraction((s - 1) as f64 * step) >= 0.5)
+                .unwrap() as f64;
+            let (inside, outside) = (fraction((s - 1.0) * step), fraction(s * step));
+            let want = (s - 1.0 + (inside - 0.5) / (inside - outside)) * step;
+            assert!(k % 2 == 0 || fraction(0.0) < 0.5, "h{k}: the bottom is not in empty ground");
+            // The interpolated crossing is continuous where f32 rounding
+            // moves the sample it starts from.
+            let err = got[2 * k + 1] as f64 - want;
+            assert!(err.abs() <= 2e-3 * dx, "{dim:?} h{k}: {} vs {want}", got[2 * k + 1]);
             // The lattice was cut at surface(x, 0) in 2D (no y there).
             let exact = surface(x, if d == 3 { y } else { 0.0 });
             assert!(
-                (got[2 * k + 1] as f64 - exact).abs() < 1.5 * dx,
+                (bottom + got[2 * k + 1] as f64 - exact).abs() < 1.5 * dx,
                 "{dim:?} h{k}: {} vs surface {exact}",
                 got[2 * k + 1]
             );
@@ -139,7 +149,8 @@ fn probes_match_the_twin() {
             .filter(|&j| host.kind[j] == Kind::Fluid as u32)
             .filter(|&j| (0..v).all(|a| host.pos[j][a] >= lo[a] && host.pos[j][a] <= hi[a]))
             .collect();
-        let want = inside.iter().map(|&j| host.pos[j][v]).fold(f64::MIN, f64::max);
+        // The highest particle's lower edge.
+        let want = inside.iter().map(|&j| host.pos[j][v]).fold(f64::MIN, f64::max) - 0.5 * dx;
         let r = got[2 * at.len()] as f64;
         assert!((r - want).abs() < 1e-5, "{dim:?} runup: {r} vs {want}");
         assert!(got[2 * at.len() + 1].is_nan(), "{dim:?}: a dry region reads {}", got[2 * at.len() + 1]);

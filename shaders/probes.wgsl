@@ -7,9 +7,13 @@
 //    x-flux of the own fluid particles within dx/2 of it, sum V u_x / dx;
 //  - water level at a gauge: scanning up from the probe's bottom in steps
 //    of dx/4, the first height where the kernel-summed volume fraction of
-//    fluid and wall particles, sum V_j W, drops below 1/2. Spray and
-//    overhangs above the water column do not count; a dry bed reads 0, a
-//    single layer of particles about dx;
+//    fluid and wall particles, sum V_j W with the rest volume V = m / rho0
+//    (a summation density falls short at a free surface, which would lift
+//    the level), drops from at least 1/2 to below
+//    it (interpolated linearly between those two samples). Spray and
+//    overhangs above the water column do not count; a dry bed reads its
+//    wall layers' top (0 with no wall under the gauge), a single layer of
+//    particles about dx;
 //  - extremes over a horizontal region: the largest or smallest value of
 //    one coordinate over the fluid particles inside it (every particle
 //    visited: probes run at output intervals only), NaN when none is —
@@ -40,6 +44,10 @@ struct Params {
     norm: f32,
     support2: f32,
     dx: f32,
+    inv_rho0: f32,
+    _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
 }
 
 const PROBE_PRESSURE: u32 = 0u;
@@ -101,7 +109,7 @@ fn fraction(p: vecd) -> f32 {
             let d = p - pos_hi[j] - pos_lo[j];
             let r2 = dot(d, d);
             if r2 < prm.support2 {
-                f += wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] / density[j];
+                f += wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] * prm.inv_rho0;
             }
         }
     }
@@ -147,18 +155,27 @@ fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, t: u32) -> f32 {
     return m;
 }
 
-// The lowest sample index above the bottom where the fraction is below 1/2.
+fn level_samples(bottom: f32) -> u32 {
+    let top = f32(ivecd_of(grid.dims)[DIM - 1u]) / grid.inv_edge;
+    return u32(max((top - bottom) / (0.25 * prm.dx), 1.0));
+}
+
+// The lowest sample index above the bottom where the fraction drops below
+// 1/2 from at least 1/2 one sample down (a bottom buried under terrain
+// scans up through the empty ground to its wall layers first).
 fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
     let v = DIM - 1u;
     let step = 0.25 * prm.dx;
-    let top = f32(ivecd_of(grid.dims)[v]) / grid.inv_edge;
-    let samples = u32(max((top - bottom) / step, 1.0));
+    let samples = level_samples(bottom);
     var first = f32(samples);
     for (var k = 1u + t; k < samples; k += WG) {
         var p = p0;
         p[v] = bottom + f32(k) * step;
         if fraction(p) < 0.5 {
-            first = min(first, f32(k));
+            p[v] -= step;
+            if fraction(p) >= 0.5 {
+                first = min(first, f32(k));
+            }
         }
     }
     return first;
@@ -212,8 +229,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         } else if is_extreme {
             value = select(bitcast<f32>(0x7fc00000u), sign * red_a[0], red_a[0] > NONE);
         } else {
-            // Midway between the last sample inside and the first outside.
-            value = max((red_a[0] - 0.5) * 0.25 * prm.dx, 0.0);
+            // Linear between the last sample inside and the first outside,
+            // so that waves lower than the sampling step still register; a
+            // column with no water or wall at all reads 0.
+            let step = 0.25 * prm.dx;
+            var q = p;
+            q[DIM - 1u] = probe.pos.w + (red_a[0] - 1.0) * step;
+            let inside = fraction(q);
+            q[DIM - 1u] += step;
+            let outside = fraction(q);
+            let s = clamp((inside - 0.5) / (inside - outside), 0.0, 1.0);
+            value = select((red_a[0] - 1.0 + s) * step, 0.0, red_a[0] >= f32(level_samples(probe.pos.w)));
         }
         values[flat_group(wid, nwg)] = value;
     }

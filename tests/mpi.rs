@@ -153,7 +153,7 @@ fn wcsph_dam_break_on_two_ranks_is_bitwise_the_one_rank_run() {
 /// A block falling through a tall empty domain (cut along its height)
 /// leaves the upper slice: that rank ends with no particle and runs on
 /// idle. The top of the block follows y0 - g t^2 / 2 (it falls freely; the
-/// runup probe reads the highest fluid particle), and both ranks give the
+/// runup probe reads the highest fluid particle's lower edge), and both ranks give the
 /// one-rank series.
 #[test]
 fn a_slice_that_empties_keeps_running() {
@@ -200,8 +200,8 @@ rebalance_threshold = 1000.0
     let ranks = summary(&two)["ranks"].as_array().unwrap().clone();
     assert_eq!(ranks[1]["particles"].as_u64(), Some(0), "{ranks:?}");
     assert_eq!(ranks[0]["particles"].as_u64(), Some(60), "{ranks:?}");
-    // The top row starts dx/2 below the block's top.
-    let y0 = 1.0 - 0.01;
+    // The top row's lower edge (what runup reads) starts dx below the top.
+    let y0 = 1.0 - 0.02;
     for line in p1.lines().skip(1) {
         let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
         let exact = y0 - 0.5 * 9.81 * v[0] * v[0];

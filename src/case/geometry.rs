@@ -265,10 +265,19 @@ pub fn build_with_pistons(
                 // downwards: on a slope s that is sqrt(1 + s^2) times deeper,
                 // or steep banks would be too thin for the kernel's support.
                 let depth = case.tank_layers(*layers) as f64 * dx;
-                lattice(n, &case.domain.lo, &case.domain.hi, dx, |p| {
+                // Columns follow the ground: dx apart straight down from dx/2
+                // under it, so the water above sits one spacing off every
+                // wall particle (a lattice cut by a slope leaves gaps the
+                // water settles into). The band is `layers` thick across the
+                // ground, not just downwards: on a slope s that is
+                // sqrt(1 + s^2) times deeper, or steep banks would be too thin
+                // for the kernel's support.
+                let (lo, hi) = (&case.domain.lo, &case.domain.hi);
+                let mut floor = hi.clone();
+                floor[v] = lo[v] + dx;
+                lattice(n, lo, &floor, dx, |mut p| {
                     let z = height(&p);
-                    // The domain's lattice may end on its upper faces.
-                    if z.is_nan() || p[v] >= z || !in_box(n, &p, &case.domain.lo, &case.domain.hi) {
+                    if z.is_nan() {
                         return;
                     }
                     let mut slope2 = 0.0;
@@ -278,8 +287,13 @@ pub fn build_with_pistons(
                         hi[a] += 0.5 * dx;
                         slope2 += ((height(&hi) - height(&lo)) / dx).powi(2);
                     }
-                    if z - p[v] <= depth * (1.0 + slope2).sqrt() {
-                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                    let count = (depth * (1.0 + slope2).sqrt() / dx - 1e-9).ceil() as usize;
+                    for k in 0..count {
+                        p[v] = z - (k as f64 + 0.5) * dx;
+                        // The domain's lattice may end on its upper faces.
+                        if in_box(n, &p, lo, hi) {
+                            host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                        }
                     }
                 });
                 ground.push((wi, height));
@@ -291,28 +305,9 @@ pub fn build_with_pistons(
         let mut overlap = None;
         let mut no_data = None;
         let depth = block.hi[v] - block.lo[v];
-        // A wave's lattice reaches the crest, and points above its surface
-        // are left out (a plain block keeps the lattice's rounding).
-        let mut top = block.hi.clone();
-        if let Some(s) = &block.solitary {
-            top[v] += s.height;
-        }
         let surface = |p: &[f64; 3]| block.hi[v] + block.solitary.as_ref().map_or(0.0, |s| s.eta(p[0], depth));
-        lattice(n, &block.lo, &top, dx, |p| {
-            if block.solitary.is_some() && p[v] >= surface(&p) {
-                return;
-            }
-            for (w, height) in &ground {
-                let z = height(&p);
-                if z.is_nan() {
-                    no_data.get_or_insert((*w, p));
-                    return;
-                }
-                // Half a spacing of clearance above the ground.
-                if p[v] < z + 0.5 * dx * (1.0 - 1e-9) {
-                    return;
-                }
-            }
+        // One fluid particle at p standing for `volume` lattice cells.
+        let mut place = |p: [f64; 3], volume: f64| {
             if !clear_of_lines.iter().all(|clear| clear(&p)) {
                 return;
             }
@@ -327,9 +322,38 @@ pub fn build_with_pistons(
             if let Some(s) = &block.solitary {
                 vel[0] = s.velocity(p[0], depth, g) as f32;
             }
-            host.push(p, vel, rho as f32, mass, Kind::Fluid);
+            host.push(p, vel, rho as f32, (mass as f64 * volume) as f32, Kind::Fluid);
             *host.pressure.last_mut().unwrap() = pressure as f32;
-        });
+        };
+        if ground.is_empty() && block.solitary.is_none() {
+            lattice(n, &block.lo, &block.hi, dx, |p| place(p, 1.0));
+        } else {
+            // Columns from the ground (or the block's floor) to the surface,
+            // a whole number of particles each, spaced and weighted to fill
+            // it: the water meets the ground's wall columns one spacing off,
+            // and a wave lower than a spacing is resolved, not rounded to
+            // whole layers.
+            let mut floor = block.hi.clone();
+            floor[v] = block.lo[v] + dx;
+            lattice(n, &block.lo, &floor, dx, |mut p| {
+                let mut bottom = block.lo[v];
+                for (w, height) in &ground {
+                    let z = height(&p);
+                    if z.is_nan() {
+                        no_data.get_or_insert((*w, p));
+                        return;
+                    }
+                    bottom = bottom.max(z);
+                }
+                let column = surface(&p) - bottom;
+                let count = (column / dx).round();
+                let spacing = column / count;
+                for k in 0..count as usize {
+                    p[v] = bottom + (k as f64 + 0.5) * spacing;
+                    place(p, spacing / dx);
+                }
+            });
+        }
         if let Some((w, p)) = no_data {
             bail!(
                 "`fluid[{k}]` lies over NODATA cells of `wall[{w}]`'s terrain grid (at {:?}): \
@@ -353,8 +377,9 @@ mod tests {
     use super::*;
 
     /// A solitary wave's particles sit under eta(x) with the long-wave
-    /// velocity and the hydrostatic pressure of the displaced surface
-    /// (analytic reference: the formulas of the NTHMP BP4 set-up).
+    /// velocity and the hydrostatic pressure of the displaced surface, and
+    /// carry its water's mass (analytic reference: the formulas of the NTHMP
+    /// BP4 set-up).
     #[test]
     fn solitary_wave_block_follows_the_analytic_wave() {
         let text = "dim = 2\ndx = 0.01\n[domain]\nlo = [0.0, -0.1]\nhi = [4.0, 0.5]\n\
@@ -379,6 +404,11 @@ mod tests {
             let e = top.entry((x / 0.01) as i64).or_insert(f64::MIN);
             *e = e.max(z);
         }
+        // The columns hold the wave's water: rho0 times the area under
+        // d + eta (trapezoids on a fine grid), to 0.1 %.
+        let mass: f64 = host.mass.iter().map(|&m| m as f64).sum();
+        let area: f64 = (0..40_000).map(|k| 1e-4 * (d + s.eta((k as f64 + 0.5) * 1e-4, d))).sum();
+        assert!((mass / (1000.0 * area) - 1.0).abs() < 1e-3, "mass {mass} vs {}", 1000.0 * area);
         // Each column reaches its surface to within one spacing.
         for (k, z) in top {
             let x = (k as f64 + 0.5) * 0.01;

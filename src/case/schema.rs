@@ -601,9 +601,11 @@ pub enum Probe {
         #[serde(default)]
         bottom: f64,
     },
-    /// Runup: the highest elevation any fluid particle reaches over the
-    /// horizontal region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach
-    /// landward of the initial shoreline; NaN while the region is dry.
+    /// Runup: the highest elevation the water reaches over the horizontal
+    /// region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach landward
+    /// of the initial shoreline: the highest fluid particle's lower edge
+    /// (its centre less dx/2, where it meets the ground it runs up on); NaN
+    /// while the region is dry.
     Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
     /// Wet/dry front: the farthest first-axis coordinate a fluid particle
     /// reaches over the region, towards `toward` ("-x", the default, or
@@ -615,6 +617,16 @@ pub enum Probe {
         #[serde(default = "default_toward")]
         toward: String,
     },
+    /// A transect of the free surface: `count` level gauges evenly from
+    /// `lo` to `hi` (x in 2D, x and y in 3D), columns `name@x` (`name@x:y`).
+    Levels {
+        name: String,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        count: usize,
+        #[serde(default)]
+        bottom: f64,
+    },
 }
 
 impl Probe {
@@ -625,8 +637,24 @@ impl Probe {
             | Probe::Discharge { name, .. }
             | Probe::Level { name, .. }
             | Probe::Runup { name, .. }
-            | Probe::Front { name, .. } => name,
+            | Probe::Front { name, .. }
+            | Probe::Levels { name, .. } => name,
         }
+    }
+
+    /// The probes this one samples: a transect's gauges, else itself.
+    pub fn expand(&self) -> Vec<Probe> {
+        let Probe::Levels { name, lo, hi, count, bottom } = self else {
+            return vec![self.clone()];
+        };
+        (0..*count)
+            .map(|k| {
+                let s = k as f64 / (count - 1).max(1) as f64;
+                let at: Vec<f64> = lo.iter().zip(hi).map(|(a, b)| a + s * (b - a)).collect();
+                let place: Vec<String> = at.iter().map(|x| format!("{x:.4}")).collect();
+                Probe::Level { name: format!("{name}@{}", place.join(":")), at, bottom: *bottom }
+            })
+            .collect()
     }
 }
 
@@ -1011,7 +1039,13 @@ impl Case {
         for (k, p) in self.probe.iter().enumerate() {
             let field = format!("probe[{k}]");
             ensure!(!p.name().is_empty() && !p.name().contains(','), "`{field}.name` must be non-empty without commas");
-            ensure!(names.insert(p.name().to_string()), "`{field}.name`: probe `{}` is defined twice", p.name());
+            for one in p.expand() {
+                ensure!(
+                    names.insert(one.name().to_string()),
+                    "`{field}.name`: probe `{}` is defined twice",
+                    one.name()
+                );
+            }
             match p {
                 Probe::Pressure { at, .. } => check_vec(&format!("{field}.at"), at, n)?,
                 Probe::Velocity { at, axis, .. } => {
@@ -1029,6 +1063,14 @@ impl Case {
                     }
                 }
                 Probe::Level { at, .. } => check_vec(&format!("{field}.at"), at, n - 1)?,
+                Probe::Levels { lo, hi, count, .. } => {
+                    check_vec(&format!("{field}.lo"), lo, n - 1)?;
+                    check_vec(&format!("{field}.hi"), hi, n - 1)?;
+                    ensure!(
+                        (2..=4096).contains(count),
+                        "`{field}.count` must be 2..4096 gauges along the transect, got {count}"
+                    );
+                }
                 Probe::Runup { lo, hi, .. } | Probe::Front { lo, hi, .. } => {
                     if let Probe::Front { toward, .. } = p {
                         ensure!(

@@ -24,6 +24,8 @@ struct Params {
     norm: f32,
     support2: f32,
     dx: f32,
+    inv_rho0: f32,
+    _pad: [f32; 3],
 }
 
 /// How the ranks' values of a probe make the probe's value.
@@ -46,7 +48,8 @@ pub struct Probes {
     params: wgpu::Buffer,
     values: wgpu::Buffer,
     /// Added to each value on the host: the origin's coordinate for runup
-    /// and front (the kernel works relative to the domain origin), else 0.
+    /// (less dx/2: the water's lower edge) and front (the kernel works
+    /// relative to the domain origin), else 0.
     offsets: Vec<f32>,
 }
 
@@ -57,8 +60,9 @@ impl Probes {
         let v = case.dim - 1;
         let slow = state.grid.axis_order[0];
         let layer = |x: f64| ((x - origin[slow]) / state.grid.edge).floor().max(0.0) as u32;
+        let probes: Vec<Probe> = case.probe.iter().flat_map(Probe::expand).collect();
         let mut combine = Vec::new();
-        for p in &case.probe {
+        for p in &probes {
             combine.push(match p {
                 Probe::Pressure { at, .. } | Probe::Velocity { at, .. } => Combine::Owner(layer(at[slow])),
                 Probe::Discharge { .. } => Combine::Sum,
@@ -72,6 +76,7 @@ impl Probes {
                     Combine::Owner(if slow == v { 0 } else { layer(at[slow]) })
                 }
                 Probe::Runup { .. } => Combine::Max,
+                Probe::Levels { .. } => unreachable!("transects are expanded into level probes"),
                 Probe::Front { toward, .. } => {
                     if toward == "+x" {
                         Combine::Max
@@ -81,8 +86,7 @@ impl Probes {
                 }
             });
         }
-        let defs: Vec<ProbeDef> = case
-            .probe
+        let defs: Vec<ProbeDef> = probes
             .iter()
             .map(|p| {
                 let mut pos = [0f32; 4];
@@ -135,6 +139,7 @@ impl Probes {
                         largest = (toward == "+x") as u32;
                         2
                     }
+                    Probe::Levels { .. } => unreachable!("transects are expanded into level probes"),
                 };
                 ProbeDef { pos, kind, axis, largest, _pad: 0 }
             })
@@ -145,12 +150,14 @@ impl Probes {
             norm: super::kernel_norm(dim, h) as f32,
             support2: (4.0 * h * h) as f32,
             dx: case.dx as f32,
+            inv_rho0: (1.0 / case.physics.rho0) as f32,
+            _pad: [0.0; 3],
         };
-        let offsets = case
-            .probe
+        let offsets = probes
             .iter()
             .map(|p| match p {
-                Probe::Runup { .. } => origin[v] as f32,
+                // A particle stands half a spacing above the ground it wets.
+                Probe::Runup { .. } => (origin[v] - 0.5 * case.dx) as f32,
                 Probe::Front { .. } => origin[0] as f32,
                 _ => 0.0,
             })
@@ -158,7 +165,7 @@ impl Probes {
         Ok(Self {
             combine,
             offsets,
-            names: case.probe.iter().map(|p| p.name().to_string()).collect(),
+            names: probes.iter().map(|p| p.name().to_string()).collect(),
             kernel: Kernel::new(gpu, "probes", "main", dim, 64, &[])?,
             defs: gpu.storage_init("probe definitions", &defs)?,
             params: gpu.uniform("probe params", &params),
