@@ -31,10 +31,10 @@ fn piston_moves_its_id_range_by_the_path() {
         let ids = 300..700u32;
         let state = SphState::new(gpu, &c, &host).unwrap();
         let before = state.set.download(gpu).unwrap();
-        let mut pistons = Pistons::new(gpu, &c, std::slice::from_ref(&ids)).unwrap().unwrap();
+        let mut pistons = Pistons::new(gpu, &c, &state, std::slice::from_ref(&ids)).unwrap().unwrap();
         let t = 1.2;
         let mut enc = gpu.encoder("piston twin");
-        pistons.advance(gpu, &mut enc, &state, t);
+        pistons.advance(gpu, &mut enc, &state, t).unwrap();
         gpu.submit(enc);
         let after = state.set.download(gpu).unwrap();
         let path = Goring::new(0.05, 0.2, 9.81);

@@ -212,7 +212,7 @@ pub fn run_on(
     let probes = Probes::new(gpu, case, &state)?;
     let inundation = Inundation::new(gpu, case, &state)?;
     let mut damping = Damping::new(gpu, case, &state)?;
-    let mut pistons = Pistons::new(gpu, case, &piston_ids)?;
+    let mut pistons = Pistons::new(gpu, case, &state, &piston_ids)?;
     let mut csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), &probes.names)?) } else { None };
     let mut series = Series::new(out.join("vtk").join("series.pvd"));
     let mut summary = RunSummary {
@@ -355,7 +355,7 @@ pub fn run_on(
             if inundation.is_some() || damping.is_some() || pistons.is_some() {
                 let mut enc = gpu.encoder("after the step");
                 if let Some(p) = &mut pistons {
-                    p.advance(gpu, &mut enc, &state, t + dt);
+                    p.advance(gpu, &mut enc, &state, t + dt)?;
                 }
                 if let Some(d) = &mut damping {
                     d.record(gpu, &mut enc, &state, dt);

@@ -706,12 +706,12 @@ fn bp4_case_is_laid_out_as_the_benchmark() {
 /// wall; with `[[damping]]` over the last metre the wave that comes back
 /// to the gauge is a small fraction of the one a bare wall returns. The
 /// reflection coefficient R = (highest level after the incident wave has
-/// passed − still level) / (incident crest − still level). The gauge reads
-/// in steps of dx/4 = 5 mm, a sixth of the incident height, so the bound is
-/// loose: on the software driver the bare wall gives R = 0.83 (numerical
-/// dissipation on the way), the layer R = 0.33 (one gauge step: a long low
-/// set-up it sends back, as it damps velocity, not elevation); asserted
-/// R_layer < 0.45 and below half the wall's.
+/// passed − still level) / (incident crest − still level). On the software
+/// driver the bare wall gives R = 0.85 (numerical dissipation on the way),
+/// the layer R = 0.29 (a long low set-up it sends back, as it damps
+/// velocity, not elevation), and an inflow paddle fed with still water in
+/// place of the end wall R = 0.10 (it lets the wave out); asserted
+/// R_layer < 0.45, R_paddle < 0.2, each below half the wall's.
 #[test]
 fn absorbing_layer_takes_out_most_of_a_long_wave() {
     let text = r#"
@@ -747,21 +747,40 @@ type = "level"
 name = "gauge"
 at = [0.9]
 "#;
-    let reflection = |sets: &[&str], name: &str| {
+    let reflection = |text: &str, sets: &[&str], name: &str| {
         let c = case(text, sets).unwrap();
         let out = out_dir(name);
         wgsph::run::run(gpu(), &c, name, &out, false).unwrap();
         let (_, rows) = read_csv(&out.join("probes.csv"));
-        let still = 0.1 - 0.0025;
+        let still = 0.1;
         let crest = rows.iter().filter(|r| r[0] < 1.0).map(|r| r[1]).fold(0.0, f64::max);
         let back = rows.iter().filter(|r| r[0] > 1.3).map(|r| r[1]).fold(0.0, f64::max);
         assert!(crest - still > 0.02, "{name}: incident crest {crest}");
         (back - still) / (crest - still)
     };
-    let wall = reflection(&["damping=[]"], "reflection_wall");
-    let layer = reflection(&[], "reflection_layer");
+    let wall = reflection(text, &["damping=[]"], "reflection_wall");
+    let layer = reflection(text, &[], "reflection_layer");
     assert!(wall > 0.6, "the bare wall reflects R = {wall:.2}: the gauge does not see reflections");
     assert!(layer < 0.45 && layer < 0.5 * wall, "absorbing layer R = {layer:.2}, bare wall R = {wall:.2}");
+    // The end wall an inflow paddle fed with still water instead: it lets
+    // the wave out (long-wave active absorption, no damping zone).
+    let dir = out_dir("reflection_inflow_input");
+    std::fs::create_dir_all(&dir).unwrap();
+    let still = dir.join("still.csv");
+    std::fs::write(&still, "t eta u\n0 0 0\n10 0 0\n").unwrap();
+    let paddle =
+        text.replace("hi = [2.6, 0.4]", "hi = [2.9, 0.4]").replace("[[damping]]\nx0 = 1.5\nx1 = 2.5\n", "").replace(
+            "[[wall]]\ntype = \"tank\"\nlo = [0.0, 0.0]\nhi = [2.5, 0.3]\n",
+            &format!(
+                "[[wall]]\ntype = \"box\"\nlo = [-0.06, -0.06]\nhi = [2.86, 0.0]\n\
+             [[wall]]\ntype = \"box\"\nlo = [-0.06, 0.0]\nhi = [0.0, 0.3]\n\
+             [[wall]]\ntype = \"piston\"\nlo = [2.5, 0.0]\nhi = [2.56, 0.3]\ninflow = {:?}\n",
+                still.display().to_string()
+            ),
+        );
+    assert!(paddle.contains("inflow") && !paddle.contains("damping"));
+    let open = reflection(&paddle, &[], "reflection_inflow");
+    assert!(open < 0.2 && open < 0.5 * wall, "inflow paddle R = {open:.2}, bare wall R = {wall:.2}");
 }
 
 /// A piston wave maker in a flume (d = 0.1 m): the paddle moves as Goring's
@@ -772,7 +791,7 @@ at = [0.9]
 /// depth let the crest decay a little on the way).
 #[test]
 fn piston_wave_maker_moves_as_goring_and_makes_the_wave() {
-    piston_flume("piston", "height = 0.03");
+    piston_flume("piston", "height = 0.03", GORING_STROKE, 0.01);
 }
 
 /// The same paddle driven by a time series of its displacement: Goring's
@@ -791,16 +810,44 @@ fn piston_from_a_paddle_series_moves_and_makes_the_wave() {
     }
     let file = dir.join("paddle.csv");
     std::fs::write(&file, text).unwrap();
-    piston_flume("piston_series", &format!("series = {:?}", file.display().to_string()));
+    piston_flume("piston_series", &format!("series = {:?}", file.display().to_string()), GORING_STROKE, 0.01);
+}
+
+/// The same flume fed through an inflow boundary: offshore series of the
+/// solitary wave's surface and depth-averaged velocity at the paddle,
+/// η = H sech²(k (c t − x₀)), u = c η / (d + η) (Goring's kinematics), as a
+/// propagation model would hand them over. The paddle carries that
+/// discharge in: it travels ∫ u dt of the series (within 5 %: it also
+/// answers the surface it measures; Goring's stroke is longer, his paddle
+/// meets the wave where it stands, not at x = 0), and the gauge sees the
+/// wave.
+#[test]
+fn inflow_boundary_feeds_the_offshore_wave_in() {
+    let dir = out_dir("inflow_input");
+    std::fs::create_dir_all(&dir).unwrap();
+    let g = wgsph::sph::Goring::new(0.03, 0.1, 9.81);
+    let mut text = String::from("t eta u\n");
+    let mut travel = 0.0;
+    for k in 0..=190 {
+        let t = 0.01 * k as f64;
+        let eta = 0.03 / (g.k * (g.c * t - g.x0)).cosh().powi(2);
+        let u = g.c * eta / (0.1 + eta);
+        travel += if k == 0 || k == 190 { 0.005 } else { 0.01 } * u;
+        text += &format!("{t:.3} {eta:.9} {u:.9}\n");
+    }
+    let file = dir.join("offshore.txt");
+    std::fs::write(&file, text).unwrap();
+    assert!(travel < 0.95 * GORING_STROKE && travel > 0.7 * GORING_STROKE, "{travel}");
+    piston_flume("inflow", &format!("inflow = {:?}", file.display().to_string()), travel, 0.05);
 }
 
 /// A piston is driven by exactly one of `height` and `series`; a bad series
 /// is named with its file and line.
 #[test]
 fn piston_drive_rules_name_the_fix() {
-    for drive in ["", "height = 0.03\nseries = \"p.csv\""] {
+    for drive in ["", "height = 0.03\nseries = \"p.csv\"", "series = \"p.csv\"\ninflow = \"q.csv\""] {
         let e = format!("{:#}", case(&FLUME.replace("DRIVE", drive), &[]).unwrap_err());
-        assert!(e.contains("one of `height`") && e.contains("`series`"), "{drive}: {e}");
+        assert!(e.contains("one of `height`") && e.contains("`series`") && e.contains("`inflow`"), "{drive}: {e}");
     }
     let dir = out_dir("piston_bad_series");
     std::fs::create_dir_all(&dir).unwrap();
@@ -811,7 +858,18 @@ fn piston_drive_rules_name_the_fix() {
         case(&FLUME.replace("DRIVE", &format!("series = {:?}", file.display().to_string())), &[]).unwrap_err()
     );
     assert!(e.contains("bad.csv:3") && e.contains("times must increase"), "{e}");
+    // An inflow series needs t, eta and u on every row.
+    let file = dir.join("bad_inflow.csv");
+    std::fs::write(&file, "t eta u\n0 0 0\n0.5 0.01\n").unwrap();
+    let e = format!(
+        "{:#}",
+        case(&FLUME.replace("DRIVE", &format!("inflow = {:?}", file.display().to_string())), &[]).unwrap_err()
+    );
+    assert!(e.contains("bad_inflow.csv:3") && e.contains("inflow"), "{e}");
 }
+
+/// Goring's stroke √(16 H d / 3) for the flume's wave, H = 0.03 m, d = 0.1 m.
+const GORING_STROKE: f64 = 0.126_491_106_406_735_17;
 
 /// A flume 1.5 m long, d = 0.1 m, a piston at its left end (`DRIVE`: what
 /// moves it) and a gauge at x = 0.8 m.
@@ -856,15 +914,15 @@ at = [0.8]
 "#;
 
 /// The flume of the piston tests, its paddle moved as `drive` says (a
-/// solitary wave H = 0.03 m in d = 0.1 m either way).
-fn piston_flume(name: &str, drive: &str) {
+/// solitary wave H = 0.03 m in d = 0.1 m either way); the paddle travels
+/// `stroke` within `stroke_tol` of it.
+fn piston_flume(name: &str, drive: &str, stroke: f64, stroke_tol: f64) {
     let text = FLUME;
     let c = case(&text.replace("DRIVE", drive), &[]).unwrap();
     let out = out_dir(name);
     let s = wgsph::run::run(gpu(), &c, name, &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0);
-    let (h, d) = (0.03, 0.1);
-    let stroke = (16.0 * h * d / 3.0f64).sqrt();
+    let h = 0.03;
     let first = read_vtu(&out.join("vtk/00000.vtu"));
     let last = read_vtu(&out.join("vtk/00001.vtu"));
     let start: std::collections::HashMap<u32, f64> = (0..first.id.len())
@@ -875,7 +933,7 @@ fn piston_flume(name: &str, drive: &str) {
     for i in 0..last.id.len() {
         if let Some(x0) = start.get(&last.id[i]) {
             let moved = last.points[i][0] - x0;
-            assert!((moved - stroke).abs() < 0.01 * stroke, "paddle particle moved {moved} m, stroke {stroke} m");
+            assert!((moved - stroke).abs() < stroke_tol * stroke, "paddle particle moved {moved} m, stroke {stroke} m");
         }
     }
     let (_, rows) = read_csv(&out.join("probes.csv"));

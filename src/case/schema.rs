@@ -465,8 +465,19 @@ pub enum Wall {
     /// `depth` deep (default: the tallest fluid block's height), from rest
     /// at t = 0, or along a time series of its displacement (`series`, a
     /// file of `t X` rows relative to the case file: what a lab's paddle
-    /// log or a wave-maker transfer function gives).
-    Piston { lo: Vec<f64>, hi: Vec<f64>, height: Option<f64>, depth: Option<f64>, series: Option<std::path::PathBuf> },
+    /// log or a wave-maker transfer function gives), or as an inflow
+    /// boundary (`inflow`, a file of `t eta u` rows: the offshore surface
+    /// elevation and depth-averaged velocity along +x, what a propagation
+    /// model gives): the paddle carries that discharge in and absorbs the
+    /// waves that come back to it (see `sph::piston::Inflow`).
+    Piston {
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        height: Option<f64>,
+        depth: Option<f64>,
+        series: Option<std::path::PathBuf>,
+        inflow: Option<std::path::PathBuf>,
+    },
     /// A solid from an STL file (3D; ASCII or binary, a closed mesh, path
     /// relative to the case file): a shell of wall particles `layers` thick
     /// inside its surface (default as for tanks); fluid blocks fill around
@@ -904,11 +915,14 @@ impl Case {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
                     self.inside_domain(&field, lo, hi)?;
                 }
-                Wall::Piston { lo, hi, height, depth, series } => {
+                Wall::Piston { lo, hi, height, depth, series, inflow } => {
                     check_box(&field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
                     self.inside_domain(&field, lo, hi)?;
-                    match (height, series) {
-                        (Some(height), None) => {
+                    if let Some(d) = depth {
+                        positive(&format!("{field}.depth"), *d)?;
+                    }
+                    match (height, series, inflow) {
+                        (Some(height), None, None) => {
                             positive(&format!("{field}.height"), *height)?;
                             let d = depth.unwrap_or_else(|| self.fluid_height());
                             positive(&format!("{field}.depth"), d)?;
@@ -918,11 +932,15 @@ impl Case {
                                 height / d
                             );
                         }
-                        (None, Some(path)) => {
+                        (None, Some(path), None) => {
                             crate::sph::piston::Series::load(path).with_context(|| format!("`{field}.series`"))?;
                         }
+                        (None, None, Some(path)) => {
+                            crate::sph::piston::Offshore::load(path).with_context(|| format!("`{field}.inflow`"))?;
+                        }
                         _ => bail!(
-                            "`{field}`: give the piston one of `height` (Goring's solitary wave) or `series` (a file of t X rows)"
+                            "`{field}`: give the piston one of `height` (Goring's solitary wave), `series` (a file \
+                             of t X rows) or `inflow` (a file of t eta u rows)"
                         ),
                     }
                 }
@@ -1117,8 +1135,10 @@ pub fn load_case(path: &std::path::Path, sets: &[String]) -> Result<Case> {
     // Terrain grids and paddle series are named relative to the case file.
     let dir = path.parent().unwrap_or(std::path::Path::new("."));
     for w in &mut case.wall {
-        if let Wall::Terrain { grid: Some(g), .. } | Wall::Piston { series: Some(g), .. } | Wall::Stl { path: g, .. } =
-            w
+        if let Wall::Terrain { grid: Some(g), .. }
+        | Wall::Piston { series: Some(g), .. }
+        | Wall::Piston { inflow: Some(g), .. }
+        | Wall::Stl { path: g, .. } = w
         {
             if g.is_relative() {
                 *g = dir.join(&*g);

@@ -3,8 +3,10 @@
 //! with the water under the wave it makes, dX/dt = c η(X, t) / (d + η(X, t)),
 //! η(x, t) = H sech²(k (c t − x − x₀)), k = √(3H / 4d³), c = √(g (d + H)),
 //! x₀ = 3.8 / k so it starts at rest (η/H < 1e-3 at the paddle); or from a
-//! time series of X (`Series`). The host integrates X (RK4, substeps of at
-//! most 1 ms) or interpolates it, and the GPU moves the paddle's particles
+//! time series of X (`Series`); or as an inflow boundary fed by offshore
+//! series of η and u (`Inflow`), absorbing what comes back. The host
+//! integrates X (RK4, substeps of at most 1 ms), interpolates it, or steps
+//! it from the inflow's velocity, and the GPU moves the paddle's particles
 //! (`shaders/piston.wgsl`) after every step.
 use std::ops::Range;
 use std::path::Path;
@@ -12,8 +14,8 @@ use std::path::Path;
 use anyhow::{bail, ensure, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
-use super::SphState;
-use crate::case::{Case, Wall};
+use super::{Probes, SphState};
+use crate::case::{Case, Probe, Wall};
 use crate::gpu::{Gpu, Kernel};
 
 /// Goring's solitary-wave paddle path.
@@ -114,27 +116,109 @@ impl Series {
     }
 }
 
+/// Offshore conditions: surface elevation η above the still water and
+/// depth-averaged velocity u along +x, linear between rows, held at the
+/// last row after it and at the first before it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Offshore {
+    pub t: Vec<f64>,
+    pub eta: Vec<f64>,
+    pub u: Vec<f64>,
+}
+
+impl Offshore {
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("cannot read inflow series {}", path.display()))?;
+        Self::parse(path, &text)
+    }
+
+    /// Rows of `t eta u` (as for `Series`), t strictly increasing.
+    pub fn parse(path: &Path, text: &str) -> Result<Self> {
+        let mut s = Self { t: Vec::new(), eta: Vec::new(), u: Vec::new() };
+        for (no, row) in crate::case::table::rows(path, text, "t eta u", "an inflow series")? {
+            if let Some(&last) = s.t.last() {
+                if row[0] <= last {
+                    bail!("{}:{no}: t = {} after t = {last}: times must increase", path.display(), row[0]);
+                }
+            }
+            s.t.push(row[0]);
+            s.eta.push(row[1]);
+            s.u.push(row[2]);
+        }
+        ensure!(
+            s.t.len() >= 2,
+            "{}: {} rows: an inflow series needs at least two `t eta u` rows",
+            path.display(),
+            s.t.len()
+        );
+        Ok(s)
+    }
+
+    /// (η, u) at `t`.
+    pub fn at(&self, t: f64) -> (f64, f64) {
+        let k = self.t.partition_point(|&s| s <= t);
+        if k == 0 {
+            return (self.eta[0], self.u[0]);
+        }
+        if k == self.t.len() {
+            return (self.eta[k - 1], self.u[k - 1]);
+        }
+        let w = (t - self.t[k - 1]) / (self.t[k] - self.t[k - 1]);
+        (self.eta[k - 1] + w * (self.eta[k] - self.eta[k - 1]), self.u[k - 1] + w * (self.u[k] - self.u[k - 1]))
+    }
+}
+
+/// An inflow boundary as a paddle (long-wave active absorption): it moves
+/// so that the discharge through its face is the offshore one, u_I (d + η_I),
+/// plus that of the wave coming back to it, η_R = η_m − η_I (η_m measured in
+/// front of it), which a long wave carries at the speed c = √(g d) towards
+/// the paddle: U (d + η_m) = u_I (d + η_I) − s c η_R, s = +1 with the water
+/// on the paddle's +x side, −1 on its −x side. So the paddle feeds the
+/// offshore wave in and lets the reflected one out, as an open boundary
+/// would; it travels by the volume that comes in over the depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inflow {
+    pub offshore: Offshore,
+    pub depth: f64,
+    pub celerity: f64,
+    pub facing: f64,
+}
+
+impl Inflow {
+    /// The paddle's velocity at `t` with `eta_m` measured in front of it.
+    pub fn speed(&self, t: f64, eta_m: f64) -> f64 {
+        let (eta, u) = self.offshore.at(t);
+        let d = self.depth;
+        (u * (d + eta) - self.facing * self.celerity * (eta_m - eta)) / (d + eta_m).max(0.1 * d)
+    }
+}
+
 /// What a paddle follows.
 #[derive(Debug, Clone)]
 pub enum PaddlePath {
     Goring(Goring),
     Series(Series),
+    Inflow(Inflow),
 }
 
 impl PaddlePath {
-    /// X at `t1` from X = `x` at `t0`.
-    pub fn advance(&self, x: f64, t0: f64, t1: f64) -> f64 {
+    /// X at `t1` from X = `x` at `t0`; `eta_m`: the surface in front of
+    /// the paddle at `t0` (read by inflow paddles only).
+    pub fn advance(&self, x: f64, t0: f64, t1: f64, eta_m: f64) -> f64 {
         match self {
             PaddlePath::Goring(g) => g.advance(x, t0, t1),
             PaddlePath::Series(s) => s.displacement(t1),
+            PaddlePath::Inflow(i) => x + (t1 - t0) * i.speed(0.5 * (t0 + t1), eta_m),
         }
     }
 
     /// dX/dt at displacement `x`, time `t`.
-    pub fn speed(&self, x: f64, t: f64) -> f64 {
+    pub fn speed(&self, x: f64, t: f64, eta_m: f64) -> f64 {
         match self {
             PaddlePath::Goring(g) => g.speed(x, t),
             PaddlePath::Series(s) => s.speed(t),
+            PaddlePath::Inflow(i) => i.speed(t, eta_m),
         }
     }
 }
@@ -148,6 +232,17 @@ struct PistonUniform {
     speed: f32,
 }
 
+/// An inflow paddle's gauge: level probe `probe`, `offset` off the
+/// paddle's face at x = `face` + X.
+struct Gauge {
+    paddle: usize,
+    probe: usize,
+    face: f64,
+    offset: f64,
+    at: Vec<f64>,
+    depth: f64,
+}
+
 /// The case's pistons on the GPU and their paths so far.
 pub struct Pistons {
     kernel: Kernel,
@@ -155,27 +250,64 @@ pub struct Pistons {
     /// Displacement of each paddle now, and the time.
     x: Vec<f64>,
     t: f64,
+    /// Level gauges in front of the inflow paddles.
+    gauges: Vec<Gauge>,
+    levels: Option<Probes>,
 }
 
 impl Pistons {
     /// `ids`: each piston wall's particle ids, in wall order (from
     /// `build_with_pistons`). None without pistons.
-    pub fn new(gpu: &Gpu, case: &Case, ids: &[Range<u32>]) -> Result<Option<Self>> {
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState, ids: &[Range<u32>]) -> Result<Option<Self>> {
         let mut walls = Vec::new();
+        let mut gauges = Vec::new();
+        // The water's side: where the fluid blocks' centre lies.
+        let centre = case.fluid.iter().map(|b| 0.5 * (b.lo[0] + b.hi[0])).sum::<f64>() / case.fluid.len().max(1) as f64;
         for w in &case.wall {
-            if let Wall::Piston { height, depth, series, .. } = w {
-                walls.push(match (height, series) {
-                    (_, Some(path)) => PaddlePath::Series(Series::load(path)?),
-                    (Some(h), None) => {
-                        PaddlePath::Goring(Goring::new(*h, depth.unwrap_or_else(|| case.fluid_height()), case.g()))
+            if let Wall::Piston { lo, hi, height, depth, series, inflow } = w {
+                let d = depth.unwrap_or_else(|| case.fluid_height());
+                walls.push(match (height, series, inflow) {
+                    (_, Some(path), _) => PaddlePath::Series(Series::load(path)?),
+                    (_, _, Some(path)) => {
+                        let facing = if centre > 0.5 * (lo[0] + hi[0]) { 1.0 } else { -1.0 };
+                        // The gauge stands a support off the face: the paddle's
+                        // own particles do not reach it.
+                        let n = case.dim;
+                        let mut at: Vec<f64> =
+                            lo[..n - 1].iter().zip(&hi[..n - 1]).map(|(a, b)| 0.5 * (a + b)).collect();
+                        let face = if facing > 0.0 { hi[0] } else { lo[0] };
+                        let offset = facing * (2.0 * case.h() + 0.5 * case.dx);
+                        at[0] = face + offset;
+                        gauges.push(Gauge { paddle: walls.len(), probe: gauges.len(), face, offset, at, depth: d });
+                        PaddlePath::Inflow(Inflow {
+                            offshore: Offshore::load(path)?,
+                            depth: d,
+                            celerity: (case.g() * d).sqrt(),
+                            facing,
+                        })
                     }
-                    (None, None) => bail!("a piston needs `height` or `series`"),
+                    (Some(h), None, None) => PaddlePath::Goring(Goring::new(*h, d, case.g())),
+                    (None, None, None) => bail!("a piston needs `height`, `series` or `inflow`"),
                 });
             }
         }
         if walls.is_empty() {
             return Ok(None);
         }
+        let lows: Vec<f64> = case
+            .wall
+            .iter()
+            .filter_map(|w| if let Wall::Piston { lo, .. } = w { Some(lo[case.dim - 1]) } else { None })
+            .collect();
+        let levels = if gauges.is_empty() {
+            None
+        } else {
+            let probes = gauges
+                .iter()
+                .map(|g| Probe::Level { name: format!("inflow{}", g.paddle), at: g.at.clone(), bottom: lows[g.paddle] })
+                .collect();
+            Some(Probes::of(gpu, case, state, probes)?)
+        };
         anyhow::ensure!(walls.len() == ids.len(), "{} pistons but {} id ranges", walls.len(), ids.len());
         let paddles = walls
             .iter()
@@ -190,25 +322,42 @@ impl Pistons {
             x: vec![0.0; walls.len()],
             paddles,
             t: 0.0,
+            gauges,
+            levels,
         }))
     }
 
-    /// Moves every paddle to time `t` (records into `enc`).
-    pub fn advance(&mut self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, t: f64) {
+    /// Moves every paddle to time `t` (records into `enc`); inflow paddles
+    /// first read the surface in front of them (a blocking read).
+    pub fn advance(&mut self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, t: f64) -> Result<()> {
+        let mut eta = vec![0.0; self.paddles.len()];
+        if let Some(levels) = &self.levels {
+            let read = levels.sample(gpu, state)?;
+            for g in &self.gauges {
+                eta[g.paddle] = read[g.probe] as f64 - g.depth;
+            }
+        }
         let s = &state.set;
         let b = &s.bufs;
         for (k, (path, ids, uniform)) in self.paddles.iter().enumerate() {
-            let x = path.advance(self.x[k], self.t, t);
+            let x = path.advance(self.x[k], self.t, t, eta[k]);
             let u = PistonUniform {
                 ids: [ids.start, ids.end],
                 shift: (x - self.x[k]) as f32,
-                speed: path.speed(x, t) as f32,
+                speed: path.speed(x, t, eta[k]) as f32,
             };
             self.x[k] = x;
             gpu.queue.write_buffer(uniform, 0, bytemuck::bytes_of(&u));
             self.kernel.run(gpu, enc, &[&s.count, uniform, &b.id, &b.pos_hi, &b.pos_lo, &b.vel], s.n);
         }
+        if let Some(levels) = &mut self.levels {
+            for g in &mut self.gauges {
+                g.at[0] = g.face + self.x[g.paddle] + g.offset;
+                levels.move_level(gpu, g.probe, &g.at);
+            }
+        }
         self.t = t;
+        Ok(())
     }
 
     /// Each paddle's displacement now.
@@ -225,6 +374,30 @@ mod tests {
     /// halfway (when the crest leaves the paddle) it is at half the stroke.
     /// A series interpolates linearly, rests outside its times, and is
     /// measured from its first row.
+    /// The offshore series interpolates and holds its ends; the paddle
+    /// moves with the offshore water when nothing comes back, and with a
+    /// returning long wave's water (u = ∓ c η / (d + η), the discharge
+    /// c η it carries towards the paddle) when the offshore is still.
+    #[test]
+    fn inflow_feeds_the_offshore_flow_and_follows_returning_waves() {
+        let offshore = Offshore::parse(Path::new("o.txt"), "t eta u\n0 0 0\n1 0.02 0.2\n2 0 0\n").unwrap();
+        assert_eq!(offshore.at(-1.0), (0.0, 0.0));
+        let (eta, u) = offshore.at(0.5);
+        assert!((eta - 0.01).abs() < 1e-12 && (u - 0.1).abs() < 1e-12);
+        assert_eq!(offshore.at(5.0), (0.0, 0.0));
+        let (d, c) = (0.1, (9.81f64 * 0.1).sqrt());
+        for facing in [1.0, -1.0] {
+            let inflow = Inflow { offshore: offshore.clone(), depth: d, celerity: c, facing };
+            assert!((inflow.speed(1.0, 0.02) - 0.2).abs() < 1e-12, "nothing comes back: U = u");
+            // Offshore still, a wave 5 mm high at the gauge running towards
+            // the paddle (towards -x when the water is on its +x side).
+            let u = inflow.speed(3.0, 0.005);
+            assert!((u + facing * c * 0.005 / (d + 0.005)).abs() < 1e-12, "facing {facing}: U = {u}");
+        }
+        let e = Offshore::parse(Path::new("o.txt"), "t eta u\n0 0 0\n").unwrap_err();
+        assert!(format!("{e:#}").contains("at least two"), "{e:#}");
+    }
+
     #[test]
     fn series_interpolates_and_rests_outside() {
         let s = Series::parse(Path::new("p.csv"), "# paddle\nt, X\n0.5, 0.1\n1.5, 0.3\n2.5, 0.2\n").unwrap();
@@ -235,7 +408,7 @@ mod tests {
         assert!((s.speed(1.0) - 0.2).abs() < 1e-12 && (s.speed(2.0) + 0.1).abs() < 1e-12);
         assert_eq!((s.speed(0.1), s.speed(3.0)), (0.0, 0.0));
         let p = PaddlePath::Series(s);
-        assert!((p.advance(123.0, 0.0, 2.0) - 0.15).abs() < 1e-12);
+        assert!((p.advance(123.0, 0.0, 2.0, 0.0) - 0.15).abs() < 1e-12);
     }
 
     #[test]

@@ -51,16 +51,26 @@ pub struct Probes {
     /// (less dx/2: the water's lower edge) and front (the kernel works
     /// relative to the domain origin), else 0.
     offsets: Vec<f32>,
+    defs_host: Vec<ProbeDef>,
+    /// The grid's origin, slowest axis and cell edge (a gauge's owner).
+    origin: [f64; 3],
+    slow: usize,
+    edge: f64,
 }
 
 impl Probes {
+    /// The case's probes (`[[probe]]`, transects expanded).
     pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
+        Self::of(gpu, case, state, case.probe.iter().flat_map(Probe::expand).collect())
+    }
+
+    /// `probes` sampled on `case`'s particles.
+    pub fn of(gpu: &Gpu, case: &Case, state: &SphState, probes: Vec<Probe>) -> Result<Self> {
         let dim = case.dimension();
         let origin = state.grid.origin;
         let v = case.dim - 1;
         let slow = state.grid.axis_order[0];
         let layer = |x: f64| ((x - origin[slow]) / state.grid.edge).floor().max(0.0) as u32;
-        let probes: Vec<Probe> = case.probe.iter().flat_map(Probe::expand).collect();
         let mut combine = Vec::new();
         for p in &probes {
             combine.push(match p {
@@ -170,7 +180,27 @@ impl Probes {
             defs: gpu.storage_init("probe definitions", &defs)?,
             params: gpu.uniform("probe params", &params),
             values: gpu.storage("probe values", defs.len() as u64 * 4)?,
+            defs_host: defs,
+            origin,
+            slow,
+            edge: state.grid.edge,
         })
+    }
+
+    /// Moves level probe `k` to the horizontal position `at` (a gauge that
+    /// follows a moving paddle).
+    pub fn move_level(&mut self, gpu: &Gpu, k: usize, at: &[f64]) {
+        let def = &mut self.defs_host[k];
+        for (a, x) in at.iter().enumerate() {
+            def.pos[a] = (x - self.origin[a]) as f32;
+        }
+        if let Combine::Owner(layer) = &mut self.combine[k] {
+            if self.slow < at.len() {
+                *layer = ((at[self.slow] - self.origin[self.slow]) / self.edge).floor().max(0.0) as u32;
+            }
+        }
+        let size = std::mem::size_of::<ProbeDef>() as u64;
+        gpu.queue.write_buffer(&self.defs, k as u64 * size, bytemuck::bytes_of(&self.defs_host[k]));
     }
 
     /// Records the probe kernel (one workgroup a probe) into `encoder`.
