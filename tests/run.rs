@@ -851,21 +851,20 @@ fn piston_drive_rules_name_the_fix() {
     }
     let dir = out_dir("piston_bad_series");
     std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("bad.csv");
-    std::fs::write(&file, "0 0\n0.5 0.1\n0.4 0.2\n").unwrap();
-    let e = format!(
-        "{:#}",
-        case(&FLUME.replace("DRIVE", &format!("series = {:?}", file.display().to_string())), &[]).unwrap_err()
-    );
+    // The refusal of a flume whose paddle `key` names a file holding `text`.
+    let refusal = |key: &str, name: &str, text: &str| {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        let drive = format!("{key} = {:?}", file.display().to_string());
+        format!("{:#}", case(&FLUME.replace("DRIVE", &drive), &[]).unwrap_err())
+    };
+    let e = refusal("series", "bad.csv", "0 0\n0.5 0.1\n0.4 0.2\n");
     assert!(e.contains("bad.csv:3") && e.contains("times must increase"), "{e}");
-    // An inflow series needs t, eta and u on every row.
-    let file = dir.join("bad_inflow.csv");
-    std::fs::write(&file, "t eta u\n0 0 0\n0.5 0.01\n").unwrap();
-    let e = format!(
-        "{:#}",
-        case(&FLUME.replace("DRIVE", &format!("inflow = {:?}", file.display().to_string())), &[]).unwrap_err()
-    );
+    // An inflow series needs t, eta and u on every row, times increasing.
+    let e = refusal("inflow", "bad_inflow.csv", "t eta u\n0 0 0\n0.5 0.01\n");
     assert!(e.contains("bad_inflow.csv:3") && e.contains("inflow"), "{e}");
+    let e = refusal("inflow", "late_inflow.csv", "t eta u\n0 0 0\n0 0.01 0.1\n");
+    assert!(e.contains("late_inflow.csv:3") && e.contains("times must increase"), "{e}");
 }
 
 /// Goring's stroke √(16 H d / 3) for the flume's wave, H = 0.03 m, d = 0.1 m.

@@ -1,11 +1,11 @@
-//! Plain numeric tables that cases name: terrain point files and paddle
-//! series. One row a line, spaces, tabs or commas between the numbers, `#`
+//! Plain numeric tables that cases name: terrain point files and time
+//! series (paddle paths, offshore conditions). One row a line, spaces, tabs or commas between the numbers, `#`
 //! comments and a header line of words before the data skipped; a row of
 //! the wrong width or a value that is not a finite number is refused with
 //! the file and line.
 use std::path::Path;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, ensure, Context as _, Result};
 
 /// The (line number, values) of each data row, each `names.len()` wide
 /// (`names` says what a row holds, for the message: e.g. "x y z").
@@ -34,4 +34,23 @@ pub fn rows(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<(usi
         out.push((no, row));
     }
     Ok(out)
+}
+
+/// A time series file: the columns of its rows (`names` wide, the first
+/// the time, strictly increasing, at least two rows).
+pub fn series(path: &Path, names: &str, what: &str) -> Result<Vec<Vec<f64>>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {what} {}", path.display()))?;
+    series_text(path, &text, names, what)
+}
+
+/// As `series`, from the file's text.
+pub fn series_text(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<Vec<f64>>> {
+    let rows = rows(path, text, names, what)?;
+    for pair in rows.windows(2) {
+        let ((_, a), (no, b)) = (&pair[0], &pair[1]);
+        ensure!(b[0] > a[0], "{}:{no}: t = {} after t = {}: times must increase", path.display(), b[0], a[0]);
+    }
+    ensure!(rows.len() >= 2, "{}: {} rows: {what} needs at least two `{names}` rows", path.display(), rows.len());
+    let width = names.split_whitespace().count();
+    Ok((0..width).map(|c| rows.iter().map(|(_, r)| r[c]).collect()).collect())
 }

@@ -11,12 +11,13 @@
 use std::ops::Range;
 use std::path::Path;
 
-use anyhow::{bail, ensure, Context as _, Result};
+use anyhow::{bail, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::{Probes, SphState};
-use crate::case::{Case, Probe, Wall};
+use crate::case::{table, Case, Probe, Wall};
 use crate::gpu::{Gpu, Kernel};
+use crate::validate::interpolate;
 
 /// Goring's solitary-wave paddle path.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,26 +75,18 @@ pub struct Series {
 
 impl Series {
     pub fn load(path: &Path) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("cannot read paddle series {}", path.display()))?;
-        Self::parse(path, &text)
+        Self::from_columns(table::series(path, "t X", "a paddle series")?)
     }
 
     /// Rows of `t X` (spaces, tabs or commas; `#` comments and a header
     /// line of words skipped), t strictly increasing.
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
-        let (mut t, mut x) = (Vec::new(), Vec::new());
-        for (no, row) in crate::case::table::rows(path, text, "t X", "a paddle series")? {
-            if let Some(&last) = t.last() {
-                if row[0] <= last {
-                    bail!("{}:{no}: t = {} after t = {last}: times must increase", path.display(), row[0]);
-                }
-            }
-            t.push(row[0]);
-            x.push(row[1]);
-        }
-        ensure!(t.len() >= 2, "{}: {} rows: a paddle series needs at least two `t X` rows", path.display(), t.len());
-        Ok(Self { t, x })
+        Self::from_columns(table::series_text(path, text, "t X", "a paddle series")?)
+    }
+
+    fn from_columns(mut c: Vec<Vec<f64>>) -> Result<Self> {
+        let x = c.pop().context("no X column")?;
+        Ok(Self { t: c.pop().context("no t column")?, x })
     }
 
     fn segment(&self, t: f64) -> Option<usize> {
@@ -128,44 +121,22 @@ pub struct Offshore {
 
 impl Offshore {
     pub fn load(path: &Path) -> Result<Self> {
-        let text =
-            std::fs::read_to_string(path).with_context(|| format!("cannot read inflow series {}", path.display()))?;
-        Self::parse(path, &text)
+        Self::from_columns(table::series(path, "t eta u", "an inflow series")?)
     }
 
     /// Rows of `t eta u` (as for `Series`), t strictly increasing.
     pub fn parse(path: &Path, text: &str) -> Result<Self> {
-        let mut s = Self { t: Vec::new(), eta: Vec::new(), u: Vec::new() };
-        for (no, row) in crate::case::table::rows(path, text, "t eta u", "an inflow series")? {
-            if let Some(&last) = s.t.last() {
-                if row[0] <= last {
-                    bail!("{}:{no}: t = {} after t = {last}: times must increase", path.display(), row[0]);
-                }
-            }
-            s.t.push(row[0]);
-            s.eta.push(row[1]);
-            s.u.push(row[2]);
-        }
-        ensure!(
-            s.t.len() >= 2,
-            "{}: {} rows: an inflow series needs at least two `t eta u` rows",
-            path.display(),
-            s.t.len()
-        );
-        Ok(s)
+        Self::from_columns(table::series_text(path, text, "t eta u", "an inflow series")?)
+    }
+
+    fn from_columns(mut c: Vec<Vec<f64>>) -> Result<Self> {
+        let (u, eta) = (c.pop().context("no u column")?, c.pop().context("no eta column")?);
+        Ok(Self { t: c.pop().context("no t column")?, eta, u })
     }
 
     /// (η, u) at `t`.
     pub fn at(&self, t: f64) -> (f64, f64) {
-        let k = self.t.partition_point(|&s| s <= t);
-        if k == 0 {
-            return (self.eta[0], self.u[0]);
-        }
-        if k == self.t.len() {
-            return (self.eta[k - 1], self.u[k - 1]);
-        }
-        let w = (t - self.t[k - 1]) / (self.t[k] - self.t[k - 1]);
-        (self.eta[k - 1] + w * (self.eta[k] - self.eta[k - 1]), self.u[k - 1] + w * (self.u[k] - self.u[k - 1]))
+        (interpolate(&self.t, &self.eta, t), interpolate(&self.t, &self.u, t))
     }
 }
 
@@ -240,6 +211,8 @@ struct Gauge {
     face: f64,
     offset: f64,
     at: Vec<f64>,
+    /// The paddle's foot, which the level is read from, and the still water.
+    bottom: f64,
     depth: f64,
 }
 
@@ -278,7 +251,16 @@ impl Pistons {
                         let face = if facing > 0.0 { hi[0] } else { lo[0] };
                         let offset = facing * (2.0 * case.h() + 0.5 * case.dx);
                         at[0] = face + offset;
-                        gauges.push(Gauge { paddle: walls.len(), probe: gauges.len(), face, offset, at, depth: d });
+                        let bottom = lo[n - 1];
+                        gauges.push(Gauge {
+                            paddle: walls.len(),
+                            probe: gauges.len(),
+                            face,
+                            offset,
+                            at,
+                            bottom,
+                            depth: d,
+                        });
                         PaddlePath::Inflow(Inflow {
                             offshore: Offshore::load(path)?,
                             depth: d,
@@ -294,17 +276,12 @@ impl Pistons {
         if walls.is_empty() {
             return Ok(None);
         }
-        let lows: Vec<f64> = case
-            .wall
-            .iter()
-            .filter_map(|w| if let Wall::Piston { lo, .. } = w { Some(lo[case.dim - 1]) } else { None })
-            .collect();
         let levels = if gauges.is_empty() {
             None
         } else {
             let probes = gauges
                 .iter()
-                .map(|g| Probe::Level { name: format!("inflow{}", g.paddle), at: g.at.clone(), bottom: lows[g.paddle] })
+                .map(|g| Probe::Level { name: format!("inflow{}", g.paddle), at: g.at.clone(), bottom: g.bottom })
                 .collect();
             Some(Probes::of(gpu, case, state, probes)?)
         };
