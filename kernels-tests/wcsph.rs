@@ -1,6 +1,6 @@
-//! The WCSPH kernels (Adami wall pressure, rates) against an f64 twin that
-//! finds neighbours by brute force, on a jittered, moving, compressed block
-//! of fluid over a wall.
+//! The WCSPH kernels (Adami wall pressure, rates, the wall function) against
+//! an f64 twin that finds neighbours by brute force, on a jittered, moving,
+//! compressed block of fluid over a wall.
 use wgsph::case::{parse, Case, GAMMA};
 use wgsph::particles::{HostParticles, Kind};
 use wgsph::sph::wcsph::Wcsph;
@@ -9,13 +9,15 @@ use wgsph::Dim;
 
 use crate::common::{gpu, Rng};
 
-fn case(dim: Dim) -> Case {
+/// `friction`: the wall function's roughness, if any.
+fn case(dim: Dim, nu: f64, friction: Option<f64>) -> Case {
     let (lo, hi, g) = match dim {
         Dim::Two => ("[-0.1, -0.1]", "[0.4, 0.4]", "[0.0, -9.81]"),
         Dim::Three => ("[-0.1, -0.1, -0.1]", "[0.3, 0.3, 0.3]", "[0.0, 0.0, -9.81]"),
     };
+    let wall = friction.map(|ks| format!("wall_friction = {{ roughness = {ks} }}\n")).unwrap_or_default();
     let text = format!(
-        "dim = {}\ndx = 0.02\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = 0.001\ngravity = {g}\n\
+        "dim = {}\ndx = 0.02\n[domain]\nlo = {lo}\nhi = {hi}\n[physics]\nrho0 = 1000.0\nnu = {nu}\ngravity = {g}\n{wall}\
          [scheme]\ntype = \"wcsph\"\nc0 = 20.0\nalpha = 0.05\n[time]\nend = 1.0\n[[fluid]]\nlo = {lo}\nhi = {hi}\n",
         dim.n()
     );
@@ -59,11 +61,56 @@ fn particles(rng: &mut Rng, dim: Dim, c: &Case) -> HostParticles {
     host
 }
 
+type WallNeighbour = (Vec<f64>, f64, Vec<f64>, f64);
+
+/// The log-law wall function (`shaders/shared/wall_function.wgsl`) from its
+/// definition: u* of the viscous sublayer or of the log law at the particle's
+/// distance from the wall, acting on the first layer against the slip.
+/// `walls`: each wall neighbour's m grad W, W, velocity and distance.
+fn wall_friction(walls: &[WallNeighbour], v_i: &[f64], dx: f64, ks: f64, nu: f64) -> Vec<f64> {
+    let d = v_i.len();
+    let (mut grad, mut wv, mut w, mut r) = (vec![0.0; d], vec![0.0; d], 0.0, f64::INFINITY);
+    for (m_grad, wij, v_w, r_w) in walls {
+        for a in 0..d {
+            grad[a] += m_grad[a];
+            wv[a] += wij * v_w[a];
+        }
+        w += wij;
+        r = r.min(*r_w);
+    }
+    let fade = ((1.75 * dx - r) / (0.5 * dx)).clamp(0.0, 1.0);
+    let gl = grad.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if w == 0.0 || fade == 0.0 {
+        return vec![0.0; d];
+    }
+    let v: Vec<f64> = (0..d).map(|a| v_i[a] - wv[a] / w).collect();
+    let vn: f64 = (0..d).map(|a| v[a] * grad[a] / gl).sum();
+    let vt: Vec<f64> = (0..d).map(|a| v[a] - vn * grad[a] / gl).collect();
+    let u = vt.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let y = (r - 0.5 * dx).max(0.25 * dx);
+    let mut us = (nu * u / y).sqrt();
+    if y * us / nu >= 11.0 {
+        // Solve u/u* = ln(y u* / (nu + 0.3 ks u*)) / 0.41 + 5.2 by bisection.
+        let law = |us: f64| (y * us / (nu + 0.3 * ks * us)).max(1.0).ln() / 0.41 + 5.2 - u / us;
+        let (mut lo, mut hi) = (1e-9, u);
+        for _ in 0..100 {
+            let mid = 0.5 * (lo + hi);
+            if law(mid) > 0.0 {
+                hi = mid
+            } else {
+                lo = mid
+            }
+        }
+        us = 0.5 * (lo + hi);
+    }
+    vt.iter().map(|x| -fade * us * us / (dx * u) * x).collect()
+}
+
 #[test]
 fn wall_pressure_and_rates_match_the_twin() {
     let mut rng = Rng::fresh("wcsph");
     for dim in [Dim::Two, Dim::Three] {
-        let c = case(dim);
+        let c = case(dim, 0.001, None);
         let host = particles(&mut rng, dim, &c);
         let mut state = SphState::new(gpu(), &c, &host).unwrap();
         let scheme = Wcsph::new(gpu(), &c, &state).unwrap();
@@ -148,6 +195,58 @@ fn wall_pressure_and_rates_match_the_twin() {
             let am = dot(&acc, &acc).sqrt();
             let bound = (h / am).sqrt().min(h / (c0 + speed));
             assert!((rates.dt_bound[i] as f64 - bound).abs() < 1e-3 * bound, "{dim:?} particle {i} dt bound");
+        }
+    }
+}
+
+/// The wall function's part of the rates (with it on less with it off, same
+/// particles) against its twin: water's viscosity, a smooth and a rough
+/// wall, slips of up to 0.7 m/s near the wall (the log law; the sublayer
+/// where the slip is slow).
+#[test]
+fn wall_function_matches_the_twin() {
+    let mut rng = Rng::fresh("wall function");
+    let nu = 1e-6;
+    for dim in [Dim::Two, Dim::Three] {
+        let host = particles(&mut rng, dim, &case(dim, nu, None));
+        let rates = |friction| {
+            let c = case(dim, nu, friction);
+            let mut state = SphState::new(gpu(), &c, &host).unwrap();
+            let scheme = Wcsph::new(gpu(), &c, &state).unwrap();
+            let rates = scheme.rates_now(gpu(), &mut state).unwrap();
+            (rates.acc, state.set.download(gpu()).unwrap())
+        };
+        let (plain, p) = rates(None);
+        let (d, w, h, dx) = (dim.n(), dim.vec_words() as usize, case(dim, nu, None).h(), 0.02);
+        for ks in [0.0, 0.002] {
+            let (with, q) = rates(Some(ks));
+            assert_eq!(p.pos, q.pos, "both runs sort the particles alike");
+            let mut felt = 0;
+            for i in (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid as u32) {
+                let mut walls = Vec::new();
+                for j in (0..p.len()).filter(|&j| p.kind[j] != Kind::Fluid as u32) {
+                    let r: Vec<f64> = (0..d).map(|a| p.pos[i][a] - p.pos[j][a]).collect();
+                    let dist = r.iter().map(|x| x * x).sum::<f64>().sqrt();
+                    if dist < 2.0 * h {
+                        let f = wendland_grad(dim, dist, h) * p.mass[j] as f64;
+                        let v_w = (0..d).map(|a| p.vel[j][a] as f64).collect();
+                        walls.push((r.iter().map(|x| f * x).collect(), wendland(dim, dist, h), v_w, dist));
+                    }
+                }
+                let v_i: Vec<f64> = (0..d).map(|a| p.vel[i][a] as f64).collect();
+                let want = wall_friction(&walls, &v_i, dx, ks, nu);
+                let size = want.iter().map(|x| x * x).sum::<f64>().sqrt();
+                for a in 0..d {
+                    let got = (with[i * w + a] - plain[i * w + a]) as f64;
+                    assert!(
+                        (got - want[a]).abs() < 1e-3 * size + 2e-5,
+                        "{dim:?} ks {ks} particle {i} friction[{a}]: {got} vs {}",
+                        want[a]
+                    );
+                }
+                felt += usize::from(size > 1e-3);
+            }
+            assert!(felt > 10, "{dim:?} ks {ks}: only {felt} particles felt the wall function");
         }
     }
 }

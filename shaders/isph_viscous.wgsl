@@ -1,6 +1,7 @@
 // ISPH predictor rates for each fluid particle: Morris laminar viscosity
-// (walls no-slip, at rest) plus gravity,
-//   a_i = sum_j 2 nu V_j F_ij r^2 / (r^2 + eta^2) (v_i - v_j) + g,
+// (walls no-slip, at rest), the wall function's friction (when the case has
+// one) and gravity,
+//   a_i = sum_j 2 nu V_j F_ij r^2 / (r^2 + eta^2) (v_i - v_j) + a_wall + g,
 // and the time-step bound min(h / |v|, sqrt(h / |a|)), or -1 (non-finite
 // state) / -2 (faster than max_speed) to flag divergence through the min
 // reduction. No sound speed: the pressure comes from the Poisson solve.
@@ -11,6 +12,7 @@
 #import neighbours
 #import wendland
 #import isph
+#import wall_function
 
 @group(0) @binding(0) var<storage, read> grid: Grid;
 @group(0) @binding(1) var<storage, read> count: Count;
@@ -42,6 +44,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let v_i = vel[i];
     let c = cell_of(hi + lo);
     var a = vecd(0.0);
+    var walls = wall_sum_empty();
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -54,11 +57,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             var v_j = vel[j];
             if kind[j] != KIND_FLUID {
                 v_j = vecd(0.0);
+                wall_sum_add(&walls, r2, mass[j] * f * d, wendland(sqrt(r2), prm.inv_h, prm.norm), v_j);
             }
             a += 2.0 * prm.nu * mass[j] / prm.rho0 * f * r2 / (r2 + prm.eta2) * (v_i - v_j);
         }
     }
-    a += vecd_of(prm.gravity);
+    a += wall_friction(walls, v_i, prm.dx, prm.wall_ks, prm.nu) + vecd_of(prm.gravity);
     acc[i] = a;
     let speed = length(v_i);
     let am = length(a);

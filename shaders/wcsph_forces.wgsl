@@ -3,6 +3,7 @@
 //   dv/dt = -sum m_j (p_i/rho_i^2 + p_j/rho_j^2) grad W_ij          pressure
 //           + sum m_j (mu_i + mu_j) r.gradW / (rho_i rho_j (r^2 + eta^2)) v_ij   Morris
 //           - sum m_j Pi_ij grad W_ij                              Monaghan (alpha)
+//           + wall friction (`wall_function`, when the case has one)
 //           + g
 //   drho/dt = sum m_j v_ij . grad W_ij
 //           + delta h c0 sum (m_j/rho_j) psi_ij . grad W_ij        delta-SPH, fluid pairs
@@ -18,6 +19,7 @@
 #import neighbours
 #import wendland
 #import wcsph
+#import wall_function
 
 @group(0) @binding(0) var<storage, read> grid: Grid;
 @group(0) @binding(1) var<storage, read> count: Count;
@@ -58,6 +60,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let c = cell_of(hi + lo);
     var a = vecd(0.0);
     var dr = 0.0;
+    var walls = wall_sum_empty();
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -84,10 +87,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 // psi . gradW = -2 (rho_ji^D) f, since r_ji . r_ij = -r^2.
                 let rho_h = -prm.rho0 * dot(g, d) / (prm.c0 * prm.c0);
                 dr += prm.delta * prm.h * prm.c0 * (-2.0) * (rho_j - rho_i - rho_h) * f * m_j / rho_j;
+            } else {
+                wall_sum_add(&walls, r2, m_j * grad, wendland(sqrt(r2), prm.inv_h, prm.norm), vel[j]);
             }
         }
     }
-    a += g;
+    a += wall_friction(walls, v_i, prm.dx, prm.wall_ks, prm.nu) + g;
     acc[i] = a;
     drho[i] = dr;
     let speed = length(v_i);

@@ -37,7 +37,8 @@ struct Isph {
     // Fluid rows with rho*/rho_ref below this couple to the vacuum (see
     // `surface_distance`; 0: none).
     band: f32,
-    _pad: f32,
+    // Wall-function roughness ks (< 0: no wall function).
+    wall_ks: f32,
 }
 
 // Row classes of the PPE (`linalg::multigrid::FREE_ROW` is 2): fixed rows

@@ -145,6 +145,19 @@ pub struct Physics {
     pub nu: f64,
     /// Gravity vector [m/s²], `dim` components.
     pub gravity: Vec<f64>,
+    /// Turbulent wall friction on the fluid layer next to every wall (a
+    /// log-law wall function, WCSPH and ISPH); none by default.
+    pub wall_friction: Option<WallFriction>,
+}
+
+/// The log law of the wall, u/u* = ln(y u* / (nu + 0.3 ks u*)) / 0.41 + 5.2,
+/// with the viscous sublayer u = u*² y / nu below y u*/nu = 11.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallFriction {
+    /// Equivalent sand roughness ks [m]; 0 is a hydraulically smooth wall.
+    #[serde(default)]
+    pub roughness: f64,
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -616,9 +629,9 @@ pub enum Probe {
     },
     /// Runup: the highest elevation the water reaches over the horizontal
     /// region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach landward
-    /// of the initial shoreline: the highest fluid particle's lower edge
-    /// (its centre less dx/2, where it meets the ground it runs up on); NaN
-    /// while the region is dry.
+    /// of the initial shoreline: the ground of the highest wet wall particle
+    /// (a fluid particle within 1.2 dx; its centre plus dx/2); NaN while the
+    /// region is dry.
     Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
     /// Wet/dry front: the farthest first-axis coordinate a fluid particle
     /// reaches over the region, towards `toward` ("-x", the default, or
@@ -823,6 +836,11 @@ impl Case {
         self.wcsph().and_then(|w| w.c0).unwrap_or_else(|| 10.0 * (2.0 * self.g() * self.fluid_height()).sqrt())
     }
 
+    /// The wall function's roughness for the kernels; negative: none.
+    pub fn wall_ks(&self) -> f32 {
+        self.physics.wall_friction.as_ref().map_or(-1.0, |f| f.roughness as f32)
+    }
+
     /// Checks everything serde cannot; messages name the field and the fix.
     pub fn validate(&self) -> Result<()> {
         ensure!(self.dim == 2 || self.dim == 3, "`dim` must be 2 or 3, got {}", self.dim);
@@ -832,6 +850,17 @@ impl Case {
         positive("physics.rho0", self.physics.rho0)?;
         ensure!(self.physics.nu.is_finite() && self.physics.nu >= 0.0, "`physics.nu` must be zero or positive");
         check_vec("physics.gravity", &self.physics.gravity, n)?;
+        if let Some(f) = &self.physics.wall_friction {
+            ensure!(
+                f.roughness.is_finite() && f.roughness >= 0.0,
+                "`physics.wall_friction.roughness` is a length (ks, m): zero (smooth) or positive"
+            );
+            ensure!(
+                !matches!(self.scheme, Scheme::Vms(_)),
+                "`physics.wall_friction` is a wall function for the layered walls of `wcsph` and `isph`; the VMS \
+                 scheme's walls are no-slip Dirichlet: remove it or change `scheme.type`"
+            );
+        }
         check_box("domain", &self.domain, n)?;
         positive("time.end", self.time.end)?;
         ensure!(self.damping.len() <= 4, "at most 4 `[[damping]]` zones");

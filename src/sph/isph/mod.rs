@@ -54,7 +54,8 @@ pub struct Params {
     /// Fluid rows with rho*/rho_ref below this couple to the vacuum
     /// (0: no vacuum coupling).
     pub band: f32,
-    pub _pad: f32,
+    /// Wall-function roughness ks (< 0: no wall function).
+    pub wall_ks: f32,
 }
 
 impl Params {
@@ -94,7 +95,7 @@ impl Params {
             c_second: c_second as f32,
             corrected: 0,
             band: (0.5 * (c_second + 1.0)) as f32,
-            _pad: 0.0,
+            wall_ks: case.wall_ks(),
         }
     }
 }

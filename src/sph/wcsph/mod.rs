@@ -35,7 +35,9 @@ struct Params {
     eta2: f32,
     max_speed: f32,
     dt: f32,
-    _pad: [f32; 3],
+    dx: f32,
+    wall_ks: f32,
+    _pad: f32,
 }
 
 pub struct Wcsph {
@@ -82,7 +84,9 @@ impl Wcsph {
             eta2: (0.01 * h * h) as f32,
             max_speed: w.max_speed.unwrap_or(c0) as f32,
             dt: 0.0,
-            _pad: [0.0; 3],
+            dx: case.dx as f32,
+            wall_ks: case.wall_ks(),
+            _pad: 0.0,
         };
         let n = state.set.capacity as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
