@@ -14,8 +14,10 @@ pub const GAMMA: f64 = 7.0;
 /// Lattice points lo + (i + 1/2) dx filling lo..hi.
 fn lattice(n: usize, lo: &[f64], hi: &[f64], dx: f64, mut f: impl FnMut([f64; 3])) {
     let mut counts = [1usize; 3];
+    // Half-way counts round down: a block of 502.5 spacings holds 502, so
+    // no particle lands on (or past) its face, next to a wall behind it.
     for a in 0..n {
-        counts[a] = ((hi[a] - lo[a]) / dx).round().max(1.0) as usize;
+        counts[a] = ((hi[a] - lo[a]) / dx + 0.5 - 1e-6).floor().max(1.0) as usize;
     }
     for i in 0..counts[0] {
         for j in 0..counts[1] {
@@ -49,6 +51,13 @@ fn in_polygon(p: &[f64; 3], poly: &[[f64; 2]]) -> bool {
 }
 
 /// The segments of a polyline (closed: back to its first point).
+/// Inside or on the outline: the wall's and the fluid's lattices may hold
+/// the same point on an edge in coordinates a rounding apart, and it must be
+/// one or the other.
+fn on_or_in_polygon(p: &[f64; 3], poly: &[[f64; 2]], dx: f64) -> bool {
+    in_polygon(p, poly) || segments(poly, true).any(|(a, b)| segment_distance(p, a, b) < 1e-6 * dx)
+}
+
 fn segments(points: &[[f64; 2]], closed: bool) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
     let n = points.len();
     let count = if closed { n } else { n - 1 };
@@ -245,12 +254,12 @@ pub fn build_with_pistons(
             Wall::Polygon { points } => {
                 let lo = &case.domain.lo;
                 lattice(n, lo, &case.domain.hi, dx, |p| {
-                    if in_polygon(&p, points) {
+                    if on_or_in_polygon(&p, points, dx) {
                         host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
                     }
                 });
                 // Fluid blocks fill around polygons (a vessel's outline).
-                clear_of_lines.push(Box::new(move |p| !in_polygon(p, points)));
+                clear_of_lines.push(Box::new(move |p| !on_or_in_polygon(p, points, dx)));
             }
             Wall::Terrain { profile, grid, layers } => {
                 let height: Height = match (profile, grid) {
@@ -275,6 +284,7 @@ pub fn build_with_pistons(
                 let (lo, hi) = (&case.domain.lo, &case.domain.hi);
                 let mut floor = hi.clone();
                 floor[v] = lo[v] + dx;
+                let mut cut = None;
                 lattice(n, lo, &floor, dx, |mut p| {
                     let z = height(&p);
                     if z.is_nan() {
@@ -293,9 +303,20 @@ pub fn build_with_pistons(
                         // The domain's lattice may end on its upper faces.
                         if in_box(n, &p, lo, hi) {
                             host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
+                        } else if p[v] <= lo[v] {
+                            cut.get_or_insert(p[v]);
                         }
                     }
                 });
+                // Water leaks through a band thinner than the kernel support.
+                if let Some(z) = cut {
+                    bail!(
+                        "the domain's lower face (domain.lo[{v}] = {}) cuts the wall layers under `wall[{wi}]`'s \
+                         terrain (a layer at {z:.4} m): lower domain.lo[{v}] below {:.4}",
+                        lo[v],
+                        z - 0.5 * dx
+                    );
+                }
                 ground.push((wi, height));
             }
         }
@@ -375,6 +396,60 @@ pub fn build_with_pistons(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every shipped case (`demo_*` are the demo's own format) loads and
+    /// builds, at its spacing and at twice it (the coarse runs of the tests
+    /// and the README): no refusal, and the water a spacing off layered walls
+    /// (they start half a spacing inside the wall's face, the water half a
+    /// spacing outside; slanted faces bring pairs to 0.7 spacings, the
+    /// terrain's columns on steep banks to 0.56, a particle on a face is at
+    /// 0.5) and half a spacing off line walls (on the face).
+    #[test]
+    fn shipped_cases_build_clear_of_their_walls() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+        let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+        names.retain(|p| {
+            p.extension().is_some_and(|e| e == "toml") && !p.file_name().unwrap().to_str().unwrap().starts_with("demo_")
+        });
+        names.sort();
+        assert!(names.len() >= 10, "{names:?}");
+        for path in names {
+            let case = crate::case::load_case(&path, &[]).unwrap();
+            for scale in [1.0, 2.0] {
+                let sets = [format!("dx={}", case.dx * scale)];
+                let c = crate::case::load_case(&path, &sets).unwrap();
+                if c.estimate_particles() > 3e5 {
+                    continue;
+                }
+                let host = build_particles(&c, u64::MAX, 1)
+                    .unwrap_or_else(|e| panic!("{} at dx {}: {e:#}", path.display(), c.dx));
+                let n = c.dim;
+                let gap = if c.wall.iter().any(|w| matches!(w, Wall::Line { .. })) { 0.5 - 1e-6 } else { 0.55 };
+                let cell = |p: &[f64; 3]| -> [i64; 3] { std::array::from_fn(|a| (p[a] / c.dx).floor() as i64) };
+                let mut walls: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
+                for i in (0..host.len()).filter(|&i| host.kind[i] == Kind::Wall as u32) {
+                    walls.entry(cell(&host.pos[i])).or_default().push(i);
+                }
+                for i in (0..host.len()).filter(|&i| host.kind[i] == Kind::Fluid as u32) {
+                    let c0 = cell(&host.pos[i]);
+                    for off in 0..27 {
+                        let k = [off % 3 - 1, off / 3 % 3 - 1, off / 9 - 1];
+                        let key: [i64; 3] = std::array::from_fn(|a| c0[a] + k[a]);
+                        for &j in walls.get(&key).into_iter().flatten() {
+                            let r: f64 = (0..n).map(|a| (host.pos[i][a] - host.pos[j][a]).powi(2)).sum::<f64>().sqrt();
+                            assert!(
+                                r > gap * c.dx,
+                                "{} at dx {}: fluid at {:?} {r} from a wall particle",
+                                path.display(),
+                                c.dx,
+                                &host.pos[i][..n]
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     /// A solitary wave's particles sit under eta(x) with the long-wave
     /// velocity and the hydrostatic pressure of the displaced surface, and
