@@ -92,6 +92,19 @@ fn probes_match_the_twin() {
                 }
             }
         }
+        // Over the runup strip's highest water, a wall particle one spacing
+        // up (wet: the runup's top) and one 2.5 spacings up (dry: not it).
+        let (rlo, rhi) = if d == 2 { ([0.1, 0.0], [0.17, 0.0]) } else { ([0.1, 0.05], [0.17, 0.2]) };
+        let in_strip = |p: &[f64; 3]| (0..v).all(|a| p[a] >= rlo[a] && p[a] <= rhi[a]);
+        let top = (0..host.len())
+            .filter(|&j| host.kind[j] == Kind::Fluid as u32 && in_strip(&host.pos[j]))
+            .max_by(|&a, &b| host.pos[a][v].total_cmp(&host.pos[b][v]))
+            .unwrap();
+        for up in [1.0, 2.5] {
+            let mut p = host.pos[top];
+            p[v] += up * dx;
+            host.push(p, [0.0; 3], 1000.0, (1000.0 * dx.powi(d as i32)) as f32, Kind::Wall);
+        }
         let state = SphState::new(gpu(), &c, &host).unwrap();
         let probes = Probes::new(gpu(), &c, &state).unwrap();
         let got = probes.sample(gpu(), &state).unwrap();
@@ -144,15 +157,19 @@ fn probes_match_the_twin() {
                 got[2 * k + 1]
             );
         }
-        let (lo, hi) = if d == 2 { ([0.1, 0.0], [0.17, 0.0]) } else { ([0.1, 0.05], [0.17, 0.2]) };
-        let inside: Vec<usize> = (0..host.len())
-            .filter(|&j| host.kind[j] == Kind::Fluid as u32)
-            .filter(|&j| (0..v).all(|a| host.pos[j][a] >= lo[a] && host.pos[j][a] <= hi[a]))
-            .collect();
-        // The highest particle's lower edge.
-        let want = inside.iter().map(|&j| host.pos[j][v]).fold(f64::MIN, f64::max) - 0.5 * dx;
+        let host = &host;
+        let of_kind = |kind: Kind| {
+            (0..host.len()).filter(|&j| host.kind[j] == kind as u32 && in_strip(&host.pos[j])).collect::<Vec<_>>()
+        };
+        let inside = of_kind(Kind::Fluid);
+        // The ground (dx/2 up) of the highest wall particle with water within 1.2 dx.
+        let fluid: Vec<usize> = (0..host.len()).filter(|&j| host.kind[j] == Kind::Fluid as u32).collect();
+        let wet = |w: usize| fluid.iter().any(|&j| dist(&host.pos[w], &host.pos[j]) < 1.2 * dx);
+        let want = of_kind(Kind::Wall).into_iter().filter(|&w| wet(w)).map(|w| host.pos[w][v]).fold(f64::MIN, f64::max)
+            + 0.5 * dx;
         let r = got[2 * at.len()] as f64;
         assert!((r - want).abs() < 1e-5, "{dim:?} runup: {r} vs {want}");
+        assert!((want - (host.pos[top][v] + 1.5 * dx)).abs() < 1e-9, "{dim:?}: the wet wall over the water is the top");
         assert!(got[2 * at.len() + 1].is_nan(), "{dim:?}: a dry region reads {}", got[2 * at.len() + 1]);
         let xs = inside.iter().map(|&j| host.pos[j][0]);
         let (west, east) = (xs.clone().fold(f64::MAX, f64::min), xs.fold(f64::MIN, f64::max));

@@ -14,11 +14,17 @@
 //    overhangs above the water column do not count; a dry bed reads its
 //    wall layers' top (0 with no wall under the gauge), a single layer of
 //    particles about dx;
-//  - extremes over a horizontal region: the largest or smallest value of
-//    one coordinate over the fluid particles inside it (every particle
-//    visited: probes run at output intervals only), NaN when none is —
-//    runup (largest vertical coordinate) and the wet/dry front (the
-//    farthest first-axis coordinate in the wave's direction).
+//  - extremes over a horizontal region (every particle visited: probes run
+//    at output intervals only), NaN when there is none: the wet/dry front,
+//    the farthest first-axis coordinate of a fluid particle inside it in
+//    the wave's direction; the runup, the highest wall particle inside it
+//    that is wet — a fluid particle within 1.2 dx (water resting on the
+//    ground is a spacing off its top wall layer, the next wall column up a
+//    slope is 1.4 spacings off) — whose ground the host places half a
+//    spacing above it. Not the highest fluid particle: a runup tongue one
+//    particle thin slides half sunk into the wall layers (the wall's
+//    pressure is extrapolated from the tongue's own, near zero), so its
+//    height misplaces the shoreline by up to half a spacing.
 // Probe positions are relative to the domain origin; `pos.w` holds the
 // level probe's bottom; a runup region is lo = pos.xy, hi = pos.zw (x only
 // in 2D).
@@ -54,6 +60,7 @@ const PROBE_PRESSURE: u32 = 0u;
 const PROBE_EXTREME: u32 = 2u;
 const PROBE_VELOCITY: u32 = 3u;
 const PROBE_DISCHARGE: u32 = 4u;
+const PROBE_RUNUP: u32 = 5u;
 const NONE: f32 = -3.0e38;
 
 @group(0) @binding(0) var<storage, read> grid: Grid;
@@ -136,11 +143,28 @@ fn discharge(x0: f32, y0: f32, y1: f32, t: u32) -> f32 {
     return q / prm.dx;
 }
 
-// The largest of s * x[axis] (s = +-1) over the region's fluid particles.
-fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, t: u32) -> f32 {
+fn wet(p: vecd) -> bool {
+    let c = cell_of(p);
+    let r2max = 1.44 * prm.dx * prm.dx;
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            let d = p - pos_hi[j] - pos_lo[j];
+            if kind[j] == KIND_FLUID && dot(d, d) < r2max {
+                return true;
+            }
+        }
+    }
+    return false;
+}
+
+// The largest of s * x[axis] (s = +-1) over the region's fluid particles,
+// or over its wet wall particles (`wetted`).
+fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, wetted: bool, t: u32) -> f32 {
     var m = NONE;
+    let of_kind = select(KIND_FLUID, KIND_WALL, wetted);
     for (var j = t; j < count.n; j += WG) {
-        if kind[j] != KIND_FLUID || is_halo(count, j) {
+        if kind[j] != of_kind || is_halo(count, j) {
             continue;
         }
         let p = pos_hi[j] + pos_lo[j];
@@ -148,8 +172,8 @@ fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, t: u32) -> f32 {
         for (var a = 0u; a + 1u < DIM; a++) {
             inside = inside && p[a] >= lo[a] && p[a] <= hi[a];
         }
-        if inside {
-            m = max(m, s * p[axis]);
+        if inside && s * p[axis] > m && (!wetted || wet(p)) {
+            m = s * p[axis];
         }
     }
     return m;
@@ -188,7 +212,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let p = vecd_of(probe.pos);
     let is_velocity = probe.kind == PROBE_VELOCITY;
     let is_pressure = probe.kind == PROBE_PRESSURE || is_velocity;
-    let is_extreme = probe.kind == PROBE_EXTREME;
+    let is_runup = probe.kind == PROBE_RUNUP;
+    let is_extreme = probe.kind == PROBE_EXTREME || is_runup;
     let is_sum = probe.kind == PROBE_DISCHARGE;
     let sign = select(-1.0, 1.0, probe.largest == 1u);
     if is_pressure {
@@ -198,7 +223,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     } else if is_sum {
         red_a[lid] = discharge(probe.pos.x, probe.pos.y, probe.pos.z, lid);
     } else if is_extreme {
-        red_a[lid] = extreme(probe.pos.xy, probe.pos.zw, probe.axis, sign, lid);
+        red_a[lid] = extreme(probe.pos.xy, probe.pos.zw, probe.axis, sign, is_runup, lid);
     } else {
         red_a[lid] = level_crossing(p, probe.pos.w, lid);
     }

@@ -150,11 +150,11 @@ fn wcsph_dam_break_on_two_ranks_is_bitwise_the_one_rank_run() {
     assert!(two.join("vtk/series.pvd").exists());
 }
 
-/// A block falling through a tall empty domain (cut along its height)
-/// leaves the upper slice: that rank ends with no particle and runs on
-/// idle. The top of the block follows y0 - g t^2 / 2 (it falls freely; the
-/// runup probe reads the highest fluid particle's lower edge), and both ranks give the
-/// one-rank series.
+/// A block falling through a long empty domain (gravity along x, the
+/// domain cut along it) leaves the upper slice: that rank ends with no
+/// particle and runs on idle. The block's trailing row follows
+/// x0 - g t^2 / 2 (it falls freely; a front probe reads it), and both ranks
+/// give the one-rank series.
 #[test]
 fn a_slice_that_empties_keeps_running() {
     let tmp = std::env::temp_dir().join("wgsph-mpi-fall");
@@ -167,25 +167,26 @@ dim = 2
 dx = 0.02
 [domain]
 lo = [0.0, 0.0]
-hi = [0.24, 1.2]
+hi = [1.2, 0.24]
 [physics]
 rho0 = 1000.0
 nu = 1e-6
-gravity = [0.0, -9.81]
+gravity = [-9.81, 0.0]
 [scheme]
 type = "wcsph"
 [time]
 end = 0.3
 [[fluid]]
-lo = [0.06, 0.8]
-hi = [0.18, 1.0]
+lo = [0.8, 0.06]
+hi = [1.0, 0.18]
 [output]
 probe_interval = 0.01
 [[probe]]
-type = "runup"
+type = "front"
 name = "top"
 lo = [0.0]
-hi = [0.24]
+hi = [1.2]
+toward = "+x"
 [parallel]
 rebalance_threshold = 1000.0
 "#,
@@ -200,8 +201,8 @@ rebalance_threshold = 1000.0
     let ranks = summary(&two)["ranks"].as_array().unwrap().clone();
     assert_eq!(ranks[1]["particles"].as_u64(), Some(0), "{ranks:?}");
     assert_eq!(ranks[0]["particles"].as_u64(), Some(60), "{ranks:?}");
-    // The top row's lower edge (what runup reads) starts dx below the top.
-    let y0 = 1.0 - 0.02;
+    // The trailing row's centres start dx/2 inside the block.
+    let y0 = 1.0 - 0.01;
     for line in p1.lines().skip(1) {
         let v: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
         let exact = y0 - 0.5 * 9.81 * v[0] * v[0];

@@ -48,8 +48,8 @@ pub struct Probes {
     params: wgpu::Buffer,
     values: wgpu::Buffer,
     /// Added to each value on the host: the origin's coordinate for runup
-    /// (less dx/2: the water's lower edge) and front (the kernel works
-    /// relative to the domain origin), else 0.
+    /// (plus dx/2: the ground over the top wall layer) and front (the kernel
+    /// works relative to the domain origin), else 0.
     offsets: Vec<f32>,
     defs_host: Vec<ProbeDef>,
     /// The grid's origin, slowest axis and cell edge (a gauge's owner).
@@ -142,7 +142,7 @@ impl Probes {
                     Probe::Runup { lo, hi, .. } => {
                         region(lo, hi, &mut pos);
                         (axis, largest) = (v as u32, 1);
-                        2
+                        5
                     }
                     Probe::Front { lo, hi, toward, .. } => {
                         region(lo, hi, &mut pos);
@@ -166,8 +166,8 @@ impl Probes {
         let offsets = probes
             .iter()
             .map(|p| match p {
-                // A particle stands half a spacing above the ground it wets.
-                Probe::Runup { .. } => (origin[v] - 0.5 * case.dx) as f32,
+                // The top wall layer lies half a spacing under the ground.
+                Probe::Runup { .. } => (origin[v] + 0.5 * case.dx) as f32,
                 Probe::Front { .. } => origin[0] as f32,
                 _ => 0.0,
             })
