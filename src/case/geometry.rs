@@ -497,6 +497,25 @@ mod tests {
         assert!((s.eta(s.crest(d), d) - 0.06).abs() < 1e-12 && s.eta(0.0, d) < 0.03 * 0.06);
     }
 
+    /// A domain whose lower face cuts the terrain's wall band is refused
+    /// (water leaks through a band thinner than the support), naming the
+    /// face and the depth that fits.
+    #[test]
+    fn a_domain_cutting_the_terrain_layers_is_refused() {
+        let text = |lo: f64| {
+            format!(
+                "dim = 2\ndx = 0.02\n[domain]\nlo = [0.0, {lo}]\nhi = [1.0, 0.5]\n[physics]\nrho0 = 1000.0\n\
+                 nu = 1e-6\ngravity = [0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n\
+                 [[fluid]]\nlo = [0.0, 0.0]\nhi = [1.0, 0.2]\n\
+                 [[wall]]\ntype = \"terrain\"\nprofile = [[0.0, 0.0], [1.0, 0.0]]\n"
+            )
+        };
+        let build = |lo| build_particles(&crate::case::parse::<Case>(&text(lo), &[]).unwrap(), u64::MAX, 0);
+        let err = format!("{:#}", build(-0.04).unwrap_err());
+        assert!(err.contains("cuts the wall layers") && err.contains("below -0.0600"), "{err}");
+        build(-0.08).unwrap();
+    }
+
     #[test]
     fn polygon_even_odd() {
         let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
