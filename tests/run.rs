@@ -325,6 +325,14 @@ fn fluid_overlapping_a_wall_is_refused() {
 }
 
 #[test]
+fn inconsistent_wall_friction_is_refused() {
+    rule(&["physics.wall_friction={ roughness = -0.001 }"], &["`physics.wall_friction.roughness` is a length"]);
+    rule(&["physics.wall_friction={ roughnes = 0.0 }"], &["unknown field `roughnes`"]);
+    let vms = ["scheme={ type = \"vms\" }", "physics.wall_friction={ roughness = 0.0 }"];
+    rule(&vms, &["`physics.wall_friction` is a wall function", "VMS"]);
+}
+
+#[test]
 fn case_too_large_for_the_device_is_refused_with_the_estimate() {
     rule(&["dx=0.00002"], &["particles (", "bytes on the device", "--set dx="]);
 }
