@@ -50,7 +50,6 @@ fn in_polygon(p: &[f64; 3], poly: &[[f64; 2]]) -> bool {
     inside
 }
 
-/// The segments of a polyline (closed: back to its first point).
 /// Inside or on the outline: the wall's and the fluid's lattices may hold
 /// the same point on an edge in coordinates a rounding apart, and it must be
 /// one or the other.
@@ -58,6 +57,7 @@ fn on_or_in_polygon(p: &[f64; 3], poly: &[[f64; 2]], dx: f64) -> bool {
     in_polygon(p, poly) || segments(poly, true).any(|(a, b)| segment_distance(p, a, b) < 1e-6 * dx)
 }
 
+/// The segments of a polyline (closed: back to its first point).
 fn segments(points: &[[f64; 2]], closed: bool) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
     let n = points.len();
     let count = if closed { n } else { n - 1 };
