@@ -202,13 +202,21 @@ fn wall_pressure_and_rates_match_the_twin() {
 /// The wall function's part of the rates (with it on less with it off, same
 /// particles) against its twin: water's viscosity, a smooth and a rough
 /// wall, slips of up to 0.7 m/s near the wall (the log law; the sublayer
-/// where the slip is slow).
+/// where the slip is slow); the first fluid layer lifted by up to 0.6 dx so
+/// that some particles sit where the friction fades (1.25..1.75 dx from the
+/// nearest wall particle).
 #[test]
 fn wall_function_matches_the_twin() {
     let mut rng = Rng::fresh("wall function");
     let nu = 1e-6;
     for dim in [Dim::Two, Dim::Three] {
-        let host = particles(&mut rng, dim, &case(dim, nu, None));
+        let mut host = particles(&mut rng, dim, &case(dim, nu, None));
+        let (v, dx) = (dim.n() - 1, 0.02);
+        for i in (0..host.len()).filter(|&i| host.kind[i] == Kind::Fluid as u32) {
+            if host.pos[i][v] < 4.0 * dx {
+                host.pos[i][v] += rng.range(0.0, 0.6) * dx;
+            }
+        }
         let rates = |friction| {
             let c = case(dim, nu, friction);
             let mut state = SphState::new(gpu(), &c, &host).unwrap();
@@ -217,11 +225,11 @@ fn wall_function_matches_the_twin() {
             (rates.acc, state.set.download(gpu()).unwrap())
         };
         let (plain, p) = rates(None);
-        let (d, w, h, dx) = (dim.n(), dim.vec_words() as usize, case(dim, nu, None).h(), 0.02);
+        let (d, w, h) = (dim.n(), dim.vec_words() as usize, case(dim, nu, None).h());
         for ks in [0.0, 0.002] {
             let (with, q) = rates(Some(ks));
             assert_eq!(p.pos, q.pos, "both runs sort the particles alike");
-            let mut felt = 0;
+            let (mut felt, mut faded) = (0, 0);
             for i in (0..p.len()).filter(|&i| p.kind[i] == Kind::Fluid as u32) {
                 let mut walls = Vec::new();
                 for j in (0..p.len()).filter(|&j| p.kind[j] != Kind::Fluid as u32) {
@@ -245,8 +253,11 @@ fn wall_function_matches_the_twin() {
                     );
                 }
                 felt += usize::from(size > 1e-3);
+                let nearest = walls.iter().map(|w| w.3).fold(f64::INFINITY, f64::min);
+                faded += usize::from(size > 1e-4 && nearest > 1.3 * dx && nearest < 1.7 * dx);
             }
             assert!(felt > 10, "{dim:?} ks {ks}: only {felt} particles felt the wall function");
+            assert!(faded > 2, "{dim:?} ks {ks}: only {faded} particles where the friction fades");
         }
     }
 }
