@@ -157,6 +157,15 @@ fn check_block_system(dim: Dim) {
             let rhs = read64(&vms.system.rhs, n * s);
             let e = max_rel_fields(&rhs, &twin.rhs(), s);
             assert!(e < 1e-4, "{dim:?}: rhs differs by {e}");
+            // Each q row's stabilisation form is the twin's choice, and the
+            // tank has rows of the corrected and of the linear form.
+            let form: Vec<u32> = gpu.read(&vms.system.form, n).unwrap();
+            let q_rows: Vec<usize> = (0..n).filter(|&i| class[i] >= ppe_host::ROW_FLUID).collect();
+            let wrong: Vec<_> = q_rows.iter().filter(|&&i| form[i] != twin.form_code(i)).collect();
+            assert!(wrong.is_empty(), "{dim:?}: stabilisation forms differ at rows {wrong:?}");
+            for code in [1, 2] {
+                assert!(q_rows.iter().any(|&i| form[i] == code), "{dim:?}: no q row of form {code}");
+            }
             let want = twin.apply(&x64);
             let e = max_rel_fields(&y, &want, s);
             assert!(e < 1e-3, "{dim:?}: A x differs by {e}");

@@ -1,6 +1,6 @@
 // Second pass of the matrix-free VMS block operator y = A x, with g = G q
 // from `vms_gradient` (rows as in `vms_prepare`):
-//   q row:        D_m[(1 - beta) v - beta g] + stab beta (K q + D g)
+//   q row:        D_m[(1 - beta) v - beta g] + stab beta S q,  S q = K q + D g
 //   velocity row: v + (1 - beta) dt nu sum_j K_ij (v_i - v_j) + g
 // D is the corrected divergence; D_m takes it of a field that vanishes on
 // the walls (the resolved and the subgrid velocity are both Dirichlet
@@ -8,8 +8,14 @@
 // consistent with the momentum rows' G. It leaves odd-even pressure modes
 // free; K q + D g, the narrow Laplacian (the PPE's K: corrected
 // coefficients, free-surface vacuum term) minus the wide one, pins them
-// and vanishes for every linear field, the hydrostatic one included (on
-// rows whose corrected K could be built: elsewhere it is left out).
+// and vanishes for every linear field, the hydrostatic one included. Rows
+// whose corrected K could not be built (a wall particle at the edge of the
+// wet zone, whose other terms reach the fluid through the kernel's tail
+// alone) take sum_j K_ij (q_i - q_j - d_ij . (g_i + g_j) / 2) instead,
+// d_ij = x_i - x_j: the Shao-Lo K less its linear part, zero for every
+// linear field too, and what keeps such a row well posed; the few where
+// that loses its diagonal (a fluid particle at a thin front) take the
+// Shao-Lo K q (`FORM_*`, chosen by `vms_diagonal`).
 // Fixed entries (spray and inactive q, wall velocities) are zeros; fixed
 // rows are identities.
 
@@ -36,8 +42,9 @@
 @group(0) @binding(12) var<storage, read> beta: array<f32>;
 @group(0) @binding(13) var<storage, read> corr: array<f32>;
 @group(0) @binding(14) var<storage, read> g: array<vecd>;
-@group(0) @binding(15) var<storage, read> x: array<f32>;
-@group(0) @binding(16) var<storage, read_write> y: array<f32>;
+@group(0) @binding(15) var<storage, read> form: array<u32>;
+@group(0) @binding(16) var<storage, read> x: array<f32>;
+@group(0) @binding(17) var<storage, read_write> y: array<f32>;
 
 fn q_of(j: u32) -> f32 {
     return select(0.0, x[j * STRIDE], has_q(row_class[j]));
@@ -95,7 +102,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let m_i = mass[i];
     let c = cell_of(hi + lo);
     let binv = load_correction(i);
-    let corrected = prm.corrected != 0u && ls[i * LS_STRIDE + LS_FLAG] > 0.5;
+    let f = form[i];
+    let corrected = f == FORM_CORRECTED;
     var a: array<f32, 9>;
     if corrected {
         for (var k = 0u; k < LS_LEN; k++) {
@@ -125,15 +133,16 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             let q_j = q_of(j);
             if corrected {
                 kq += ls_coupling(a, d, mass[j]) * (q_i - q_j);
+            } else if f == FORM_LINEAR {
+                kq += k * (q_i - q_j - 0.5 * dot(d, g_i + g[j]));
             } else {
                 kq += k * (q_i - q_j);
             }
         }
     }
     let b = beta[i];
-    // Only where K is the corrected one is K q + D g zero for linear q.
-    let stab = select(0.0, vms.stab, corrected);
-    y[o] = select(x[o], div_f + stab * b * (kq + div_g), q_row);
+    let s_q = select(kq, kq + div_g, corrected);
+    y[o] = select(x[o], div_f + vms.stab * b * s_q, q_row);
     let mom = v_i + (1.0 - b) * prm.dt * prm.nu * kv + g_i;
     for (var k = 0u; k < DIM; k++) {
         y[o + 1u + k] = select(x[o + 1u + k], mom[k], v_row);

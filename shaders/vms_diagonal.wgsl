@@ -8,7 +8,12 @@
 //   d(D_m flux)/dq_i = sum_j [v at j] beta_j V_i B_j^-1 e_ij . w_ij
 //                      - [v at i] beta_i B_i^-1 s_i . B_i^-1 s_i
 //   d(D g)/dq_i      = -sum_j V_i B_j^-1 e_ij . w_ij + |B_i^-1 s_i|^2
-// and the stabilisation adds beta_i (K_ii + d(D g)/dq_i) on corrected rows.
+// and the stabilisation adds beta_i (K_ii + d(D g)/dq_i) on corrected rows;
+// on the others (see `vms_apply`), with d_ij = x_i - x_j and Shao-Lo c_ij,
+//   d/dq_i sum_j c_ij (q_i - q_j - d_ij . (g_i + g_j) / 2)
+//     = sum_j c_ij (1 + d_ij . (B_i^-1 s_i + V_i B_j^-1 e_ij) / 2),
+// the linear form, or sum_j c_ij for the plain Shao-Lo K where that falls
+// below FORM_DIAG_MIN of it: the choice is this kernel's (`form`).
 // Near a wall or the free surface this is far from beta K_ii (a wall
 // particle at the edge of the wet zone couples to the fluid through the
 // kernel's tail alone), which is what Jacobi needs to see.
@@ -36,6 +41,8 @@
 @group(0) @binding(12) var<storage, read> beta: array<f32>;
 @group(0) @binding(13) var<storage, read> corr: array<f32>;
 @group(0) @binding(14) var<storage, read_write> inv_diag: array<f32>;
+@group(0) @binding(15) var<storage, read_write> form: array<u32>;
+@group(0) @binding(16) var<storage, read_write> rhs: array<f32>;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -64,6 +71,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // The sizes of the terms, against which the sum is judged.
     var mag_flux = 0.0;
     var mag_g = 0.0;
+    // The linear form's terms beyond sum_j c_ij, and sum_j c_ij d_ij (rows
+    // without the corrected K).
+    var lin_ii = 0.0;
+    var k_d = vec3<f32>(0.0);
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -88,6 +99,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             let k = select(ppe_coupling(r2, m_i, mass[j]), ls_coupling(a, d, mass[j]), corrected);
             k_ii += k;
             mag_g += abs(from_j) + abs(k);
+            if !corrected {
+                let gj = 0.5 * k * dot(vec3_of(d), load_correction(j) * (v_i * e));
+                lin_ii += gj;
+                mag_g += abs(gj);
+                k_d += k * vec3_of(d);
+            }
         }
     }
     let own = dot(binv * s_i, binv * s_i);
@@ -96,10 +113,31 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         mag_flux += beta[i] * own;
     }
     d_g += own;
-    let stab = select(0.0, vms.stab, corrected);
-    let diag = d_flux + stab * beta[i] * (k_ii + d_g);
-    let mag = mag_flux + stab * beta[i] * (abs(vacuum[i]) + mag_g + own);
+    var s_ii = k_ii + d_g;
+    var f = FORM_CORRECTED;
+    if !corrected {
+        let gi = 0.5 * dot(k_d, binv * s_i);
+        lin_ii += gi;
+        mag_g += abs(gi);
+        let linear = k_ii + lin_ii > FORM_DIAG_MIN * k_ii;
+        f = select(FORM_SHAO_LO, FORM_LINEAR, linear);
+        s_ii = select(k_ii, k_ii + lin_ii, linear);
+    }
+    let diag = d_flux + vms.stab * beta[i] * s_ii;
+    // A fluid row whose flux terms take most of the stabilisation's diagonal
+    // or more (a particle just behind a thin front: its one-sided support
+    // makes -beta |B^-1 s_i|^2 large) cannot hold a pressure: it joins the
+    // free surface, p = 0 (`demote`).
+    if kind[i] == KIND_FLUID && !(diag > FORM_DIAG_MIN * vms.stab * beta[i] * s_ii) {
+        form[i] = FORM_FREE;
+        rhs[i * STRIDE] = 0.0;
+        inv_diag[i * STRIDE] = 1.0;
+        return;
+    }
+    form[i] = f;
+    let mag = mag_flux + vms.stab * beta[i] * (abs(vacuum[i]) + mag_g + own);
     // A diagonal lost in the f32 sum of its terms, or negative, is no
     // guide: that row stays unscaled.
     inv_diag[i * STRIDE] = select(1.0, 1.0 / diag, diag > 1e-3 * mag);
 }
+

@@ -1,5 +1,8 @@
 // The VMS block vector and the particle arrays: `pack` writes the solver's
-// initial guess (the last pressure as q = dt p / rho0, v^n), `unpack` takes
+// initial guess (the last pressure as q = dt p / rho0, v^n), after moving
+// the fluid rows `vms_diagonal` found unable to hold a pressure
+// (`FORM_FREE`) to the free surface (here, since `vms_diagonal` reads the
+// classes at the neighbours), `unpack` takes
 // the solution: v^{n+1} for fluid in the system, p = rho0 q / dt for q
 // rows (0 elsewhere) and the step's displacement dt v^{n+1} for the drift.
 
@@ -10,11 +13,12 @@
 @group(0) @binding(0) var<storage, read> count: Count;
 @group(0) @binding(1) var<storage, read> prm: Isph;
 @group(0) @binding(2) var<storage, read> kind: array<u32>;
-@group(0) @binding(3) var<storage, read> row_class: array<u32>;
+@group(0) @binding(3) var<storage, read_write> row_class: array<u32>;
 @group(0) @binding(4) var<storage, read_write> x: array<f32>;
 @group(0) @binding(5) var<storage, read_write> pressure: array<f32>;
 @group(0) @binding(6) var<storage, read_write> vel: array<vecd>;
 @group(0) @binding(7) var<storage, read_write> disp: array<vecd>;
+@group(0) @binding(8) var<storage, read> form: array<u32>;
 
 @compute @workgroup_size(WG)
 fn pack(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -24,7 +28,12 @@ fn pack(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let o = i * STRIDE;
-    let cls = row_class[i];
+    var cls = row_class[i];
+    // A row without q this step may hold last step's form.
+    if kind[i] == KIND_FLUID && has_q(cls) && form[i] == FORM_FREE && !is_halo(count, i) {
+        cls = ROW_SURFACE;
+        row_class[i] = cls;
+    }
     x[o] = select(0.0, prm.dt * pressure[i] / prm.rho0, has_q(cls));
     let v = select(vecd(0.0), vel[i], has_v(kind[i], cls));
     for (var a = 0u; a < DIM; a++) {

@@ -34,3 +34,18 @@ fn has_q(cls: u32) -> bool {
 fn has_v(k: u32, cls: u32) -> bool {
     return k == KIND_FLUID && cls != ROW_INACTIVE;
 }
+
+// The form of a q row's stabilisation S q (`vms_diagonal` picks it per row,
+// `vms_apply` applies it):
+//   corrected: K q + D g with the PPE's corrected K;
+//   linear:    sum_j K_ij (q_i - q_j - d_ij . (g_i + g_j) / 2), Shao-Lo K
+//              less its linear part, where the corrected K could not be built;
+//   shao-lo:   K q, where neither keeps a clearly positive diagonal;
+//   free:      none: a fluid row that cannot hold a pressure, made surface.
+const FORM_SHAO_LO: u32 = 0u;
+const FORM_CORRECTED: u32 = 1u;
+const FORM_LINEAR: u32 = 2u;
+const FORM_FREE: u32 = 3u;
+// A consistent form's diagonal must keep this share of the Shao-Lo one (as
+// the PPE's corrected rows do).
+const FORM_DIAG_MIN: f32 = 0.25;

@@ -11,6 +11,17 @@ use crate::Dim;
 
 type Mat3 = [[f64; 3]; 3];
 
+/// The forms of a q row's stabilisation (`FORM_*` in `vms.wgsl`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Form {
+    Corrected,
+    Linear,
+    ShaoLo,
+}
+
+/// As `FORM_DIAG_MIN`.
+const FORM_DIAG_MIN: f64 = 0.25;
+
 /// What the twin reads besides the particles.
 pub struct Inputs<'a> {
     pub parts: &'a HostParticles,
@@ -146,7 +157,7 @@ impl<'a> HostVms<'a> {
     }
 
     /// c_ij of row i's Laplacian K, and whether it is the corrected one.
-    fn k_row(&self, i: usize) -> (Vec<(usize, f64)>, bool) {
+    fn k_row(&self, i: usize) -> (Vec<(usize, [f64; 3], f64)>, bool) {
         let prm = self.inp.isph;
         let p = self.inp.parts;
         let dim = self.inp.dim;
@@ -164,10 +175,53 @@ impl<'a> HostVms<'a> {
                 } else {
                     coupling(dim, prm, r2, p.mass[i] as f64, p.mass[j] as f64)
                 };
-                (j, c)
+                (j, d, c)
             })
             .collect();
         (row, flag)
+    }
+
+    /// Row i's Laplacian K and the form of its stabilisation, chosen as
+    /// `vms_diagonal` does: the corrected K where the PPE built it, else the
+    /// linear form where its diagonal keeps `FORM_DIAG_MIN` of sum_j c_ij,
+    /// else the Shao-Lo K.
+    fn stabilisation(&self, i: usize) -> (Vec<(usize, [f64; 3], f64)>, Form) {
+        let (row, corrected) = self.k_row(i);
+        if corrected {
+            return (row, Form::Corrected);
+        }
+        let rho0 = self.inp.isph.rho0 as f64;
+        let vol = |j: usize| self.inp.parts.mass[j] as f64 / rho0;
+        // d g_i / d q_i = -B_i^-1 s_i, d g_j / d q_i = -V_i B_j^-1 e_ij.
+        let mut s_i = [0.0; 3];
+        let mut from_j: std::collections::HashMap<usize, [f64; 3]> = Default::default();
+        for (j, _, _, gw) in self.pairs(i) {
+            let e = gw.map(|c| c / vol(j));
+            for a in 0..3 {
+                s_i[a] += gw[a];
+            }
+            from_j.insert(j, mul(&self.binv[j], e.map(|c| c * vol(i))));
+        }
+        let gi = mul(&self.binv[i], s_i);
+        let k_sum: f64 = row.iter().map(|&(_, _, c)| c).sum();
+        let lin: f64 = row
+            .iter()
+            .map(|&(j, d, c)| {
+                let gj = from_j.get(&j).copied().unwrap_or([0.0; 3]);
+                0.5 * c * dot(d, [0, 1, 2].map(|a| gi[a] + gj[a]))
+            })
+            .sum();
+        let form = if k_sum + lin > FORM_DIAG_MIN * k_sum { Form::Linear } else { Form::ShaoLo };
+        (row, form)
+    }
+
+    /// Row i's stabilisation form as `vms_diagonal` codes it (`FORM_*`).
+    pub fn form_code(&self, i: usize) -> u32 {
+        match self.stabilisation(i).1 {
+            Form::ShaoLo => 0,
+            Form::Corrected => 1,
+            Form::Linear => 2,
+        }
     }
 
     /// G q at every particle of the system.
@@ -213,11 +267,17 @@ impl<'a> HostVms<'a> {
                 [0, 1, 2].map(|a| (1.0 - bj) * v[a] - bj * g[j][a])
             };
             y[i * s] = if q_row {
-                let (row, corrected) = self.k_row(i);
+                let (row, form) = self.stabilisation(i);
                 let qi = self.q(x, i);
-                let kq: f64 = row.iter().map(|&(j, c)| c * (qi - self.q(x, j))).sum();
-                let stab = if corrected { self.inp.vms.stab as f64 } else { 0.0 };
-                self.div(i, &flux) + stab * b * (kq + self.div(i, &|j| g[j]))
+                let kq = |j: usize, d: [f64; 3]| match form {
+                    Form::Linear => qi - self.q(x, j) - dot(d, [0, 1, 2].map(|a| 0.5 * (g[i][a] + g[j][a]))),
+                    Form::Corrected | Form::ShaoLo => qi - self.q(x, j),
+                };
+                let mut s_q: f64 = row.iter().map(|&(j, d, c)| c * kq(j, d)).sum();
+                if form == Form::Corrected {
+                    s_q += self.div(i, &|j| g[j]);
+                }
+                self.div(i, &flux) + self.inp.vms.stab as f64 * b * s_q
             } else {
                 x[i * s]
             };

@@ -25,8 +25,19 @@
 //! - S = K + D G, the narrow Laplacian (the ISPH PPE's corrected,
 //!   second-order consistent K) minus the wide one: zero for every linear
 //!   field, it pins the odd-even pressure modes the wide form leaves free
-//!   (`scheme.stabilisation` weighs it; rows where the corrected K cannot be
-//!   built go without).
+//!   (`scheme.stabilisation` weighs it). Rows where the corrected K cannot
+//!   be built (a wall particle at the edge of the wet zone, reached by the
+//!   fluid through the kernel's tail alone) take the Shao–Lo K less its
+//!   linear part instead, Σ_j K_ij (q_i − q_j − (x_i − x_j)·(g_i + g_j)/2)
+//!   with g = G q: zero for linear fields too, and without it those rows are
+//!   all but empty (a dam break's solves took 150–500 iterations, 20 with it).
+//!   Where that form's diagonal falls below a quarter of the Shao–Lo one, the
+//!   Shao–Lo K itself (`vms_diagonal` picks the form per row).
+//! - A fluid row whose flux terms take three quarters of the stabilisation's
+//!   diagonal or more (just behind a thin front, where the one-sided support
+//!   makes −β|B⁻¹ Σ_j V_j ∇W_ij|² large) cannot hold a pressure: it joins the
+//!   free surface for the step (p = 0), as a negative diagonal there made
+//!   the system indefinite and the dam break's front blow up.
 //! - K_ν, L = −K_ν: the Morris viscous Laplacian (symmetric; walls no-slip).
 //! - Free surface: Dirichlet p = 0 on the surface particles (summation
 //!   density below `scheme.surface`; by default the top row of a flat
@@ -181,8 +192,9 @@ impl Vms {
         let s = stride(dim) as u64;
         // rhs, diagonal, x, BiCGStab's 8 and its workspace's 3 block
         // vectors, the field split's diagonal; beta, B^-1, the PPE's
-        // arrays, the displacement, the bound, the multigrid's vectors.
-        (s * 14 + 1 + 9 + 4 + isph::ppe_ls_stride() + dim.vec_words() as u64 + 1 + 8) * 4
+        // arrays, the displacement, the bound, the stabilisation form, the
+        // multigrid's vectors.
+        (s * 14 + 1 + 9 + 4 + isph::ppe_ls_stride() + dim.vec_words() as u64 + 1 + 1 + 8) * 4
     }
 
     pub fn uniforms(&self) -> Uniforms<'_> {
@@ -302,6 +314,9 @@ impl Vms {
         write_vector(&stem.with_extension("class.mtx"), &classes, "row classes")?;
         let pos: Vec<f64> = (0..n).flat_map(|i| [parts.pos[i][0], parts.pos[i][1]]).collect();
         write_vector(&stem.with_extension("pos.mtx"), &pos, "positions x0 y0 x1 y1 ... (first two axes)")?;
+        let stride = isph::ppe_ls_stride() as usize;
+        let flags: Vec<f64> = (0..n).map(|i| ls[i * stride + stride - 1] as f64).collect();
+        write_vector(&stem.with_extension("corrected.mtx"), &flags, "1: the row's corrected Laplacian was built")?;
         let kinds: Vec<f64> = parts.kind.iter().map(|&k| k as f64).collect();
         write_vector(&stem.with_extension("kind.mtx"), &kinds, "particle kinds")?;
         tracing::info!(step, dir = %dir.display(), "wrote the VMS block system in Matrix Market format");

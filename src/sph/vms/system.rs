@@ -48,6 +48,8 @@ pub struct BlockSystem {
     pub grad: wgpu::Buffer,
     pub disp: wgpu::Buffer,
     pub dt_bound: wgpu::Buffer,
+    /// Per q row, the form of its stabilisation (`FORM_*` in `vms.wgsl`).
+    pub form: wgpu::Buffer,
 }
 
 impl BlockSystem {
@@ -73,6 +75,7 @@ impl BlockSystem {
             grad: gpu.storage("vms pressure gradient", n * dim.vec_words() as u64 * 4)?,
             disp: gpu.storage("vms displacement", n * dim.vec_words() as u64 * 4)?,
             dt_bound: gpu.storage("vms dt bound", n * 4)?,
+            form: gpu.storage("vms stabilisation form", n * 4)?,
         })
     }
 
@@ -148,13 +151,15 @@ impl BlockSystem {
                 &self.beta,
                 &self.corr,
                 &self.inv_diag,
+                &self.form,
+                &self.rhs,
             ],
             s.n,
         );
         self.pack.run(
             gpu,
             &mut enc,
-            &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp],
+            &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp, &self.form],
             s.n,
         );
         Ok(enc)
@@ -244,6 +249,7 @@ impl Operator for BlockOperator<'_> {
                 &sys.beta,
                 &sys.corr,
                 &sys.grad,
+                &sys.form,
                 x,
                 y,
             ],
