@@ -127,7 +127,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // A fluid row whose flux terms take most of the stabilisation's diagonal
     // or more (a particle just behind a thin front: its one-sided support
     // makes -beta |B^-1 s_i|^2 large) cannot hold a pressure: it joins the
-    // free surface, p = 0 (`demote`).
+    // free surface, p = 0 (moved there by `vms_unknowns::pack`).
     if kind[i] == KIND_FLUID && !(diag > FORM_DIAG_MIN * vms.stab * beta[i] * s_ii) {
         form[i] = FORM_FREE;
         rhs[i * STRIDE] = 0.0;
@@ -140,4 +140,3 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // guide: that row stays unscaled.
     inv_diag[i * STRIDE] = select(1.0, 1.0 / diag, diag > 1e-3 * mag);
 }
-
