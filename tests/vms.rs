@@ -1,6 +1,7 @@
 //! The VMS monolithic scheme end to end from case files: the constriction
 //! tank against rho g (H - y) (method.md §5 reports RSE = 0.47 %), a tank
-//! at rest for 1000 steps, and the case rules of line walls.
+//! at rest for 1000 steps, the first collapse of the dam break, and the case
+//! rules of line walls.
 #[path = "../kernels-tests/common.rs"]
 #[allow(dead_code)]
 mod common;
@@ -98,6 +99,27 @@ fn vms_tank_at_rest_for_1000_steps() {
     let h = s.hydrostatic.unwrap();
     // Against the fill level H the error is the surface's half spacing.
     assert!(h.rse < 0.75 * (c.dx / 0.16f64).powi(2) * 1.05, "RSE {:.4} %", 100.0 * h.rse);
+}
+
+/// The Lobovský dam break's first 0.12 s at dx = 0.02 (H/15): every solve
+/// converges in few iterations and the run does not diverge. Without a
+/// stabilisation on the wall rows that lack a corrected K the solves took
+/// 150–500 iterations and stalled; without moving the fluid rows that cannot
+/// hold a pressure to the surface the front blew up at t = 0.099 s.
+#[test]
+fn vms_dam_break_collapse_converges() {
+    let c = config(
+        "dam_break_lobovsky_vms_2d.toml",
+        &["dx=0.02", "time.dt_max=1e-3", "time.end=0.12", "output.vtk_interval=0.12", "output.render.interval=0.12"],
+    );
+    let out = out_dir("vms_dam_break_collapse");
+    let s = wgsph::run::run(gpu(), &c, "dam break", &out, false).unwrap();
+    assert!(s.sim_time >= 0.12 - 1e-9, "stopped at t = {}", s.sim_time);
+    assert_eq!(s.out_of_domain, 0);
+    let solver = s.solver.unwrap();
+    assert_eq!(solver["unconverged"], 0, "{solver}");
+    let mean = solver["iterations"]["mean"].as_f64().unwrap();
+    assert!(mean < 20.0, "{mean} iterations a solve");
 }
 
 /// Case rules of the VMS scheme and its line walls, each refused with the
