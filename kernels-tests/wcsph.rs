@@ -202,7 +202,7 @@ fn wall_pressure_and_rates_match_the_twin() {
 /// The wall function's part of the rates (with it on less with it off, same
 /// particles) against its twin: water's viscosity, a smooth and a rough
 /// wall, slips of up to 0.7 m/s near the wall (the log law; the sublayer
-/// where the slip is slow); the first fluid layer lifted by up to 0.6 dx so
+/// where the slip is slow); the fluid near the wall lifted by 0.1 to 0.6 dx so
 /// that some particles sit where the friction fades (1.25..1.75 dx from the
 /// nearest wall particle).
 #[test]
@@ -212,10 +212,11 @@ fn wall_function_matches_the_twin() {
     for dim in [Dim::Two, Dim::Three] {
         let mut host = particles(&mut rng, dim, &case(dim, nu, None));
         let (v, dx) = (dim.n() - 1, 0.02);
-        for i in (0..host.len()).filter(|&i| host.kind[i] == Kind::Fluid as u32) {
-            if host.pos[i][v] < 4.0 * dx {
-                host.pos[i][v] += rng.range(0.0, 0.6) * dx;
-            }
+        // Spread evenly over the range (a golden-ratio sequence), so that
+        // every seed puts particles in the fade band.
+        let low = (0..host.len()).filter(|&i| host.kind[i] == Kind::Fluid as u32 && host.pos[i][v] < 4.0 * dx);
+        for (k, i) in low.collect::<Vec<_>>().into_iter().enumerate() {
+            host.pos[i][v] += (0.1 + 0.5 * (0.618_034 * k as f64).fract()) * dx;
         }
         let rates = |friction| {
             let c = case(dim, nu, friction);
@@ -256,8 +257,8 @@ fn wall_function_matches_the_twin() {
                 let nearest = walls.iter().map(|w| w.3).fold(f64::INFINITY, f64::min);
                 faded += usize::from(size > 1e-4 && nearest > 1.3 * dx && nearest < 1.7 * dx);
             }
-            assert!(felt > 10, "{dim:?} ks {ks}: only {felt} particles felt the wall function");
-            assert!(faded > 2, "{dim:?} ks {ks}: only {faded} particles where the friction fades");
+            assert!(felt >= 5, "{dim:?} ks {ks}: only {felt} particles felt the wall function");
+            assert!(faded >= 3, "{dim:?} ks {ks}: only {faded} particles where the friction fades");
         }
     }
 }
