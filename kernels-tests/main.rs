@@ -5,6 +5,7 @@ mod cg;
 mod common;
 mod damping;
 mod density;
+mod device;
 mod inundation;
 mod isph;
 mod multigrid;

@@ -1,6 +1,6 @@
 //! Adapter and device choice: a real GPU when one is present, else the
 //! software Vulkan driver, always with the adapter's own limits.
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
 
 use anyhow::{anyhow, Context as _, Result};
 use serde::Serialize;
@@ -12,6 +12,10 @@ pub struct Gpu {
     pub info: wgpu::AdapterInfo,
     pub limits: wgpu::Limits,
     pub features: wgpu::Features,
+    /// The first GPU error no error scope caught: `wait` (and so every
+    /// read-back) fails with it, so a run never goes on from, or writes,
+    /// what a rejected pass left behind.
+    uncaptured: Arc<Mutex<Option<String>>>,
 }
 
 /// What `wgsph info` prints and what benches and summaries record.
@@ -119,11 +123,14 @@ impl Gpu {
             trace: wgpu::Trace::Off,
         }))
         .with_context(|| format!("could not open device `{}`", info.name))?;
-        device.on_uncaptured_error(Arc::new(|e: wgpu::Error| {
+        let uncaptured = Arc::new(Mutex::new(None));
+        let first = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
             tracing::error!("GPU error: {e}");
+            first.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert_with(|| e.to_string());
         }));
         tracing::info!(adapter = %info.name, backend = ?info.backend, "GPU device opened");
-        Ok(Self { device, queue, info, limits, features })
+        Ok(Self { device, queue, info, limits, features, uncaptured })
     }
 
     pub fn report(&self) -> DeviceReport {
@@ -140,11 +147,17 @@ impl Gpu {
         self.features.contains(wgpu::Features::TIMESTAMP_QUERY_INSIDE_ENCODERS)
     }
 
-    /// Blocks until all submitted work is done.
+    /// Blocks until all submitted work is done; fails if the device
+    /// rejected any of it (see `uncaptured`).
     pub fn wait(&self) -> Result<()> {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| anyhow!("GPU did not finish its work: {e}"))?;
+        if let Some(e) = self.uncaptured.lock().unwrap_or_else(|p| p.into_inner()).as_ref() {
+            return Err(anyhow!(
+                "the GPU rejected a pass, so the results would be wrong (a wgsph bug: please report it with the case): {e}"
+            ));
+        }
         Ok(())
     }
 
