@@ -11,12 +11,12 @@ use crate::Dim;
 
 type Mat3 = [[f64; 3]; 3];
 
-/// The forms of a q row's stabilisation (`FORM_*` in `vms.wgsl`).
+/// The forms of a q row's stabilisation, coded as `FORM_*` in `vms.wgsl`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Form {
-    Corrected,
-    Linear,
-    ShaoLo,
+    ShaoLo = 0,
+    Corrected = 1,
+    Linear = 2,
 }
 
 /// As `FORM_DIAG_MIN`.
@@ -162,13 +162,14 @@ impl<'a> HostVms<'a> {
         let p = self.inp.parts;
         let dim = self.inp.dim;
         let h = prm.h as f64;
-        let flag = self.inp.ls[i * 10 + 9] > 0.5 && prm.corrected != 0;
+        let stride = crate::sph::isph::ppe_ls_stride() as usize;
+        let flag = self.inp.ls[i * stride + stride - 1] > 0.5 && prm.corrected != 0;
         let row = self.nbrs[i]
             .iter()
             .filter(|(j, _, _)| self.active(*j))
             .map(|&(j, d, r2)| {
                 let c = if flag {
-                    let a: Vec<f64> = (0..ls_len(dim)).map(|k| self.inp.ls[i * 10 + k] as f64).collect();
+                    let a: Vec<f64> = (0..ls_len(dim)).map(|k| self.inp.ls[i * stride + k] as f64).collect();
                     let q = ls_basis(dim, [-d[0], -d[1], -d[2]], 1.0 / h);
                     let w = p.mass[j] as f64 / prm.rho0 as f64 * wendland(dim, r2.sqrt(), h);
                     w * (0..a.len()).map(|k| a[k] * q[k]).sum::<f64>()
@@ -217,11 +218,7 @@ impl<'a> HostVms<'a> {
 
     /// Row i's stabilisation form as `vms_diagonal` codes it (`FORM_*`).
     pub fn form_code(&self, i: usize) -> u32 {
-        match self.stabilisation(i).1 {
-            Form::ShaoLo => 0,
-            Form::Corrected => 1,
-            Form::Linear => 2,
-        }
+        self.stabilisation(i).1 as u32
     }
 
     /// G q at every particle of the system.
