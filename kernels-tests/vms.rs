@@ -25,7 +25,10 @@ pub fn line_tank(dx: f64, extra: &str) -> Case {
 
 /// At rest with p = rho g (H' - y), H' the top row (the Dirichlet free
 /// surface), A x - b vanishes row by row: the corrected operators hold the
-/// hydrostatic field exactly, next to walls and under the surface.
+/// hydrostatic field exactly, next to walls and under the surface. Only
+/// rows that reach (through G at their neighbours: two supports) a dry
+/// wall above the water, which holds q = 0 rather than the field's
+/// negative extension, are left out: that is the top of the side walls.
 #[test]
 fn hydrostatic_state_solves_the_block_system() {
     let gpu = gpu();
@@ -50,8 +53,18 @@ fn hydrostatic_state_solves_the_block_system() {
     let b: Vec<f32> = gpu.read(&vms.system.rhs, n * s).unwrap();
     let class: Vec<u32> = gpu.read(&vms.system.ppe.row_class, n).unwrap();
     let down = state.set.download(gpu).unwrap();
+    let dry: Vec<usize> = (0..n).filter(|&i| down.kind[i] != 0 && class[i] == ppe_host::ROW_SURFACE).collect();
+    let reach = 2.0 * 2.0 * case.h();
+    let near_dry = |i: usize| {
+        dry.iter().any(|&j| (0..2).map(|a| (down.pos[i][a] - down.pos[j][a]).powi(2)).sum::<f64>() < reach * reach)
+    };
+    // The dry walls are the side walls' tops, so the rest of the tank, the
+    // floor and the walls under water, is all held to the exact field.
+    assert!(!dry.is_empty() && dry.iter().all(|&j| down.pos[j][1] > top), "dry walls below the water");
     let mut worst = Vec::new();
-    for i in 0..n {
+    let mut checked = 0;
+    for i in (0..n).filter(|&i| !near_dry(i)) {
+        checked += 1;
         for k in 0..s {
             let r = (ax[i * s + k] - b[i * s + k]).abs();
             worst.push((r, i, k));
@@ -69,6 +82,7 @@ fn hydrostatic_state_solves_the_block_system() {
         ax[i * s + k],
         b[i * s + k]
     );
+    assert!(checked > n / 2, "only {checked} of {n} rows checked");
     // Every kind of row took part.
     for c in [ppe_host::ROW_SURFACE, ppe_host::ROW_FLUID, ppe_host::ROW_WALL] {
         assert!(class.contains(&c), "no row of class {c}");
@@ -158,14 +172,18 @@ fn check_block_system(dim: Dim) {
             let e = max_rel_fields(&rhs, &twin.rhs(), s);
             assert!(e < 1e-4, "{dim:?}: rhs differs by {e}");
             // Each q row's stabilisation form is the twin's choice, and the
-            // tank has rows of the corrected and of the linear form.
+            // tank has rows of the corrected and (the 2D line walls, whose
+            // edge rows miss the corrected K) of the linear form, and dry
+            // walls (q = 0, out of the rows checked here).
             let form: Vec<u32> = gpu.read(&vms.system.form, n).unwrap();
             let q_rows: Vec<usize> = (0..n).filter(|&i| class[i] >= ppe_host::ROW_FLUID).collect();
             let wrong: Vec<_> = q_rows.iter().filter(|&&i| form[i] != twin.form_code(i)).collect();
             assert!(wrong.is_empty(), "{dim:?}: stabilisation forms differ at rows {wrong:?}");
-            for code in [1, 2] {
+            let codes: &[u32] = if dim == Dim::Two { &[1, 2] } else { &[1] };
+            for &code in codes {
                 assert!(q_rows.iter().any(|&i| form[i] == code), "{dim:?}: no q row of form {code}");
             }
+            assert!((0..n).any(|i| down.kind[i] != 0 && class[i] == ppe_host::ROW_SURFACE), "{dim:?}: no dry wall");
             let want = twin.apply(&x64);
             let e = max_rel_fields(&y, &want, s);
             assert!(e < 1e-3, "{dim:?}: A x differs by {e}");
@@ -249,4 +267,70 @@ fn block_system_matches_the_twin_2d() {
 #[test]
 fn block_system_matches_the_twin_3d() {
     check_block_system(Dim::Three);
+}
+
+/// `vms_walls` after the unpack: a fluid particle closer than dx to wall
+/// particles loses its velocity into them along their weighted normal
+/// (worked out here from the positions), keeps it moving away, and the
+/// displacement follows the velocity.
+#[test]
+fn no_penetration_removes_the_velocity_into_the_walls() {
+    let gpu = gpu();
+    let case = line_tank(0.02, "");
+    let parts = build_particles(&case, u64::MAX, 0).unwrap();
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut vms = Vms::new(gpu, &case, &state).unwrap();
+    let dt = vms.assemble(gpu, &mut state, 1.0).unwrap();
+    let n = state.set.n as usize;
+    let s = stride(Dim::Two) as usize;
+    let down = state.set.download(gpu).unwrap();
+    let class: Vec<u32> = gpu.read(&vms.system.ppe.row_class, n).unwrap();
+    let dx = case.dx;
+    for into in [true, false] {
+        let v0 = if into { [1.0, -2.0] } else { [0.0, 2.0] };
+        let mut x: Vec<f32> = gpu.read(&vms.system.x, n * s).unwrap();
+        for i in 0..n {
+            x[i * s + 1] = v0[0] as f32;
+            x[i * s + 2] = v0[1] as f32;
+        }
+        gpu.queue.write_buffer(&vms.system.x, 0, bytemuck::cast_slice(&x));
+        let mut enc = gpu.encoder("unpack");
+        vms.system.unpack(gpu, &mut enc, &state, vms.uniforms());
+        gpu.submit(enc);
+        let vel: Vec<[f32; 2]> = gpu.read(&state.set.bufs.vel, n).unwrap();
+        let disp: Vec<[f32; 2]> = gpu.read(&vms.system.disp, n).unwrap();
+        let mut projected = 0;
+        for i in (0..n).filter(|&i| down.kind[i] == 0 && class[i] != ppe_host::ROW_INACTIVE) {
+            let mut normal = [0.0f64; 2];
+            for j in (0..n).filter(|&j| down.kind[j] != 0) {
+                let d = [down.pos[i][0] - down.pos[j][0], down.pos[i][1] - down.pos[j][1]];
+                let r = d[0].hypot(d[1]);
+                if r < dx && r > 0.0 {
+                    for a in 0..2 {
+                        normal[a] += (1.0 - r / dx) / r * d[a];
+                    }
+                }
+            }
+            let mut want = v0;
+            let len = normal[0].hypot(normal[1]);
+            if len > 0.0 {
+                let nn = [normal[0] / len, normal[1] / len];
+                let vn = (want[0] * nn[0] + want[1] * nn[1]).min(0.0);
+                let floor_row = down.pos[i][1] < dx && (dx..0.4 - dx).contains(&down.pos[i][0]);
+                projected += (floor_row && vn < -1e-6) as usize;
+                want = [want[0] - vn * nn[0], want[1] - vn * nn[1]];
+            }
+            for a in 0..2 {
+                assert!(
+                    (vel[i][a] as f64 - want[a]).abs() < 1e-5,
+                    "particle {i} at {:?}: v = {:?}, want {want:?}",
+                    down.pos[i],
+                    vel[i]
+                );
+                assert!((disp[i][a] as f64 - dt * vel[i][a] as f64).abs() < 1e-7);
+            }
+        }
+        // Into the floor its row is projected; away from it none is.
+        assert_eq!(projected > 0, into, "{projected} particles of the bottom row projected");
+    }
 }

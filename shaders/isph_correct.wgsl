@@ -91,7 +91,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             g += vj * (p_j - p_i) * gw;
         }
     }
-    let grad_p = correction_inverse(b0, b1, b2) * g;
+    let grad_p = correction_inverse(b0, b1, b2, 0.0) * g;
     var gp: vecd;
     for (var a = 0u; a < DIM; a++) {
         gp[a] = grad_p[a];

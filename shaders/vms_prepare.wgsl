@@ -115,7 +115,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             lap -= k * (v_i - v_of(j));
         }
     }
-    let binv = correction_inverse(b0, b1, b2);
+    let binv = correction_inverse(b0, b1, b2, CORRECTION_FLOOR);
     for (var k = 0u; k < 9u; k++) {
         corr[i * 9u + k] = binv[k / 3u][k % 3u];
     }

@@ -1,10 +1,10 @@
 // The VMS block vector and the particle arrays: `pack` writes the solver's
 // initial guess (the last pressure as q = dt p / rho0, v^n), after moving
-// the fluid rows `vms_diagonal` found unable to hold a pressure
-// (`FORM_FREE`) to the free surface (here, since `vms_diagonal` reads the
-// classes at the neighbours), `unpack` takes
-// the solution: v^{n+1} for fluid in the system, p = rho0 q / dt for q
-// rows (0 elsewhere) and the step's displacement dt v^{n+1} for the drift.
+// the rows `vms_diagonal` found unable to hold a pressure (`FORM_FREE`:
+// fluid behind a thin front, dry walls) to the free surface (here, since
+// `vms_diagonal` reads the classes at the neighbours); `unpack` takes the
+// solution: v^{n+1} for fluid in the system, p = rho0 q / dt for q rows
+// (0 elsewhere) and the step's displacement dt v^{n+1} for the drift.
 
 #import dispatch
 #import particle
@@ -30,7 +30,7 @@ fn pack(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let o = i * STRIDE;
     var cls = row_class[i];
     // A row without q this step may hold last step's form.
-    if kind[i] == KIND_FLUID && has_q(cls) && form[i] == FORM_FREE && !is_halo(count, i) {
+    if has_q(cls) && form[i] == FORM_FREE && !is_halo(count, i) {
         cls = ROW_SURFACE;
         row_class[i] = cls;
     }

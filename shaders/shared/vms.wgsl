@@ -49,3 +49,8 @@ const FORM_FREE: u32 = 3u;
 // A consistent form's diagonal must keep this share of the Shao-Lo one (as
 // the PPE's corrected rows do).
 const FORM_DIAG_MIN: f32 = 0.25;
+// Smallest eigenvalue B^-1 may see (`correction_inverse`); B is about I on a
+// full support and its eigenvalues about 0.35 on a half one.
+const CORRECTION_FLOOR: f32 = 0.1;
+// A wall particle with no fluid within this many dx holds no pressure (q = 0).
+const WALL_COVER: f32 = 1.5;

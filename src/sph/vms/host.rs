@@ -49,9 +49,30 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-/// B^-1 of the rows of B, or the identity where B is near singular (as
+/// As `CORRECTION_FLOOR`.
+const CORRECTION_FLOOR: f64 = 0.1;
+
+/// The eigenvalues of the symmetric B, ascending.
+fn eigenvalues(b: &Mat3) -> [f64; 3] {
+    let m = (b[0][0] + b[1][1] + b[2][2]) / 3.0;
+    let off = b[0][1].powi(2) + b[0][2].powi(2) + b[1][2].powi(2);
+    let p = (((b[0][0] - m).powi(2) + (b[1][1] - m).powi(2) + (b[2][2] - m).powi(2) + 2.0 * off) / 6.0).sqrt();
+    if p == 0.0 {
+        return [m; 3];
+    }
+    let c = [0, 1, 2].map(|r| [0, 1, 2].map(|k| (b[r][k] - if r == k { m } else { 0.0 }) / p));
+    let r = (0.5 * dot(c[0], cross(c[1], c[2]))).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let third = 2.0 * std::f64::consts::PI / 3.0;
+    [m + 2.0 * p * (phi + third).cos(), m + 2.0 * p * (phi - third).cos(), m + 2.0 * p * phi.cos()]
+}
+
+/// (B + s I)^-1 with s lifting B's smallest eigenvalue to
+/// `CORRECTION_FLOOR`, or the identity where that is near singular (as
 /// `correction_inverse`).
-fn inverse_or_identity(b: &Mat3) -> Mat3 {
+fn inverse_or_identity(b_in: &Mat3) -> Mat3 {
+    let s = (CORRECTION_FLOOR - eigenvalues(b_in)[0]).max(0.0);
+    let b = [0, 1, 2].map(|r| [0, 1, 2].map(|k| b_in[r][k] + if r == k { s } else { 0.0 }));
     let c = [cross(b[1], b[2]), cross(b[2], b[0]), cross(b[0], b[1])];
     let det = dot(b[0], c[0]);
     let tr = (b[0][0] + b[1][1] + b[2][2]) / 3.0;
@@ -351,5 +372,50 @@ impl<'a> HostVms<'a> {
             }
         }
         b
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rotated(diag: [f64; 3]) -> Mat3 {
+        // R diag R^T with R a rotation about (1, 1, 1) by 0.7 rad.
+        let (c, s) = (0.7f64.cos(), 0.7f64.sin());
+        let u = [1.0 / 3f64.sqrt(); 3];
+        let r = [0, 1, 2].map(|i| {
+            [0, 1, 2].map(|j| {
+                let cross = [[0.0, -u[2], u[1]], [u[2], 0.0, -u[0]], [-u[1], u[0], 0.0]];
+                (if i == j { c } else { 0.0 }) + (1.0 - c) * u[i] * u[j] + s * cross[i][j]
+            })
+        });
+        [0, 1, 2].map(|i| [0, 1, 2].map(|j| (0..3).map(|k| r[i][k] * diag[k] * r[j][k]).sum()))
+    }
+
+    #[test]
+    fn eigenvalues_of_a_rotated_diagonal() {
+        let e = eigenvalues(&rotated([0.9, 0.2, 0.5]));
+        for (got, want) in e.iter().zip([0.2, 0.5, 0.9]) {
+            assert!((got - want).abs() < 1e-12, "{e:?}");
+        }
+    }
+
+    #[test]
+    fn the_floor_bounds_a_sliver_support_and_leaves_a_full_one() {
+        // A wall particle reached by the fluid through the kernel's tail.
+        let sliver = [[0.49, 0.0, 0.0], [0.0, 6e-4, 0.0], [0.0, 0.0, 1.0]];
+        let s = CORRECTION_FLOOR - 6e-4;
+        let inv = inverse_or_identity(&sliver);
+        for a in 0..3 {
+            assert!((inv[a][a] * (sliver[a][a] + s) - 1.0).abs() < 1e-12, "{inv:?}");
+        }
+        let full = rotated([0.9, 0.35, 1.0]);
+        let inv = inverse_or_identity(&full);
+        for (r, row) in inv.iter().enumerate() {
+            let id = [0, 1, 2].map(|c| (0..3).map(|k| row[k] * full[k][c]).sum::<f64>());
+            for (c, v) in id.iter().enumerate() {
+                assert!((v - if r == c { 1.0 } else { 0.0 }).abs() < 1e-12, "{id:?}");
+            }
+        }
     }
 }

@@ -38,6 +38,16 @@
 //!   makes −β|B⁻¹ Σ_j V_j ∇W_ij|² large) cannot hold a pressure: it joins the
 //!   free surface for the step (p = 0), as a negative diagonal there made
 //!   the system indefinite and the dam break's front blow up.
+//! - B⁻¹ sees B's smallest eigenvalue lifted to 0.1 (`CORRECTION_FLOOR`;
+//!   about 0.35 on a half support): where the fluid reaches a wall particle
+//!   through the kernel's tail alone, B⁻¹ would amplify that direction a
+//!   thousandfold.
+//! - A wall row holds a pressure only under the fluid (fluid within 1.5 dx,
+//!   not all of it free surface); other walls are dry, q = 0, as the air:
+//!   ahead of a front or under a film of surface particles their rows are
+//!   all but empty and the dam break's solves gave them ramps of tens of
+//!   kPa along the floor. The top of a tank's side walls is dry too, so the
+//!   hydrostatic field is exact everywhere but within two supports of it.
 //! - K_ν, L = −K_ν: the Morris viscous Laplacian (symmetric; walls no-slip).
 //! - Free surface: Dirichlet p = 0 on the surface particles (summation
 //!   density below `scheme.surface`; by default the top row of a flat
@@ -45,7 +55,10 @@
 //!   dx/2 below the fill level: that offset is the whole hydrostatic error.
 //!
 //! Walls are one layer of wall particles at rest: each carries a pressure
-//! unknown with a continuity row and no momentum row. BiCGStab solves the
+//! unknown with a continuity row and no momentum row. After the solve a
+//! fluid particle closer than dx to walls loses its velocity into them
+//! (`vms_walls`, as ISPH's corrector): a one-layer wall's pressure stops a
+//! thin, fast film only once it is inside the kernel's near field. BiCGStab solves the
 //! system, preconditioned by Jacobi or by a field split: Jacobi on the
 //! velocity rows, the cell multigrid of K on the pressure block.
 pub mod host;

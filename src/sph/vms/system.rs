@@ -35,6 +35,7 @@ pub struct BlockSystem {
     apply: Kernel,
     pack: Kernel,
     unpack: Kernel,
+    walls: Kernel,
     pub ppe: Ppe,
     /// beta = tau rho0 / dt per particle.
     pub beta: wgpu::Buffer,
@@ -66,6 +67,7 @@ impl BlockSystem {
             apply: k("vms_apply", "main")?,
             pack: k("vms_unknowns", "pack")?,
             unpack: k("vms_unknowns", "unpack")?,
+            walls: k("vms_walls", "main")?,
             ppe: Ppe::new(gpu, state, corrected)?,
             beta: gpu.storage("vms beta", n * 4)?,
             corr: gpu.storage("vms gradient correction", n * 36)?,
@@ -173,6 +175,23 @@ impl BlockSystem {
             gpu,
             enc,
             &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp],
+            s.n,
+        );
+        self.walls.run(
+            gpu,
+            enc,
+            &[
+                &state.grid.uniform,
+                &s.count,
+                u.isph,
+                state.sort.cell_start(),
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.kind,
+                &self.ppe.row_class,
+                &b.vel,
+                &self.disp,
+            ],
             s.n,
         );
     }
