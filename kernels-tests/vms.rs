@@ -269,15 +269,22 @@ fn block_system_matches_the_twin_3d() {
     check_block_system(Dim::Three);
 }
 
-/// `vms_walls` after the unpack: a fluid particle closer than dx to wall
+/// `vms_displace` after the unpack: a fluid particle closer than dx to wall
 /// particles loses its velocity into them along their weighted normal
-/// (worked out here from the positions), keeps it moving away, and the
-/// displacement follows the velocity.
+/// (worked out here from the positions) and keeps it moving away; fluid
+/// rows off the free surface are shifted by -A h |v| dt grad C (capped at
+/// 0.2 dx), and the displacement is dt v plus the shift.
 #[test]
-fn no_penetration_removes_the_velocity_into_the_walls() {
+fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
     let gpu = gpu();
     let case = line_tank(0.02, "");
-    let parts = build_particles(&case, u64::MAX, 0).unwrap();
+    let mut parts = build_particles(&case, u64::MAX, 0).unwrap();
+    let mut rng = Rng::fresh("vms displacement");
+    for i in (0..parts.len()).filter(|&i| parts.kind[i] == 0) {
+        for a in 0..2 {
+            parts.pos[i][a] += rng.range(-0.1, 0.1) * case.dx;
+        }
+    }
     let mut state = SphState::new(gpu, &case, &parts).unwrap();
     let mut vms = Vms::new(gpu, &case, &state).unwrap();
     let dt = vms.assemble(gpu, &mut state, 1.0).unwrap();
@@ -285,7 +292,12 @@ fn no_penetration_removes_the_velocity_into_the_walls() {
     let s = stride(Dim::Two) as usize;
     let down = state.set.download(gpu).unwrap();
     let class: Vec<u32> = gpu.read(&vms.system.ppe.row_class, n).unwrap();
-    let dx = case.dx;
+    let density: Vec<f32> = gpu.read(&state.set.bufs.density, n).unwrap();
+    let (isph, _) = vms.params();
+    let (a_shift, c_second, rho_ref) = (isph.shift as f64, isph.c_second as f64, isph.rho_ref as f64);
+    assert!(a_shift > 0.0, "shifting is on by default");
+    let (dx, h) = (case.dx, case.h());
+    let mut shifted = 0;
     for into in [true, false] {
         let v0 = if into { [1.0, -2.0] } else { [0.0, 2.0] };
         let mut x: Vec<f32> = gpu.read(&vms.system.x, n * s).unwrap();
@@ -301,12 +313,17 @@ fn no_penetration_removes_the_velocity_into_the_walls() {
         let disp: Vec<[f32; 2]> = gpu.read(&vms.system.disp, n).unwrap();
         let mut projected = 0;
         for i in (0..n).filter(|&i| down.kind[i] == 0 && class[i] != ppe_host::ROW_INACTIVE) {
-            let mut normal = [0.0f64; 2];
-            for j in (0..n).filter(|&j| down.kind[j] != 0) {
+            let (mut normal, mut grad_c) = ([0.0f64; 2], [0.0f64; 2]);
+            for j in 0..n {
                 let d = [down.pos[i][0] - down.pos[j][0], down.pos[i][1] - down.pos[j][1]];
                 let r = d[0].hypot(d[1]);
-                if r < dx && r > 0.0 {
-                    for a in 0..2 {
+                if r == 0.0 || r >= 2.0 * h {
+                    continue;
+                }
+                let f = down.mass[j] as f64 / 1000.0 * wgsph::sph::wendland_grad(Dim::Two, r, h);
+                for a in 0..2 {
+                    grad_c[a] += f * d[a];
+                    if down.kind[j] != 0 && r < dx {
                         normal[a] += (1.0 - r / dx) / r * d[a];
                     }
                 }
@@ -320,17 +337,33 @@ fn no_penetration_removes_the_velocity_into_the_walls() {
                 projected += (floor_row && vn < -1e-6) as usize;
                 want = [want[0] - vn * nn[0], want[1] - vn * nn[1]];
             }
+            let mut shift = [0.0; 2];
+            if class[i] == ppe_host::ROW_FLUID && density[i] as f64 >= c_second * rho_ref {
+                let speed = want[0].hypot(want[1]);
+                shift = grad_c.map(|g| -a_shift * h * speed * dt * g);
+                let l = shift[0].hypot(shift[1]);
+                if l > 0.2 * dx {
+                    shift = shift.map(|c| c * 0.2 * dx / l);
+                }
+                shifted += (l > 1e-3 * dx) as usize;
+            }
             for a in 0..2 {
+                let (v, d) = (vel[i][a] as f64, disp[i][a] as f64);
                 assert!(
-                    (vel[i][a] as f64 - want[a]).abs() < 1e-5,
+                    (v - want[a]).abs() < 1e-5,
                     "particle {i} at {:?}: v = {:?}, want {want:?}",
                     down.pos[i],
                     vel[i]
                 );
-                assert!((disp[i][a] as f64 - dt * vel[i][a] as f64).abs() < 1e-7);
+                let want_d = dt * want[a] + shift[a];
+                assert!(
+                    (d - want_d).abs() < 1e-3 * dt.max(shift[a].abs()) + 1e-9,
+                    "particle {i}: disp {d}, want {want_d}"
+                );
             }
         }
         // Into the floor its row is projected; away from it none is.
         assert_eq!(projected > 0, into, "{projected} particles of the bottom row projected");
     }
+    assert!(shifted > 0, "no particle shifted");
 }

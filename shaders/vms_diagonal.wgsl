@@ -140,7 +140,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // particles its row is all but empty, and the solves gave such walls
     // ramps of tens of kPa along the floor that threw the film off; with
     // q = 0 there the film meets the wall as it meets the air, and
-    // `vms_walls` keeps it out of the wall.
+    // `vms_displace` keeps it out of the wall.
     let dry = kind[i] != KIND_FLUID && (near_fluid > WALL_COVER * WALL_COVER * prm.dx * prm.dx || !inner_fluid);
     if dry || (kind[i] == KIND_FLUID && !(diag > FORM_DIAG_MIN * vms.stab * beta[i] * s_ii)) {
         form[i] = FORM_FREE;

@@ -231,6 +231,10 @@ pub struct Vms {
     /// narrow minus the wide Laplacian (zero for linear pressure fields).
     #[serde(default = "default_stabilisation")]
     pub stabilisation: f64,
+    /// Lind's shifting coefficient A in δr = −A h |v| dt ∇C off the free
+    /// surface (0: off).
+    #[serde(default = "default_shifting")]
+    pub shifting: f64,
     /// Fluid particles with rho/rho_ref below this are the free surface,
     /// p = 0; default: midway between the summation densities of a flat
     /// surface's first and second lattice rows (the top row is the surface).
@@ -740,6 +744,7 @@ impl Vms {
         positive("scheme.c2", self.c2)?;
         positive("scheme.tau_dyn", self.tau_dyn)?;
         ensure!(self.stabilisation >= 0.0, "`scheme.stabilisation` must not be negative");
+        ensure!(self.shifting >= 0.0, "`scheme.shifting` must not be negative (0 turns it off)");
         if let Some(s) = self.surface {
             surface_fraction(s)?;
         }

@@ -55,10 +55,13 @@
 //!   dx/2 below the fill level: that offset is the whole hydrostatic error.
 //!
 //! Walls are one layer of wall particles at rest: each carries a pressure
-//! unknown with a continuity row and no momentum row. After the solve a
-//! fluid particle closer than dx to walls loses its velocity into them
-//! (`vms_walls`, as ISPH's corrector): a one-layer wall's pressure stops a
-//! thin, fast film only once it is inside the kernel's near field. BiCGStab solves the
+//! unknown with a continuity row and no momentum row. After the solve
+//! (`vms_displace`, as ISPH's corrector) a fluid particle closer than dx to
+//! walls loses its velocity into them (a one-layer wall's pressure stops a
+//! thin, fast film only once it is inside the kernel's near field), and
+//! Lind's shifting off the free surface (`scheme.shifting`) keeps the
+//! particles from pairing up under a thinning front. So
+//! x^{n+1} = x^n + dt v + δr. BiCGStab solves the
 //! system, preconditioned by Jacobi or by a field split: Jacobi on the
 //! velocity rows, the cell multigrid of K on the pressure block.
 pub mod host;
@@ -155,6 +158,7 @@ impl Vms {
         // flat one), with no vacuum coupling below it.
         isph.surface = cfg.surface.map_or(0.5 * (isph.c_top + isph.c_second), |s| s as f32);
         isph.band = 0.0;
+        isph.shift = cfg.shifting as f32;
         let corrected = cfg.laplacian == case::Laplacian::Corrected;
         if corrected {
             isph.corrected = 1 | 2;

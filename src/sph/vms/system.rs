@@ -35,7 +35,7 @@ pub struct BlockSystem {
     apply: Kernel,
     pack: Kernel,
     unpack: Kernel,
-    walls: Kernel,
+    displace: Kernel,
     pub ppe: Ppe,
     /// beta = tau rho0 / dt per particle.
     pub beta: wgpu::Buffer,
@@ -67,7 +67,7 @@ impl BlockSystem {
             apply: k("vms_apply", "main")?,
             pack: k("vms_unknowns", "pack")?,
             unpack: k("vms_unknowns", "unpack")?,
-            walls: k("vms_walls", "main")?,
+            displace: k("vms_displace", "main")?,
             ppe: Ppe::new(gpu, state, corrected)?,
             beta: gpu.storage("vms beta", n * 4)?,
             corr: gpu.storage("vms gradient correction", n * 36)?,
@@ -177,7 +177,7 @@ impl BlockSystem {
             &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp],
             s.n,
         );
-        self.walls.run(
+        self.displace.run(
             gpu,
             enc,
             &[
@@ -187,8 +187,10 @@ impl BlockSystem {
                 state.sort.cell_start(),
                 &b.pos_hi,
                 &b.pos_lo,
+                &b.mass,
                 &b.kind,
                 &self.ppe.row_class,
+                &b.density,
                 &b.vel,
                 &self.disp,
             ],

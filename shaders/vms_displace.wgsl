@@ -1,0 +1,77 @@
+// After `vms_unknowns::unpack`, the step's displacement of each fluid
+// particle in the system:
+// - no penetration: closer than dx to wall particles (on the lattice none
+//   is) it loses the velocity component into them along their weighted
+//   normal. A one-layer wall's pressure stops a thin, fast film only once
+//   it is inside the kernel's near field.
+// - Lind's shifting dr = -A h |v| dt grad C (C = sum_j V_j W_ij), capped
+//   at 0.2 dx, on fluid rows off the free surface (C of the second lattice
+//   row or more; nearer the surface grad C points out of the fluid and
+//   would only inflate it): without it the particles pair up and clump
+//   under the dam break's thinning front, where the pressure then spikes.
+
+#import dispatch
+#import particle
+#import ds
+#import neighbours
+#import wendland
+#import vms
+
+@group(0) @binding(0) var<storage, read> grid: Grid;
+@group(0) @binding(1) var<storage, read> count: Count;
+@group(0) @binding(2) var<storage, read> prm: Isph;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
+@group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
+@group(0) @binding(6) var<storage, read> mass: array<f32>;
+@group(0) @binding(7) var<storage, read> kind: array<u32>;
+@group(0) @binding(8) var<storage, read> row_class: array<u32>;
+@group(0) @binding(9) var<storage, read> density: array<f32>;
+@group(0) @binding(10) var<storage, read_write> vel: array<vecd>;
+@group(0) @binding(11) var<storage, read_write> disp: array<vecd>;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n || is_halo(count, i) || !has_v(kind[i], row_class[i]) {
+        return;
+    }
+    let hi = pos_hi[i];
+    let lo = pos_lo[i];
+    let c = cell_of(hi + lo);
+    var normal = vecd(0.0);
+    var grad_c = vecd(0.0);
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var j = r.x; j < r.y; j++) {
+            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let r2 = dot(d, d);
+            if r2 >= prm.support2 || r2 == 0.0 {
+                continue;
+            }
+            let rr = sqrt(r2);
+            grad_c += mass[j] / prm.rho0 * wendland_grad(rr, prm.inv_h, prm.norm) * d;
+            if kind[j] != KIND_FLUID && rr < prm.dx {
+                normal += (1.0 - rr / prm.dx) / rr * d;
+            }
+        }
+    }
+    var v = vel[i];
+    let len = length(normal);
+    if len > 0.0 {
+        let n = normal / len;
+        v -= min(dot(v, n), 0.0) * n;
+        vel[i] = v;
+    }
+    var shift = vecd(0.0);
+    if row_class[i] == ROW_FLUID && prm.shift > 0.0 && density[i] >= prm.c_second * prm.rho_ref {
+        shift = -prm.shift * prm.h * length(v) * prm.dt * grad_c;
+        let cap = 0.2 * prm.dx;
+        let l = length(shift);
+        if l > cap {
+            shift *= cap / l;
+        }
+    }
+    disp[i] = prm.dt * v + shift;
+}
