@@ -31,7 +31,8 @@ pub struct Arrival {
 #[derive(Debug, Serialize)]
 pub struct GaugeRms {
     pub gauge: String,
-    /// RMS of (h_sim - h_exp)/H over t sqrt(g/H) <= 6, mean over the runs.
+    /// RMS of (h_sim - h_exp)/H over t sqrt(g/H) <= 6 (or the run's end),
+    /// mean over the runs.
     pub rms: f64,
 }
 
@@ -43,13 +44,17 @@ pub struct LobovskyFigures {
     pub impact_rel_error: f64,
     pub sensor1_peak_sim: f64,
     pub sensor1_peak_experiment: f64,
-    /// Mean p/(rho g H) at sensor 1 over t sqrt(g/H) in [3, 5].
+    /// Mean p/(rho g H) at sensor 1 over t sqrt(g/H) in [3, 5]; NaN (null)
+    /// where the run ended before the window did.
     pub sensor1_post_sim: f64,
     pub sensor1_post_experiment: f64,
     /// Experiment mean ± 2 standard deviations over the same window.
     pub sensor1_post_band: [f64; 2],
     pub sensor1_post_within_band: bool,
     pub gauge_rms: Vec<GaugeRms>,
+    /// The run's last sample, t sqrt(g/H): a run that stopped early
+    /// (diverged) has no figures past it.
+    pub sim_end: f64,
 }
 
 fn first_above(t: &[f64], v: &[f64], level: f64) -> f64 {
@@ -123,7 +128,8 @@ pub fn validate_lobovsky(run: &Path, data: &Path) -> Result<LobovskyFigures> {
     };
     let post =
         |t: &[f64], v: &[f64]| mean_std(t.iter().zip(v).filter(|(&t, _)| t >= POST.0 && t <= POST.1).map(|(_, &v)| v));
-    let (post_sim, _) = post(&tau, &sim_p);
+    let sim_end = tau.last().copied().unwrap_or(0.0);
+    let post_sim = if sim_end >= POST.1 { post(&tau, &sim_p).0 } else { f64::NAN };
     let (post_exp, post_std) = post(&exp_t, &exp_p);
     let band = [post_exp - 2.0 * post_std, post_exp + 2.0 * post_std];
 
@@ -178,6 +184,7 @@ pub fn validate_lobovsky(run: &Path, data: &Path) -> Result<LobovskyFigures> {
         sensor1_post_band: band,
         sensor1_post_within_band: post_sim >= band[0] && post_sim <= band[1],
         gauge_rms: rms,
+        sim_end,
     };
     std::fs::write(run.join("validation.json"), serde_json::to_string_pretty(&figures)?)
         .with_context(|| format!("writing {}", run.join("validation.json").display()))?;
@@ -188,6 +195,9 @@ impl LobovskyFigures {
     /// The figures as lines of text.
     pub fn report(&self) -> String {
         let mut s = String::from("Lobovský 2014 dam break (times as t·sqrt(g/H))\n");
+        if self.sim_end < 6.0 {
+            s.push_str(&format!("  the run ends at {:.3}: no figures past it\n", self.sim_end));
+        }
         for a in &self.front_arrival {
             s.push_str(&format!(
                 "  front at {}: {:.3} (experiment {:.3}, {:+.1} %)\n",
@@ -207,16 +217,24 @@ impl LobovskyFigures {
             "  sensor 1 peak p/(rho g H): {:.2} (experiment {:.2}; peaks scatter by tens of % between events)\n",
             self.sensor1_peak_sim, self.sensor1_peak_experiment
         ));
-        s.push_str(&format!(
-            "  sensor 1 after impact (mean over [3, 5]): {:.3} (experiment {:.3}, band {:.3}..{:.3}: {})\n",
-            self.sensor1_post_sim,
-            self.sensor1_post_experiment,
-            self.sensor1_post_band[0],
-            self.sensor1_post_band[1],
-            if self.sensor1_post_within_band { "within" } else { "outside" }
-        ));
+        if self.sensor1_post_sim.is_nan() {
+            s.push_str(&format!(
+                "  sensor 1 after impact (mean over [3, 5]): not reached (experiment {:.3})\n",
+                self.sensor1_post_experiment
+            ));
+        } else {
+            s.push_str(&format!(
+                "  sensor 1 after impact (mean over [3, 5]): {:.3} (experiment {:.3}, band {:.3}..{:.3}: {})\n",
+                self.sensor1_post_sim,
+                self.sensor1_post_experiment,
+                self.sensor1_post_band[0],
+                self.sensor1_post_band[1],
+                if self.sensor1_post_within_band { "within" } else { "outside" }
+            ));
+        }
+        let upto = self.sim_end.min(6.0);
         for g in &self.gauge_rms {
-            s.push_str(&format!("  RMS of h/H at {} over t·sqrt(g/H) <= 6: {:.4}\n", g.gauge, g.rms));
+            s.push_str(&format!("  RMS of h/H at {} over t·sqrt(g/H) <= {upto:.2}: {:.4}\n", g.gauge, g.rms));
         }
         s
     }
