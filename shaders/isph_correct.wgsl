@@ -22,6 +22,7 @@
 #import wendland
 #import isph
 #import correction
+#import displace
 
 @group(0) @binding(0) var<storage, read> grid: Grid;
 @group(0) @binding(1) var<storage, read> count: Count;
@@ -73,8 +74,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             let gw = vec3_of(f * d);
             grad_c += vj * f * d;
             if kind[j] != KIND_FLUID {
-                let r = sqrt(r2);
-                wall_normal += max(1.0 - r / prm.dx, 0.0) / r * d;
+                wall_normal += wall_normal_term(d, sqrt(r2));
             }
             if cls == ROW_INACTIVE {
                 continue;
@@ -98,21 +98,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let dt = prm.dt;
     let v_star = vel[i];
-    var v_new = v_star - dt / prm.rho0 * gp;
-    let lw = length(wall_normal);
-    if lw > 0.0 {
-        let n = wall_normal / lw;
-        v_new -= min(dot(v_new, n), 0.0) * n;
-    }
+    let v_new = no_penetration(v_star - dt / prm.rho0 * gp, wall_normal);
     vel[i] = v_new;
     var shift = vecd(0.0);
     if cls_i == ROW_FLUID && prm.shift > 0.0 && !in_surface_band(density[i] / prm.rho_ref) {
-        shift = -prm.shift * prm.h * length(v_new) * dt * grad_c;
-        let cap = 0.2 * prm.dx;
-        let len = length(shift);
-        if len > cap {
-            shift *= cap / len;
-        }
+        shift = lind_shift(v_new, grad_c);
     }
     disp[i] = dt * v_new + shift;
 }

@@ -1,14 +1,12 @@
 // After `vms_unknowns::unpack`, the step's displacement of each fluid
-// particle in the system:
-// - no penetration: closer than dx to wall particles (on the lattice none
-//   is) it loses the velocity component into them along their weighted
-//   normal. A one-layer wall's pressure stops a thin, fast film only once
-//   it is inside the kernel's near field.
-// - Lind's shifting dr = -A h |v| dt grad C (C = sum_j V_j W_ij), capped
-//   at 0.2 dx, on fluid rows off the free surface (C of the second lattice
-//   row or more; nearer the surface grad C points out of the fluid and
-//   would only inflate it): without it the particles pair up and clump
-//   under the dam break's thinning front, where the pressure then spikes.
+// particle in the system (`displace.wgsl`):
+// - no penetration: closer than dx to wall particles it loses the velocity
+//   component into them. A one-layer wall's pressure stops a thin, fast
+//   film only once it is inside the kernel's near field.
+// - Lind's shifting on fluid rows off the free surface (summation density
+//   of the second lattice row or more): without it the particles pair up
+//   and clump under the dam break's thinning front, where the pressure
+//   then spikes.
 
 #import dispatch
 #import particle
@@ -16,6 +14,7 @@
 #import neighbours
 #import wendland
 #import vms
+#import displace
 
 @group(0) @binding(0) var<storage, read> grid: Grid;
 @group(0) @binding(1) var<storage, read> count: Count;
@@ -52,26 +51,16 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             }
             let rr = sqrt(r2);
             grad_c += mass[j] / prm.rho0 * wendland_grad(rr, prm.inv_h, prm.norm) * d;
-            if kind[j] != KIND_FLUID && rr < prm.dx {
-                normal += (1.0 - rr / prm.dx) / rr * d;
+            if kind[j] != KIND_FLUID {
+                normal += wall_normal_term(d, rr);
             }
         }
     }
-    var v = vel[i];
-    let len = length(normal);
-    if len > 0.0 {
-        let n = normal / len;
-        v -= min(dot(v, n), 0.0) * n;
-        vel[i] = v;
-    }
+    let v = no_penetration(vel[i], normal);
+    vel[i] = v;
     var shift = vecd(0.0);
     if row_class[i] == ROW_FLUID && prm.shift > 0.0 && density[i] >= prm.c_second * prm.rho_ref {
-        shift = -prm.shift * prm.h * length(v) * prm.dt * grad_c;
-        let cap = 0.2 * prm.dx;
-        let l = length(shift);
-        if l > cap {
-            shift *= cap / l;
-        }
+        shift = lind_shift(v, grad_c);
     }
     disp[i] = prm.dt * v + shift;
 }
