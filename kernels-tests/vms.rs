@@ -280,10 +280,24 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
     let case = line_tank(0.02, "");
     let mut parts = build_particles(&case, u64::MAX, 0).unwrap();
     let mut rng = Rng::fresh("vms displacement");
-    for i in (0..parts.len()).filter(|&i| parts.kind[i] == 0) {
+    let fluid: Vec<usize> = (0..parts.len()).filter(|&i| parts.kind[i] == 0).collect();
+    for &i in &fluid {
         for a in 0..2 {
             parts.pos[i][a] += rng.range(-0.1, 0.1) * case.dx;
         }
+    }
+    // A pair 0.3 dx apart in the middle of the tank, for the collisions.
+    let mid = |i: usize| (parts.pos[i][0] - 0.2).hypot(parts.pos[i][1] - 0.1);
+    let (pa, pb) = {
+        let a = *fluid.iter().min_by(|&&i, &&j| mid(i).total_cmp(&mid(j))).unwrap();
+        let b = fluid.iter().filter(|&&j| j != a).min_by(|&&i, &&j| {
+            let d = |k: usize| (parts.pos[k][0] - parts.pos[a][0]).hypot(parts.pos[k][1] - parts.pos[a][1]);
+            d(i).total_cmp(&d(j))
+        });
+        (a, *b.unwrap())
+    };
+    for a in 0..2 {
+        parts.pos[pb][a] = parts.pos[pa][a] + 0.3 * (parts.pos[pb][a] - parts.pos[pa][a]);
     }
     let mut state = SphState::new(gpu, &case, &parts).unwrap();
     let mut vms = Vms::new(gpu, &case, &state).unwrap();
@@ -297,23 +311,48 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
     let (a_shift, c_second, rho_ref) = (isph.shift as f64, isph.c_second as f64, isph.rho_ref as f64);
     assert!(a_shift > 0.0, "shifting is on by default");
     let (dx, h) = (case.dx, case.h());
-    let mut shifted = 0;
-    for into in [true, false] {
-        let v0 = if into { [1.0, -2.0] } else { [0.0, 2.0] };
+    let moving = |j: usize| down.kind[j] == 0 && class[j] != ppe_host::ROW_INACTIVE;
+    let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+    let (mut shifted, mut collided, mut lifted, mut tangential) = (0, 0, 0, 0);
+    let close =
+        |i: usize, j: usize| (down.pos[i][0] - down.pos[j][0]).hypot(down.pos[i][1] - down.pos[j][1]) < 0.5 * dx;
+    let (ia, ib) = (0..n)
+        .flat_map(|i| (0..i).map(move |j| (i, j)))
+        .find(|&(i, j)| moving(i) && moving(j) && close(i, j))
+        .expect("the close pair");
+    // Into the floor, away from it, and a random field (the collisions).
+    for scenario in 0..3 {
+        let mut v0: Vec<[f64; 2]> = (0..n)
+            .map(|_| match scenario {
+                0 => [1.0, -2.0],
+                1 => [0.0, 2.0],
+                _ => [rng.range(-1.0, 1.0), rng.range(-1.0, 1.0)],
+            })
+            .collect();
+        if scenario == 2 {
+            // The pair closes at 1 m/s.
+            let d = [0, 1].map(|a| down.pos[ia][a] - down.pos[ib][a]);
+            let r = d[0].hypot(d[1]);
+            v0[ia] = [0, 1].map(|a| -0.5 * d[a] / r);
+            v0[ib] = [0, 1].map(|a| 0.5 * d[a] / r);
+        }
         let mut x: Vec<f32> = gpu.read(&vms.system.x, n * s).unwrap();
         for i in 0..n {
-            x[i * s + 1] = v0[0] as f32;
-            x[i * s + 2] = v0[1] as f32;
+            let v = if moving(i) { v0[i] } else { [0.0; 2] };
+            x[i * s + 1] = v[0] as f32;
+            x[i * s + 2] = v[1] as f32;
         }
         gpu.queue.write_buffer(&vms.system.x, 0, bytemuck::cast_slice(&x));
         let mut enc = gpu.encoder("unpack");
-        vms.system.unpack(gpu, &mut enc, &state, vms.uniforms());
+        vms.system.unpack(gpu, &mut enc, &state, vms.uniforms()).unwrap();
         gpu.submit(enc);
         let vel: Vec<[f32; 2]> = gpu.read(&state.set.bufs.vel, n).unwrap();
         let disp: Vec<[f32; 2]> = gpu.read(&vms.system.disp, n).unwrap();
         let mut projected = 0;
-        for i in (0..n).filter(|&i| down.kind[i] == 0 && class[i] != ppe_host::ROW_INACTIVE) {
-            let (mut normal, mut grad_c) = ([0.0f64; 2], [0.0f64; 2]);
+        for i in (0..n).filter(|&i| moving(i)) {
+            let (mut normal, mut grad_c, mut to_surface) = ([0.0f64; 2], [0.0f64; 2], [0.0f64; 2]);
+            let (mut d_near, mut r_near) = ([0.0f64; 2], f64::INFINITY);
+            let mut want = v0[i];
             for j in 0..n {
                 let d = [down.pos[i][0] - down.pos[j][0], down.pos[i][1] - down.pos[j][1]];
                 let r = d[0].hypot(d[1]);
@@ -321,18 +360,29 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
                     continue;
                 }
                 let f = down.mass[j] as f64 / 1000.0 * wgsph::sph::wendland_grad(Dim::Two, r, h);
-                for a in 0..2 {
-                    grad_c[a] += f * d[a];
-                    if down.kind[j] != 0 && r < dx {
-                        normal[a] += (1.0 - r / dx) / r * d[a];
-                    }
+                if class[j] == ppe_host::ROW_SURFACE {
+                    to_surface = [to_surface[0] - d[0] / r, to_surface[1] - d[1] / r];
                 }
+                if down.kind[j] != 0 {
+                    if r < dx {
+                        normal = [0, 1].map(|a| normal[a] + (1.0 - r / dx) / r * d[a]);
+                    }
+                    if r < r_near {
+                        (d_near, r_near) = (d, r);
+                    }
+                } else if moving(j) && r < 0.5 * dx {
+                    // Approaching: each takes half the reversal, restitution 0.2.
+                    let nn = [d[0] / r, d[1] / r];
+                    let approach = dot([v0[i][0] - v0[j][0], v0[i][1] - v0[j][1]], nn).min(0.0);
+                    want = [0, 1].map(|a| want[a] - 0.6 * approach * nn[a]);
+                    collided += (approach < 0.0) as usize;
+                }
+                grad_c = [0, 1].map(|a| grad_c[a] + f * d[a]);
             }
-            let mut want = v0;
             let len = normal[0].hypot(normal[1]);
+            let nn = normal.map(|c| c / len);
             if len > 0.0 {
-                let nn = [normal[0] / len, normal[1] / len];
-                let vn = (want[0] * nn[0] + want[1] * nn[1]).min(0.0);
+                let vn = dot(want, nn).min(0.0);
                 let floor_row = down.pos[i][1] < dx && (dx..0.4 - dx).contains(&down.pos[i][0]);
                 projected += (floor_row && vn < -1e-6) as usize;
                 want = [want[0] - vn * nn[0], want[1] - vn * nn[1]];
@@ -346,6 +396,20 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
                     shift = shift.map(|c| c * 0.2 * dx / l);
                 }
                 shifted += (l > 1e-3 * dx) as usize;
+                // Along the free surface only, where it is near.
+                let ls = to_surface[0].hypot(to_surface[1]);
+                if ls > 0.0 {
+                    let u = to_surface.map(|c| c / ls);
+                    let out = dot(shift, u).max(0.0);
+                    tangential += (out > 1e-3 * l) as usize;
+                    shift = [0, 1].map(|a| shift[a] - out * u[a]);
+                }
+            }
+            let mut want_d = [0, 1].map(|a| dt * want[a] + shift[a]);
+            if len > 0.0 {
+                let lift = (0.4 * dx - dot([d_near[0] + want_d[0], d_near[1] + want_d[1]], nn)).clamp(0.0, 0.2 * dx);
+                lifted += (lift > 0.0) as usize;
+                want_d = [0, 1].map(|a| want_d[a] + lift * nn[a]);
             }
             for a in 0..2 {
                 let (v, d) = (vel[i][a] as f64, disp[i][a] as f64);
@@ -355,15 +419,18 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
                     down.pos[i],
                     vel[i]
                 );
-                let want_d = dt * want[a] + shift[a];
                 assert!(
-                    (d - want_d).abs() < 1e-3 * dt.max(shift[a].abs()) + 1e-9,
-                    "particle {i}: disp {d}, want {want_d}"
+                    (d - want_d[a]).abs() < 1e-3 * dt.max(want_d[a].abs()) + 1e-9,
+                    "particle {i}: disp {d}, want {want_d:?}"
                 );
             }
         }
         // Into the floor its row is projected; away from it none is.
-        assert_eq!(projected > 0, into, "{projected} particles of the bottom row projected");
+        if scenario < 2 {
+            assert_eq!(projected > 0, scenario == 0, "{projected} particles of the bottom row projected");
+        }
     }
-    assert!(shifted > 0, "no particle shifted");
+    assert!(shifted > 0 && tangential > 0, "no particle shifted ({shifted}), or none along the surface ({tangential})");
+    assert!(collided > 0, "the close pair did not collide");
+    assert!(lifted > 0, "no particle kept off the walls");
 }

@@ -75,8 +75,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // without the corrected K).
     var lin_ii = 0.0;
     var k_d = vec3<f32>(0.0);
-    var near_fluid = 3.0e38;
-    var inner_fluid = false;
+    var cover = 0.0;
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -88,9 +87,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if r2 >= prm.support2 || r2 == 0.0 {
                 continue;
             }
-            if kind[j] == KIND_FLUID {
-                near_fluid = min(near_fluid, r2);
-                inner_fluid = inner_fluid || row_class[j] == ROW_FLUID;
+            if kind[j] == KIND_FLUID && row_class[j] == ROW_FLUID {
+                cover += mass[j] * wendland(sqrt(r2), prm.inv_h, prm.norm);
             }
             let e = vec3_of(wendland_grad(sqrt(r2), prm.inv_h, prm.norm) * d);
             let v_j = mass[j] / prm.rho0;
@@ -134,14 +132,16 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     // or more (a particle just behind a thin front: its one-sided support
     // makes -beta |B^-1 s_i|^2 large) cannot hold a pressure: it joins the
     // free surface, p = 0 (moved there by `vms_unknowns::pack`).
-    // A wall row holds a pressure only under the fluid: with fluid within
-    // WALL_COVER dx, and not all of it free surface. Ahead of a front (the
-    // fluid in the kernel's tail alone) or under a film of surface
-    // particles its row is all but empty, and the solves gave such walls
-    // ramps of tens of kPa along the floor that threw the film off; with
-    // q = 0 there the film meets the wall as it meets the air, and
-    // `vms_displace` keeps it out of the wall.
-    let dry = kind[i] != KIND_FLUID && (near_fluid > WALL_COVER * WALL_COVER * prm.dx * prm.dx || !inner_fluid);
+    // A wall row holds a pressure only under the fluid: where the summation
+    // density of the fluid rows (not the free surface) at it reaches
+    // WALL_COVER of the lattice's. Ahead of a front (the fluid in the
+    // kernel's tail alone) or under a film of surface particles, with one
+    // fluid row two spacings up, its row is all but empty, and the solves
+    // gave such walls tens to hundreds of kPa, alternating in sign from
+    // step to step, that threw the film off; with q = 0 there the film
+    // meets the wall as it meets the air, and `vms_displace` keeps it out
+    // of the wall.
+    let dry = kind[i] != KIND_FLUID && cover < WALL_COVER * prm.rho_ref;
     if dry || (kind[i] == KIND_FLUID && !(diag > FORM_DIAG_MIN * vms.stab * beta[i] * s_ii)) {
         form[i] = FORM_FREE;
         rhs[i * STRIDE] = 0.0;

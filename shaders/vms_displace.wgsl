@@ -1,12 +1,19 @@
-// After `vms_unknowns::unpack`, the step's displacement of each fluid
-// particle in the system (`displace.wgsl`):
+// After `vms_unknowns::unpack`, the velocity and the step's displacement
+// of each fluid particle in the system (`displace.wgsl`), from the
+// solution x (halo copies refreshed), so the pass is order-free:
+// - collisions: two fluid particles closer than half a spacing lose their
+//   approach (restitution 0.2). The kernel's gradient vanishes as they
+//   meet, so neither the pressure nor the divergence constraint resists
+//   it: under the dam break's thinning front particles paired up at
+//   0.05 dx, and the pressure that parted them threw them ahead of it.
 // - no penetration: closer than dx to wall particles it loses the velocity
 //   component into them. A one-layer wall's pressure stops a thin, fast
 //   film only once it is inside the kernel's near field.
 // - Lind's shifting on fluid rows off the free surface (summation density
-//   of the second lattice row or more): without it the particles pair up
-//   and clump under the dam break's thinning front, where the pressure
-//   then spikes.
+//   of the second lattice row or more), less its part towards surface
+//   particles in the support: without it particles clump under the front;
+//   with that part, it pushed the row behind the tip into the tip.
+// - kept WALL_GAP dx off the walls' line.
 
 #import dispatch
 #import particle
@@ -26,8 +33,17 @@
 @group(0) @binding(7) var<storage, read> kind: array<u32>;
 @group(0) @binding(8) var<storage, read> row_class: array<u32>;
 @group(0) @binding(9) var<storage, read> density: array<f32>;
-@group(0) @binding(10) var<storage, read_write> vel: array<vecd>;
-@group(0) @binding(11) var<storage, read_write> disp: array<vecd>;
+@group(0) @binding(10) var<storage, read> x: array<f32>;
+@group(0) @binding(11) var<storage, read_write> vel: array<vecd>;
+@group(0) @binding(12) var<storage, read_write> disp: array<vecd>;
+
+fn v_of(j: u32) -> vecd {
+    var v = vecd(0.0);
+    for (var a = 0u; a < DIM; a++) {
+        v[a] = x[j * STRIDE + 1u + a];
+    }
+    return v;
+}
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -41,6 +57,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let c = cell_of(hi + lo);
     var normal = vecd(0.0);
     var grad_c = vecd(0.0);
+    let v_i = v_of(i);
+    var v = v_i;
+    var to_surface = vecd(0.0);
+    var d_near = vecd(0.0);
+    var r_near = 3.0e38;
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
@@ -50,17 +71,31 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 continue;
             }
             let rr = sqrt(r2);
+            if row_class[j] == ROW_SURFACE {
+                to_surface -= d / rr;
+            }
             grad_c += mass[j] / prm.rho0 * wendland_grad(rr, prm.inv_h, prm.norm) * d;
             if kind[j] != KIND_FLUID {
                 normal += wall_normal_term(d, rr);
+                if rr < r_near {
+                    r_near = rr;
+                    d_near = d;
+                }
+            } else if has_v(kind[j], row_class[j]) {
+                v += collision_term(d, rr, v_i - v_of(j));
             }
         }
     }
-    let v = no_penetration(vel[i], normal);
+    v = no_penetration(v, normal);
     vel[i] = v;
     var shift = vecd(0.0);
     if row_class[i] == ROW_FLUID && prm.shift > 0.0 && density[i] >= prm.c_second * prm.rho_ref {
         shift = lind_shift(v, grad_c);
+        let len = length(to_surface);
+        if len > 0.0 {
+            let n = to_surface / len;
+            shift -= max(dot(shift, n), 0.0) * n;
+        }
     }
-    disp[i] = prm.dt * v + shift;
+    disp[i] = keep_off_walls(prm.dt * v + shift, normal, d_near);
 }

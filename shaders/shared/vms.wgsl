@@ -52,5 +52,8 @@ const FORM_DIAG_MIN: f32 = 0.25;
 // Smallest eigenvalue B^-1 may see (`correction_inverse`); B is about I on a
 // full support and its eigenvalues about 0.35 on a half one.
 const CORRECTION_FLOOR: f32 = 0.1;
-// A wall particle with no fluid within this many dx holds no pressure (q = 0).
-const WALL_COVER: f32 = 1.5;
+// A wall particle holds a pressure only where the fluid rows' summation
+// density at it reaches this share of the lattice's (q = 0 otherwise): about
+// 0.5 under deep water, 0.4 under a film two particles thick, 0.2 for one
+// interior particle half a spacing away.
+const WALL_COVER: f32 = 0.15;

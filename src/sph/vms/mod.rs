@@ -358,7 +358,7 @@ impl Scheme for Vms {
             self.write_system(gpu, state, step, &dir)?;
         }
         let mut enc = gpu.encoder("vms: advance");
-        self.system.unpack(gpu, &mut enc, state, self.uniforms());
+        self.system.unpack(gpu, &mut enc, state, self.uniforms())?;
         self.drift.record_by(gpu, &mut enc, &state.set, &self.system.disp, 1);
         gpu.submit(enc);
         Ok(dt)

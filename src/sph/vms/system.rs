@@ -168,7 +168,7 @@ impl BlockSystem {
     }
 
     /// Records v^{n+1}, p^{n+1} and the step's displacement from the solution.
-    pub fn unpack(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, u: Uniforms) {
+    pub fn unpack(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, u: Uniforms) -> Result<()> {
         let s = &state.set;
         let b = &s.bufs;
         self.unpack.run(
@@ -177,6 +177,11 @@ impl BlockSystem {
             &[&s.count, u.isph, &b.kind, &self.ppe.row_class, &self.x, &b.pressure, &b.vel, &self.disp],
             s.n,
         );
+        // The collisions read the solution's velocities at the halo copies.
+        if let Some(h) = &state.halo {
+            gpu.submit(std::mem::replace(enc, gpu.encoder("vms unpack after halo refresh")));
+            h.refresh_arrays(gpu, &[(&self.x, stride(s.dim))])?;
+        }
         self.displace.run(
             gpu,
             enc,
@@ -191,11 +196,13 @@ impl BlockSystem {
                 &b.kind,
                 &self.ppe.row_class,
                 &b.density,
+                &self.x,
                 &b.vel,
                 &self.disp,
             ],
             s.n,
         );
+        Ok(())
     }
 
     /// The operator of the assembled system.
