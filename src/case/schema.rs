@@ -236,8 +236,9 @@ pub struct Vms {
     #[serde(default = "default_shifting")]
     pub shifting: f64,
     /// Fluid particles with rho/rho_ref below this are the free surface,
-    /// p = 0; default: midway between the summation densities of a flat
-    /// surface's first and second lattice rows (the top row is the surface).
+    /// p = 0; default: 70 % of the way from the summation density of a
+    /// flat surface's first lattice row to its second's (the top row is the
+    /// surface).
     pub surface: Option<f64>,
     /// A particle faster than this [m/s] stops the run as diverged; default 20 sqrt(2 g H).
     pub max_speed: Option<f64>,

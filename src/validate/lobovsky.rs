@@ -198,24 +198,29 @@ impl LobovskyFigures {
         if self.sim_end < 6.0 {
             s.push_str(&format!("  the run ends at {:.3}: no figures past it\n", self.sim_end));
         }
+        // NaN: the event did not happen before the run ended.
+        let time = |sim: f64, exp: f64, rel: f64| {
+            if sim.is_nan() {
+                format!("not reached (experiment {exp:.3})")
+            } else {
+                format!("{sim:.3} (experiment {exp:.3}, {:+.1} %)", 100.0 * rel)
+            }
+        };
         for a in &self.front_arrival {
-            s.push_str(&format!(
-                "  front at {}: {:.3} (experiment {:.3}, {:+.1} %)\n",
-                a.gauge,
-                a.sim,
-                a.experiment,
-                100.0 * a.rel_error
-            ));
+            s.push_str(&format!("  front at {}: {}\n", a.gauge, time(a.sim, a.experiment, a.rel_error)));
         }
         s.push_str(&format!(
-            "  impact at sensor 1: {:.3} (experiment {:.3}, {:+.1} %)\n",
-            self.impact_sim,
-            self.impact_experiment,
-            100.0 * self.impact_rel_error
+            "  impact at sensor 1: {}\n",
+            time(self.impact_sim, self.impact_experiment, self.impact_rel_error)
         ));
+        let peak = if self.sensor1_peak_sim.is_nan() {
+            "not reached".to_string()
+        } else {
+            format!("{:.2}", self.sensor1_peak_sim)
+        };
         s.push_str(&format!(
-            "  sensor 1 peak p/(rho g H): {:.2} (experiment {:.2}; peaks scatter by tens of % between events)\n",
-            self.sensor1_peak_sim, self.sensor1_peak_experiment
+            "  sensor 1 peak p/(rho g H): {peak} (experiment {:.2}; peaks scatter by tens of % between events)\n",
+            self.sensor1_peak_experiment
         ));
         if self.sensor1_post_sim.is_nan() {
             s.push_str(&format!(

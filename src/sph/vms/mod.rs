@@ -126,6 +126,10 @@ fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) -> Res
     })
 }
 
+/// Where between a flat surface's first and second lattice rows' summation
+/// densities the free surface's threshold lies (`scheme.surface`).
+const SURFACE_SHARE: f32 = 0.7;
+
 pub struct Vms {
     pub system: BlockSystem,
     drift: Drift,
@@ -155,8 +159,15 @@ impl Vms {
         let dim = case.dimension();
         let mut isph = isph::Params::for_case(case, 0.5, cfg.max_speed);
         // The free surface is Dirichlet on its particles (the top row of a
-        // flat one), with no vacuum coupling below it.
-        isph.surface = cfg.surface.map_or(0.5 * (isph.c_top + isph.c_second), |s| s as f32);
+        // flat one), with no vacuum coupling below it. A fluid row needs
+        // SURFACE_SHARE of the way from the top row's summation density to
+        // the second row's: midway, the dam break's thinning front kept
+        // particles a hair inside the fluid whose Dirichlet neighbours made
+        // their rows stiff, and their pressure spikes (2.5 rho g H) threw
+        // the front's particles ahead of it. At 0.8 a tank's top-row corner
+        // particle (0.925 at h = 1.5 dx) joins the surface, the side wall
+        // beside it dries and the tank at rest no longer is.
+        isph.surface = cfg.surface.map_or(isph.c_top + SURFACE_SHARE * (isph.c_second - isph.c_top), |s| s as f32);
         isph.band = 0.0;
         isph.shift = cfg.shifting as f32;
         let corrected = cfg.laplacian == case::Laplacian::Corrected;
