@@ -1,6 +1,6 @@
 //! The VMS monolithic scheme end to end from case files: the constriction
 //! tank against rho g (H - y) (method.md §5 reports RSE = 0.47 %), a tank
-//! at rest for 1000 steps, the first collapse of the dam break, and the case
+//! at rest for 1000 steps, the dam break against the experiment, and the case
 //! rules of line walls.
 #[path = "../kernels-tests/common.rs"]
 #[allow(dead_code)]
@@ -101,25 +101,39 @@ fn vms_tank_at_rest_for_1000_steps() {
     assert!(h.rse < 0.75 * (c.dx / 0.16f64).powi(2) * 1.05, "RSE {:.4} %", 100.0 * h.rse);
 }
 
-/// The Lobovský dam break's first 0.12 s at dx = 0.02 (H/15): every solve
-/// converges in few iterations and the run does not diverge. Without a
-/// stabilisation on the wall rows that lack a corrected K the solves took
-/// 150–500 iterations and stalled; without moving the fluid rows that cannot
-/// hold a pressure to the surface the front blew up at t = 0.099 s.
+/// The Lobovský dam break at dx = 0.02 (H/15) to t = 0.9 s against the
+/// experiment (../shared/validation/lobovsky2014): every solve converges in
+/// few iterations, nothing leaves the tank, the fronts reach H2-H4 within
+/// 12 % (measured: -3.7 / -9.7 / -9.3 %; ISPH's and WCSPH's at this
+/// resolution are within 8 %: the front is its leading particles, which
+/// lead or lag by a layer), the impact at sensor 1 within 10 % (+4.4 %),
+/// and the quasi-static pressure after it in the experiment's band. Before
+/// the collisions, the wet-wall rule and the surface threshold of the
+/// thirteenth session the run stopped as diverged at t = 0.39 s.
 #[test]
-fn vms_dam_break_collapse_converges() {
+fn vms_dam_break_agrees_with_the_experiment() {
     let c = config(
         "dam_break_lobovsky_vms_2d.toml",
-        &["dx=0.02", "time.dt_max=1e-3", "time.end=0.12", "output.vtk_interval=0.12", "output.render.interval=0.12"],
+        &["dx=0.02", "time.dt_max=1e-3", "time.end=0.9", "output.vtk_interval=0.9"],
     );
-    let out = out_dir("vms_dam_break_collapse");
+    let out = out_dir("vms_dam_break");
     let s = wgsph::run::run(gpu(), &c, "dam break", &out, false).unwrap();
-    assert!(s.sim_time >= 0.12 - 1e-9, "stopped at t = {}", s.sim_time);
+    assert!(s.sim_time >= 0.9 - 1e-9, "stopped at t = {}", s.sim_time);
     assert_eq!(s.out_of_domain, 0);
     let solver = s.solver.unwrap();
     assert_eq!(solver["unconverged"], 0, "{solver}");
     let mean = solver["iterations"]["mean"].as_f64().unwrap();
     assert!(mean < 20.0, "{mean} iterations a solve");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/lobovsky2014");
+    let f = wgsph::validate::validate_lobovsky(&out, &data).unwrap();
+    for a in &f.front_arrival {
+        assert!(a.rel_error.abs() < 0.12, "{}", f.report());
+    }
+    assert!(f.impact_rel_error.abs() < 0.10, "{}", f.report());
+    assert!(f.sensor1_post_within_band, "{}", f.report());
+    for name in ["P1", "H1", "H2", "H3", "H4"] {
+        assert!(out.join("plots").join(format!("{name}.png")).exists());
+    }
 }
 
 /// Case rules of the VMS scheme and its line walls, each refused with the
