@@ -8,18 +8,23 @@
 #import particle
 #import cells
 
-@group(0) @binding(0) var<storage, read> count: Count;
+@group(0) @binding(0) var<storage, read> count_in: Count;
 @group(0) @binding(1) var<storage, read> keys: array<u32>;
 @group(0) @binding(2) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read> id: array<u32>;
 @group(0) @binding(4) var<storage, read> cell_ids: array<u32>;
 @group(0) @binding(5) var<storage, read_write> perm: array<u32>;
-@group(0) @binding(6) var<storage, read> grid: Grid;
+@group(0) @binding(6) var<storage, read> grid_in: Grid;
 @group(0) @binding(7) var<storage, read> slots: array<u32>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> grid: Grid;
+var<private> count: Count;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    grid = grid_in;
+    count = count_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n {
         return;

@@ -10,15 +10,20 @@ struct Params {
     dt: f32,
 }
 
-@group(0) @binding(0) var<storage, read> count: Count;
-@group(0) @binding(1) var<storage, read> prm: Params;
+@group(0) @binding(0) var<storage, read> count_in: Count;
+@group(0) @binding(1) var<storage, read> prm_in: Params;
 @group(0) @binding(2) var<storage, read> vel: array<vecd>;
 @group(0) @binding(3) var<storage, read_write> pos_hi: array<vecd>;
 @group(0) @binding(4) var<storage, read_write> pos_lo: array<vecd>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> count: Count;
+var<private> prm: Params;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    count = count_in;
+    prm = prm_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n {
         return;

@@ -15,7 +15,7 @@ struct Map {
     cells: vec2<u32>,
 }
 
-@group(0) @binding(0) var<storage, read> count: Count;
+@group(0) @binding(0) var<storage, read> count_in: Count;
 @group(0) @binding(1) var<storage, read> map: Map;
 @group(0) @binding(2) var<storage, read> pos_hi: array<vecd>;
 @group(0) @binding(3) var<storage, read> pos_lo: array<vecd>;
@@ -23,6 +23,8 @@ struct Map {
 @group(0) @binding(5) var<storage, read> kind: array<u32>;
 @group(0) @binding(6) var<storage, read_write> surface: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> speed: array<atomic<u32>>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> count: Count;
 
 // Monotone in x: negative floats flipped below the positive ones; 0 stays
 // below every float (the never-wet value).
@@ -34,6 +36,7 @@ fn ordered(x: f32) -> u32 {
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    count = count_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n || kind[i] != KIND_FLUID || is_halo(count, i) {
         return;

@@ -23,9 +23,9 @@
 #import wendland
 #import isph
 
-@group(0) @binding(0) var<storage, read> grid: Grid;
-@group(0) @binding(1) var<storage, read> count: Count;
-@group(0) @binding(2) var<storage, read> prm: Isph;
+@group(0) @binding(0) var<storage, read> grid_in: Grid;
+@group(0) @binding(1) var<storage, read> count_in: Count;
+@group(0) @binding(2) var<storage, read> prm_in: Isph;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
 @group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
@@ -35,6 +35,10 @@
 @group(0) @binding(9) var<storage, read_write> ls: array<f32>;
 @group(0) @binding(10) var<storage, read_write> inv_diag: array<f32>;
 @group(0) @binding(11) var<storage, read_write> vacuum: array<f32>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> grid: Grid;
+var<private> count: Count;
+var<private> prm: Isph;
 
 // Scaled Cholesky pivots below this (the scaled matrix has a unit
 // diagonal) mark M_i as singular in f32.
@@ -57,6 +61,9 @@ fn keep_shao_lo(i: u32) {
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    grid = grid_in;
+    count = count_in;
+    prm = prm_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n {
         return;

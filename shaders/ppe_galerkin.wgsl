@@ -13,8 +13,8 @@
 #import isph
 #import stencil
 
-@group(0) @binding(0) var<storage, read> grid: Grid;
-@group(0) @binding(1) var<storage, read> prm: Isph;
+@group(0) @binding(0) var<storage, read> grid_in: Grid;
+@group(0) @binding(1) var<storage, read> prm_in: Isph;
 @group(0) @binding(2) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read> pos_hi: array<vecd>;
 @group(0) @binding(4) var<storage, read> pos_lo: array<vecd>;
@@ -22,10 +22,15 @@
 @group(0) @binding(6) var<storage, read> row_class: array<u32>;
 @group(0) @binding(7) var<storage, read> vacuum: array<f32>;
 @group(0) @binding(8) var<storage, read_write> stencils: array<f32>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> grid: Grid;
+var<private> prm: Isph;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    grid = grid_in;
+    prm = prm_in;
     let key = flat_index(wid, nwg, lid);
     if key >= grid.n_cells {
         return;

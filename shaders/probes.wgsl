@@ -63,8 +63,8 @@ const PROBE_DISCHARGE: u32 = 4u;
 const PROBE_RUNUP: u32 = 5u;
 const NONE: f32 = -3.0e38;
 
-@group(0) @binding(0) var<storage, read> grid: Grid;
-@group(0) @binding(1) var<storage, read> prm: Params;
+@group(0) @binding(0) var<storage, read> grid_in: Grid;
+@group(0) @binding(1) var<storage, read> prm_in: Params;
 @group(0) @binding(2) var<storage, read> probes: array<ProbeDef>;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
@@ -74,8 +74,12 @@ const NONE: f32 = -3.0e38;
 @group(0) @binding(8) var<storage, read> mass: array<f32>;
 @group(0) @binding(9) var<storage, read> kind: array<u32>;
 @group(0) @binding(10) var<storage, read_write> values: array<f32>;
-@group(0) @binding(11) var<storage, read> count: Count;
+@group(0) @binding(11) var<storage, read> count_in: Count;
 @group(0) @binding(12) var<storage, read> vel: array<vecd>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> grid: Grid;
+var<private> count: Count;
+var<private> prm: Params;
 
 var<workgroup> red_a: array<f32, WG>;
 var<workgroup> red_b: array<f32, WG>;
@@ -208,6 +212,9 @@ fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    grid = grid_in;
+    count = count_in;
+    prm = prm_in;
     let probe = probes[flat_group(wid, nwg)];
     let p = vecd_of(probe.pos);
     let is_velocity = probe.kind == PROBE_VELOCITY;

@@ -10,18 +10,23 @@ struct Params {
     field: u32,
 }
 
-@group(0) @binding(0) var<storage, read> count: Count;
-@group(0) @binding(1) var<storage, read> prm: Params;
+@group(0) @binding(0) var<storage, read> count_in: Count;
+@group(0) @binding(1) var<storage, read> prm_in: Params;
 @group(0) @binding(2) var<storage, read> vel: array<vecd>;
 @group(0) @binding(3) var<storage, read> pressure: array<f32>;
 @group(0) @binding(4) var<storage, read> density: array<f32>;
 @group(0) @binding(5) var<storage, read> kind: array<u32>;
 @group(0) @binding(6) var<storage, read_write> lo: array<f32>;
 @group(0) @binding(7) var<storage, read_write> hi: array<f32>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> count: Count;
+var<private> prm: Params;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    count = count_in;
+    prm = prm_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n {
         return;

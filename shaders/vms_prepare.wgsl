@@ -18,10 +18,10 @@
 #import correction
 #import vms
 
-@group(0) @binding(0) var<storage, read> grid: Grid;
-@group(0) @binding(1) var<storage, read> count: Count;
-@group(0) @binding(2) var<storage, read> prm: Isph;
-@group(0) @binding(3) var<storage, read> vms: Vms;
+@group(0) @binding(0) var<storage, read> grid_in: Grid;
+@group(0) @binding(1) var<storage, read> count_in: Count;
+@group(0) @binding(2) var<storage, read> prm_in: Isph;
+@group(0) @binding(3) var<storage, read> vms_in: Vms;
 @group(0) @binding(4) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(5) var<storage, read> pos_hi: array<vecd>;
 @group(0) @binding(6) var<storage, read> pos_lo: array<vecd>;
@@ -33,6 +33,11 @@
 @group(0) @binding(12) var<storage, read_write> corr: array<f32>;
 @group(0) @binding(13) var<storage, read_write> rhs: array<f32>;
 @group(0) @binding(14) var<storage, read_write> inv_diag: array<f32>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> grid: Grid;
+var<private> count: Count;
+var<private> prm: Isph;
+var<private> vms: Vms;
 
 // beta = tau rho0 / dt, tau = (1/rho0) (tau_dyn/dt + c2 |v|/h# + c1 nu/h#^2)^-1.
 fn beta_of(v: vecd) -> f32 {
@@ -57,6 +62,10 @@ fn source_of(j: u32) -> vecd {
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    grid = grid_in;
+    count = count_in;
+    prm = prm_in;
+    vms = vms_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n {
         return;

@@ -21,9 +21,9 @@
 #import wcsph
 #import wall_function
 
-@group(0) @binding(0) var<storage, read> grid: Grid;
-@group(0) @binding(1) var<storage, read> count: Count;
-@group(0) @binding(2) var<storage, read> prm: Wcsph;
+@group(0) @binding(0) var<storage, read> grid_in: Grid;
+@group(0) @binding(1) var<storage, read> count_in: Count;
+@group(0) @binding(2) var<storage, read> prm_in: Wcsph;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read> pos_hi: array<vecd>;
 @group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
@@ -35,10 +35,17 @@
 @group(0) @binding(11) var<storage, read_write> acc: array<vecd>;
 @group(0) @binding(12) var<storage, read_write> drho: array<f32>;
 @group(0) @binding(13) var<storage, read_write> dt_bound: array<f32>;
+// Private copies of the read-only structs (see shared/cells.wgsl).
+var<private> grid: Grid;
+var<private> count: Count;
+var<private> prm: Wcsph;
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
+    grid = grid_in;
+    count = count_in;
+    prm = prm_in;
     let i = flat_index(wid, nwg, lid);
     if i >= count.n {
         return;

@@ -1,5 +1,12 @@
-// Background cells: geometry and keys. The including kernel declares
-// `var<storage, read> grid: Grid`. Mirrors `grid::GridUniform`.
+// Background cells: geometry and keys. The including kernel declares a
+// `grid: Grid`. Mirrors `grid::GridUniform`.
+//
+// Kernels bind read-only structs (grid, count, parameters) as `<name>_in`
+// and copy them into a `var<private> <name>` when they start: a CPU driver
+// (lavapipe) turns every storage load into a loop over the SIMD lanes with a
+// bounds check per lane, also a uniform load inside a neighbour loop, which
+// the copy makes a register read (twice as fast force passes there; the
+// same bits everywhere).
 
 struct Grid {
     // Cells per axis (unused axes 1).

@@ -43,10 +43,14 @@ impl Kernel {
         let label = format!("{file}::{entry} ({}D)", dim.n());
         let wgsl = shaders::compose(file, dim, workgroup)?;
         let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
-        let module = gpu.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(&label),
-            source: wgpu::ShaderSource::Wgsl(wgsl.into()),
-        });
+        let desc = wgpu::ShaderModuleDescriptor { label: Some(&label), source: wgpu::ShaderSource::Wgsl(wgsl.into()) };
+        // SAFETY: every loop in shaders/ is a `for` over a finite range (the
+        // counters are bounded by array lengths or constants), so none can
+        // spin forever; bounds checks stay on. wgpu's loop bounding adds a
+        // 64-bit counter to every neighbour loop: 15-20 % of a WCSPH force
+        // pass on lavapipe.
+        let checks = wgpu::ShaderRuntimeChecks { force_loop_bounding: false, ..wgpu::ShaderRuntimeChecks::checked() };
+        let module = unsafe { gpu.device.create_shader_module_trusted(desc, checks) };
         let pipeline = gpu.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(&label),
             layout: None,
