@@ -30,9 +30,10 @@ fn damping_matches_the_formula() {
         state.set.set_ranges(gpu, CountUniform::with_halo(n, 200..n - 300, n - 100));
         let before = state.set.download(gpu).unwrap();
         let dt = 0.01;
-        let mut damping = Damping::new(gpu, &c, &state).unwrap().unwrap();
+        let damping = Damping::new(gpu, &c, &state).unwrap().unwrap();
         let mut enc = gpu.encoder("damping twin");
-        damping.record(gpu, &mut enc, &state, dt);
+        state.clock.write_dt(gpu, dt as f32);
+        damping.record(gpu, &mut enc, &state);
         gpu.submit(enc);
         let after = state.set.download(gpu).unwrap();
         let mut slowed = 0;

@@ -5,12 +5,12 @@
 
 #import dispatch
 #import particle
+#import clock
 
 struct Zones {
     // Per zone: x0, x1 (relative to the particles' origin), strength, unused.
     zone: array<vec4<f32>, 4>,
     count: u32,
-    dt: f32,
 }
 
 @group(0) @binding(0) var<storage, read> count_in: Count;
@@ -19,6 +19,7 @@ struct Zones {
 @group(0) @binding(3) var<storage, read> pos_lo: array<vecd>;
 @group(0) @binding(4) var<storage, read> kind: array<u32>;
 @group(0) @binding(5) var<storage, read_write> vel: array<vecd>;
+@group(0) @binding(6) var<storage, read> clock: Clock;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> count: Count;
 
@@ -38,6 +39,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         rate += z.z * t * t;
     }
     if rate > 0.0 {
-        vel[i] *= exp(-rate * zones.dt);
+        vel[i] *= exp(-rate * clock.dt);
     }
 }

@@ -34,6 +34,7 @@
 #import ds
 #import neighbours
 #import wendland
+#import clock
 
 struct ProbeDef {
     pos: vec4<f32>,
@@ -51,9 +52,11 @@ struct Params {
     support2: f32,
     dx: f32,
     inv_rho0: f32,
-    _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
+    // 1: sample only when the clock has a row due, into that row of the
+    // ring; 0: sample now into row 0.
+    gated: u32,
+    probes: u32,
+    ring: u32,
 }
 
 const PROBE_PRESSURE: u32 = 0u;
@@ -76,6 +79,7 @@ const NONE: f32 = -3.0e38;
 @group(0) @binding(10) var<storage, read_write> values: array<f32>;
 @group(0) @binding(11) var<storage, read> count_in: Count;
 @group(0) @binding(12) var<storage, read> vel: array<vecd>;
+@group(0) @binding(13) var<storage, read> clock: Clock;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -215,6 +219,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     grid = grid_in;
     count = count_in;
     prm = prm_in;
+    if prm_in.gated == 1u && clock.due == 0u {
+        return;
+    }
     let probe = probes[flat_group(wid, nwg)];
     let p = vecd_of(probe.pos);
     let is_velocity = probe.kind == PROBE_VELOCITY;
@@ -273,6 +280,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             let s = clamp((inside - 0.5) / (inside - outside), 0.0, 1.0);
             value = select((red_a[0] - 1.0 + s) * step, 0.0, red_a[0] >= f32(level_samples(probe.pos.w)));
         }
-        values[flat_group(wid, nwg)] = value;
+        let row = select(0u, (clock.samples - 1u) % prm.ring, prm.gated == 1u);
+        values[row * prm.probes + flat_group(wid, nwg)] = value;
     }
 }

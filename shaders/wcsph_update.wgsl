@@ -8,6 +8,7 @@
 #import particle
 #import ds
 #import wcsph
+#import clock
 
 @group(0) @binding(0) var<storage, read> count: Count;
 @group(0) @binding(1) var<storage, read> prm: Wcsph;
@@ -21,6 +22,7 @@
 @group(0) @binding(9) var<storage, read_write> pressure: array<f32>;
 @group(0) @binding(10) var<storage, read_write> vel_n: array<vecd>;
 @group(0) @binding(11) var<storage, read_write> rho_n: array<f32>;
+@group(0) @binding(12) var<storage, read> clock: Clock;
 
 fn drift(i: u32, d: vecd) {
     let p = ds_add(pos_hi[i], pos_lo[i], d, count.one);
@@ -35,7 +37,7 @@ fn predict(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     if i >= count.n || kind[i] != KIND_FLUID {
         return;
     }
-    let h = 0.5 * prm.dt;
+    let h = 0.5 * clock.dt;
     let v = vel[i];
     let rho = density[i];
     vel_n[i] = v;
@@ -54,10 +56,10 @@ fn correct(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
     if i >= count.n || kind[i] != KIND_FLUID {
         return;
     }
-    let v = vel_n[i] + prm.dt * acc[i];
+    let v = vel_n[i] + clock.dt * acc[i];
     vel[i] = v;
-    drift(i, 0.5 * prm.dt * v);
-    let r = rho_n[i] + prm.dt * drho[i];
+    drift(i, 0.5 * clock.dt * v);
+    let r = rho_n[i] + clock.dt * drho[i];
     density[i] = r;
     pressure[i] = tait_pressure(r);
 }

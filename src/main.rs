@@ -52,6 +52,11 @@ enum Command {
         /// solution) to OUT/ppe/ in Matrix Market format (implicit schemes).
         #[arg(long, value_name = "STEP")]
         dump_ppe: Option<u64>,
+        /// Record at most N steps per GPU submission (default 254; 1 reads
+        /// the clock back after every step). Schemes that pick dt on the
+        /// host always take one.
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=254))]
+        steps_per_submit: Option<u32>,
     },
     /// Build a water block in a tank, sort it into cells, compute density and
     /// print neighbour statistics.
@@ -182,11 +187,11 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }),
-        Command::Run { case, out, sets, quiet, dump_ppe } => wgsph::dist::on_world(|comm| {
+        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit } => wgsph::dist::on_world(|comm| {
             let parsed = wgsph::case::load_case(&case, &sets)?;
             let gpu = Gpu::new()?;
             let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe };
+            let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe, steps_per_submit };
             let s = wgsph::run::run_on(&gpu, comm, &parsed, &name, &out, opts)?;
             if comm.rank() != 0 {
                 return Ok(());

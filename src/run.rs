@@ -19,6 +19,7 @@ use crate::gpu::{DeviceReport, Gpu};
 use crate::io::{write_pvtu, write_vtu, ProbeCsv, Series};
 use crate::particles::{bytes_per_particle, Field, HostParticles, Kind, FLAG_OUT};
 use crate::render::{Camera, Frame, Renderer};
+use crate::sph::clock::MAX_BATCH;
 use crate::sph::isph::Isph;
 use crate::sph::vms::Vms;
 use crate::sph::wcsph::Wcsph;
@@ -47,6 +48,9 @@ pub struct RunSummary {
     pub particle_steps_per_s: f64,
     pub dt_min: f64,
     pub dt_max: f64,
+    /// Submissions of steps whose clock was then read back: fewer than the
+    /// steps when the scheme picks dt on the GPU.
+    pub step_batches: u64,
     pub snapshots: usize,
     pub frames: usize,
     pub probe_samples: usize,
@@ -151,10 +155,13 @@ pub struct RunOptions {
     pub progress: bool,
     /// Write this step's pressure system to `out/ppe/` (implicit schemes).
     pub dump_ppe: Option<u64>,
+    /// The most steps recorded per submission (default `clock::MAX_BATCH`;
+    /// 1 reads the clock back after every step).
+    pub steps_per_submit: Option<u32>,
 }
 
 pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {
-    run_with(gpu, case, case_name, out, RunOptions { progress, dump_ppe: None })
+    run_with(gpu, case, case_name, out, RunOptions { progress, ..RunOptions::default() })
 }
 
 pub fn run_with(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, opts: RunOptions) -> Result<RunSummary> {
@@ -222,7 +229,7 @@ pub fn run_on(
     }
     let probes = Probes::new(gpu, case, &state)?;
     let inundation = Inundation::new(gpu, case, &state)?;
-    let mut damping = Damping::new(gpu, case, &state)?;
+    let damping = Damping::new(gpu, case, &state)?;
     let mut pistons = Pistons::new(gpu, case, &state, &piston_ids)?;
     let mut csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), &probes.names)?) } else { None };
     let mut series = Series::new(out.join("vtk").join("series.pvd"));
@@ -241,6 +248,7 @@ pub fn run_on(
         particle_steps_per_s: 0.0,
         dt_min: f64::INFINITY,
         dt_max: 0.0,
+        step_batches: 0,
         snapshots: 0,
         frames: 0,
         probe_samples: 0,
@@ -307,8 +315,6 @@ pub fn run_on(
     let mut next_frame = case.output.render.as_ref().map(|_| 0.0);
 
     let end = case.time.end;
-    let probe_dt = case.output.probe_interval;
-    let mut next_probe = 0.0;
     let mut next_vtk = case.output.vtk_interval.map(|_| 0.0);
     let bar = if progress { ProgressBar::new(1000) } else { ProgressBar::hidden() };
     bar.set_style(ProgressStyle::with_template("{bar:40} {percent:>3}% t={msg} eta {eta}").expect("valid template"));
@@ -316,21 +322,62 @@ pub fn run_on(
     let mut t = 0.0;
     // Times within eps count as reached (t accumulates rounding).
     let eps = 1e-9 * end;
+    state.clock.schedule_probes(gpu, case.output.probe_interval, eps);
+    // Steps go in batches when the scheme picks dt on the GPU and nothing
+    // between two steps needs the host (a piston's path, the ranks' halos).
+    let ceiling = scheme.dt_ceiling().filter(|_| ranks == 1 && pistons.is_none());
+    let max_batch = opts.steps_per_submit.unwrap_or(MAX_BATCH).clamp(1, MAX_BATCH);
+    let diverged = |steps: u64, t: f64, cause: &dyn std::fmt::Display| {
+        anyhow::anyhow!(
+            "run diverged at step {}, t = {t:.6} s: {cause}; the outputs written so far are kept in {}",
+            steps + 1,
+            out.display()
+        )
+    };
     let result = (|| -> Result<()> {
+        // The clock at t = 0 with dt = 0: the first probe row.
+        let mut enc = gpu.encoder("first probe row");
+        state.clock.record_advance(gpu, &mut enc);
+        if state.halo.is_some() {
+            gpu.submit(enc);
+            state.refresh(gpu, &OUTPUT_FIELDS)?;
+            enc = gpu.encoder("first probe row");
+        }
+        probes.record_due(gpu, &mut enc, &state);
+        gpu.submit(enc);
         loop {
-            let due = |next: Option<f64>| next.is_some_and(|n| t >= n - eps);
-            if state.halo.is_some() && (t >= next_probe - eps || due(next_vtk) || due(next_frame)) {
-                state.refresh(gpu, &OUTPUT_FIELDS)?;
+            // What the GPU did since the last read: steps, probe rows, a stop.
+            let tick = state.clock.read(gpu)?;
+            let (t0, first) = (t, summary.steps);
+            let mut after = Vec::with_capacity(tick.dts.len());
+            for &dt in &tick.dts {
+                let dt = dt as f64;
+                t += dt;
+                after.push(t);
+                summary.steps += 1;
+                summary.dt_min = summary.dt_min.min(dt);
+                summary.dt_max = summary.dt_max.max(dt);
             }
-            if t >= next_probe - eps {
-                let values = probes.sample(gpu, &state)?;
+            let indices: Vec<u32> = tick.rows.iter().map(|r| r.0).collect();
+            for (&(_, step), values) in tick.rows.iter().zip(probes.rows(gpu, &state, &indices)?) {
+                let at = if step as u64 == first { t0 } else { after[(step as u64 - first - 1) as usize] };
                 if let Some(csv) = csv.as_mut() {
-                    csv.row(t, &values)?;
+                    csv.row(at, &values)?;
                 }
                 summary.probe_samples += 1;
-                while next_probe <= t + eps {
-                    next_probe += probe_dt;
-                }
+            }
+            if first_step_rss.is_none() && summary.steps > 0 {
+                first_step_rss = crate::host_memory::resident().map(|r| r.0);
+            }
+            if let Some(stop) = tick.stop {
+                return Err(diverged(summary.steps, t, &scheme.stop_cause(stop)));
+            }
+            let rate = summary.steps as f64 / started.elapsed().as_secs_f64();
+            bar.set_position((1000.0 * t / end) as u64);
+            bar.set_message(format!("{t:.4} s  {rate:.0} steps/s"));
+            let due = |next: Option<f64>| next.is_some_and(|n| t >= n - eps);
+            if state.halo.is_some() && (due(next_vtk) || due(next_frame)) {
+                state.refresh(gpu, &OUTPUT_FIELDS)?;
             }
             if let (Some(next), Some(every)) = (next_vtk, case.output.vtk_interval) {
                 if t >= next - eps {
@@ -357,39 +404,46 @@ pub fn run_on(
             if t >= end - eps {
                 return Ok(());
             }
-            let dt = scheme.step(gpu, &mut state, end - t).map_err(|e| match e.downcast::<Diverged>() {
-                Ok(d) => anyhow::anyhow!(
-                    "run diverged at step {}, t = {t:.6} s: {d}; the outputs written so far are kept in {}",
-                    summary.steps + 1,
-                    out.display()
-                ),
-                Err(e) => e,
-            })?;
-            if inundation.is_some() || damping.is_some() || pistons.is_some() {
-                let mut enc = gpu.encoder("after the step");
+            // As many steps as cannot reach the next snapshot, frame or the end.
+            let batch = match ceiling {
+                Some(c) => {
+                    let next = [next_vtk, next_frame].into_iter().flatten().fold(end, f64::min);
+                    (((next - eps - t) / c).floor() as u32).clamp(1, max_batch)
+                }
+                None => 1,
+            };
+            // Within a longer batch no step can reach the end: no limit.
+            let limit = if batch == 1 { end - t } else { f64::INFINITY };
+            let mut enc = gpu.encoder("steps");
+            for _ in 0..batch {
+                enc = scheme.record_step(gpu, enc, &mut state, limit).map_err(|e| match e.downcast::<Diverged>() {
+                    Ok(d) => diverged(summary.steps, t, &d),
+                    Err(e) => e,
+                })?;
                 if let Some(p) = &mut pistons {
+                    gpu.submit(enc);
+                    let dt = state.clock.now(gpu)?.dt as f64;
+                    enc = gpu.encoder("piston");
                     p.advance(gpu, &mut enc, &state, t + dt)?;
                 }
-                if let Some(d) = &mut damping {
-                    d.record(gpu, &mut enc, &state, dt);
+                if let Some(d) = &damping {
+                    d.record(gpu, &mut enc, &state);
                 }
                 if let Some(m) = &inundation {
                     m.record(gpu, &mut enc, &state);
                 }
-                gpu.submit(enc);
+                state.clock.record_advance(gpu, &mut enc);
+                if state.halo.is_some() {
+                    gpu.submit(enc);
+                    if state.clock.now(gpu)?.due == 1 {
+                        state.refresh(gpu, &OUTPUT_FIELDS)?;
+                    }
+                    enc = gpu.encoder("probes");
+                }
+                probes.record_due(gpu, &mut enc, &state);
             }
-            t += dt;
-            summary.steps += 1;
-            if summary.steps == 1 {
-                first_step_rss = crate::host_memory::resident().map(|r| r.0);
-            }
-            summary.dt_min = summary.dt_min.min(dt);
-            summary.dt_max = summary.dt_max.max(dt);
-            if summary.steps % 20 == 0 {
-                let rate = summary.steps as f64 / started.elapsed().as_secs_f64();
-                bar.set_position((1000.0 * t / end) as u64);
-                bar.set_message(format!("{t:.4} s  {rate:.0} steps/s"));
-            }
+            gpu.submit(enc);
+            summary.step_batches += 1;
         }
     })();
     bar.finish_and_clear();

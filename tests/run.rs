@@ -268,6 +268,34 @@ fn dam_break_front_reaches_the_gauges_on_time() {
     }
 }
 
+/// Steps recorded many to a submission (dt picked on the GPU, probe rows
+/// scheduled there) give the bits of one step a submission with the clock
+/// read back after each: probes, the last snapshot and the step count. The
+/// collapsing column with an absorbing layer exercises every per-step pass
+/// that reads the clock's dt.
+#[test]
+fn steps_batched_on_the_gpu_give_the_bits_of_one_step_a_submission() {
+    let sets = ["fluid.0.hi=[0.2, 0.3]", "time.end=0.08", "output.probe_interval=0.001", "output.vtk_interval=0.04"];
+    let text = format!("{TANK_2D}[[damping]]\nx0 = 0.3\nx1 = 0.4\nstrength = 5.0\n");
+    let c = case(&text, &sets).unwrap_or_else(|e| panic!("{e:#}"));
+    let run = |k: u32| {
+        let out = out_dir(&format!("batched_{k}"));
+        let opts = wgsph::run::RunOptions { steps_per_submit: Some(k), ..Default::default() };
+        let s = wgsph::run::run_with(gpu(), &c, "batched", &out, opts).unwrap_or_else(|e| panic!("{e:#}"));
+        let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+        (s, csv, read_vtu(&out.join("vtk/00002.vtu")))
+    };
+    let (one, csv_one, last_one) = run(1);
+    let (many, csv_many, last_many) = run(254);
+    assert_eq!(one.steps, many.steps);
+    assert_eq!(one.step_batches, one.steps, "one step a submission");
+    assert!(many.step_batches * 10 < many.steps, "{} batches for {} steps", many.step_batches, many.steps);
+    assert!(one.probe_samples > 70, "{} probe rows", one.probe_samples);
+    assert_eq!(csv_one, csv_many, "probes.csv");
+    let bits = |v: &Vtu| (v.points.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>(), v.pressure.clone());
+    assert_eq!(bits(&last_one), bits(&last_many), "last snapshot");
+}
+
 #[test]
 fn diverging_run_names_step_time_and_cause_and_keeps_outputs() {
     // A sound speed far below the flow speed: particles outrun max_speed.
@@ -389,7 +417,7 @@ fn check_dump(name: &str, extra: &[&str], symmetric: bool) {
     sets.extend_from_slice(extra);
     let c = config("hydrostatic_isph_2d.toml", &sets);
     let out = out_dir(name);
-    let opts = wgsph::run::RunOptions { progress: false, dump_ppe: Some(3) };
+    let opts = wgsph::run::RunOptions { dump_ppe: Some(3), ..Default::default() };
     wgsph::run::run_with(gpu(), &c, "dump", &out, opts).unwrap();
     use wgsph::io::matrix_market::{read_matrix, read_vector};
     let (n, entries) = read_matrix(&out.join("ppe/ppe_step000003.A.mtx")).unwrap();
@@ -430,7 +458,7 @@ fn dumped_corrected_ppe_is_the_system_the_gpu_solved() {
 #[test]
 fn dump_ppe_needs_an_implicit_scheme() {
     let c = case(TANK_2D, &[]).unwrap();
-    let opts = wgsph::run::RunOptions { progress: false, dump_ppe: Some(1) };
+    let opts = wgsph::run::RunOptions { dump_ppe: Some(1), ..Default::default() };
     let e = format!("{:#}", wgsph::run::run_with(gpu(), &c, "x", &out_dir("dump_wcsph"), opts).unwrap_err());
     assert!(e.contains("no linear system") && e.contains("isph"), "{e}");
 }

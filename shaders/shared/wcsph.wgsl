@@ -17,11 +17,11 @@ struct Wcsph {
     // Regulariser 0.01 h^2 of 1/r^2 terms.
     eta2: f32,
     max_speed: f32,
-    dt: f32,
     dx: f32,
     // Wall-function roughness ks (< 0: no wall function).
     wall_ks: f32,
-    _pad: f32,
+    _pad0: f32,
+    _pad1: f32,
 }
 
 const GAMMA: f32 = 7.0;

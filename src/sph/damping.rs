@@ -14,13 +14,11 @@ use crate::gpu::{Gpu, Kernel};
 struct ZonesUniform {
     zone: [[f32; 4]; 4],
     count: u32,
-    dt: f32,
-    _pad: [u32; 2],
+    _pad: [u32; 3],
 }
 
 pub struct Damping {
     kernel: Kernel,
-    zones: ZonesUniform,
     uniform: wgpu::Buffer,
 }
 
@@ -31,24 +29,22 @@ impl Damping {
             return Ok(None);
         }
         let x = state.grid.origin[0];
-        let mut zones = ZonesUniform { zone: [[0.0; 4]; 4], count: case.damping.len() as u32, dt: 0.0, _pad: [0; 2] };
+        let mut zones = ZonesUniform { zone: [[0.0; 4]; 4], count: case.damping.len() as u32, _pad: [0; 3] };
         for (k, z) in case.damping.iter().enumerate() {
             zones.zone[k] = [(z.x0 - x) as f32, (z.x1 - x) as f32, z.strength as f32, 0.0];
         }
         Ok(Some(Self {
             kernel: Kernel::new(gpu, "damping", "main", case.dimension(), 64, &[])?,
             uniform: gpu.params("damping zones", &zones),
-            zones,
         }))
     }
 
-    /// Records the damping of a step of `dt` seconds.
-    pub fn record(&mut self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, dt: f64) {
-        self.zones.dt = dt as f32;
-        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.zones));
+    /// Records the damping of the step whose dt is in the clock.
+    pub fn record(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState) {
         let s = &state.set;
         let b = &s.bufs;
-        self.kernel.run(gpu, enc, &[&s.count, &self.uniform, &b.pos_hi, &b.pos_lo, &b.kind, &b.vel], s.n);
+        let bufs = [&s.count, &self.uniform, &b.pos_hi, &b.pos_lo, &b.kind, &b.vel, &state.clock.state];
+        self.kernel.run(gpu, enc, &bufs, s.n);
     }
 }
 

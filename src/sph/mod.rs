@@ -1,5 +1,6 @@
 //! SPH operators shared by the schemes, the state every scheme advances,
 //! and one folder per scheme behind the `Scheme` time-step interface.
+pub mod clock;
 mod damping;
 mod density;
 mod inundation;
@@ -11,6 +12,7 @@ pub mod wcsph;
 
 use anyhow::Result;
 
+pub use clock::{Clock, Stop};
 pub use damping::{damping_factor, Damping};
 pub use density::SummationDensity;
 pub use inundation::{Inundation, Maps};
@@ -36,6 +38,8 @@ pub struct SphState<'c> {
     /// Counts the grids this state has had: a rebalancing gives the rank
     /// another slice, and what a scheme built on the cells is rebuilt.
     pub grid_version: u64,
+    /// Time, step and the step's dt, on the GPU.
+    pub clock: Clock,
 }
 
 impl SphState<'static> {
@@ -45,7 +49,8 @@ impl SphState<'static> {
         let grid = Grid::new(gpu, domain.dim, domain.lo, domain.hi, domain.edge)?;
         let set = ParticleSet::upload(gpu, domain.dim, domain.lo, host)?;
         let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
-        let mut state = Self { grid, set, sort, halo: None, grid_version: 0 };
+        let clock = Clock::new(gpu)?;
+        let mut state = Self { grid, set, sort, halo: None, grid_version: 0, clock };
         state.bin(gpu)?;
         Ok(state)
     }
@@ -59,7 +64,8 @@ impl<'c> SphState<'c> {
         let grid = halo.grid(gpu, &halo.slices)?;
         let set = ParticleSet::upload_with_capacity(gpu, domain.dim, domain.lo, host, capacity)?;
         let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
-        let mut state = Self { grid, set, sort, halo: Some(halo), grid_version: 0 };
+        let clock = Clock::new(gpu)?;
+        let mut state = Self { grid, set, sort, halo: Some(halo), grid_version: 0, clock };
         state.bin(gpu)?;
         Ok(state)
     }
@@ -67,18 +73,26 @@ impl<'c> SphState<'c> {
     /// Sorts the particles into their cells (a step's start); on several
     /// ranks also migrates them and fills the halo.
     pub fn bin(&mut self, gpu: &Gpu) -> Result<()> {
+        let enc = self.bin_into(gpu, gpu.encoder("sort"))?;
+        gpu.submit(enc);
+        Ok(())
+    }
+
+    /// As `bin`, recorded into `enc` on one rank (nothing to wait for); on
+    /// several, `enc` is submitted first and a fresh encoder returned.
+    pub fn bin_into(&mut self, gpu: &Gpu, enc: wgpu::CommandEncoder) -> Result<wgpu::CommandEncoder> {
+        let mut enc = enc;
         match &mut self.halo {
             None => {
-                let mut enc = gpu.encoder("sort");
                 self.sort.record(gpu, &mut enc, &self.grid, &mut self.set);
-                gpu.submit(enc);
-                Ok(())
+                Ok(enc)
             }
             Some(h) => {
+                gpu.submit(enc);
                 if h.exchange(gpu, &mut self.grid, &mut self.sort, &mut self.set)? {
                     self.grid_version += 1;
                 }
-                Ok(())
+                Ok(gpu.encoder("after the exchange"))
             }
         }
     }
@@ -144,8 +158,35 @@ pub struct Diverged(pub String);
 pub trait Scheme {
     fn name(&self) -> &'static str;
     /// Advances `state` by one step of at most `dt_limit` seconds and returns
-    /// the step taken; `Diverged` when the state blew up.
+    /// the step taken; `Diverged` when the state blew up. The clock is not
+    /// advanced (the run loop does that).
     fn step(&mut self, gpu: &Gpu, state: &mut SphState<'_>, dt_limit: f64) -> Result<f64>;
+    /// Records one step of at most `dt_limit` seconds after what `enc` holds
+    /// and returns the encoder to go on with; the step's dt is in
+    /// `state.clock`. Schemes that pick dt on the host submit, step and write
+    /// it there; those with a `dt_ceiling` record the whole step.
+    fn record_step(
+        &mut self,
+        gpu: &Gpu,
+        enc: wgpu::CommandEncoder,
+        state: &mut SphState<'_>,
+        dt_limit: f64,
+    ) -> Result<wgpu::CommandEncoder> {
+        gpu.submit(enc);
+        let dt = self.step(gpu, state, dt_limit)?;
+        state.clock.write_dt(gpu, dt as f32);
+        Ok(gpu.encoder("after the step"))
+    }
+    /// A bound on every dt this scheme takes when it picks dt on the GPU:
+    /// then a run records as many steps per submission as cannot pass its
+    /// next output. None: one step a submission.
+    fn dt_ceiling(&self) -> Option<f64> {
+        None
+    }
+    /// Why the GPU stopped the run, in the case's terms.
+    fn stop_cause(&self, stop: Stop) -> String {
+        stop.to_string()
+    }
     /// What the run's linear solves did (implicit schemes), for summary.json.
     fn solver_report(&self) -> Option<serde_json::Value> {
         None

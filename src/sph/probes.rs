@@ -3,6 +3,7 @@
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
+use super::clock::LOG;
 use super::SphState;
 use crate::case::{Case, Probe};
 use crate::gpu::{Gpu, Kernel};
@@ -25,7 +26,9 @@ struct Params {
     support2: f32,
     dx: f32,
     inv_rho0: f32,
-    _pad: [f32; 3],
+    gated: u32,
+    probes: u32,
+    ring: u32,
 }
 
 /// How the ranks' values of a probe make the probe's value.
@@ -45,7 +48,10 @@ pub struct Probes {
     combine: Vec<Combine>,
     kernel: Kernel,
     defs: wgpu::Buffer,
+    /// Sampling now into row 0, and when the clock has a row due into the
+    /// ring of `clock::LOG` rows.
     params: wgpu::Buffer,
+    params_gated: wgpu::Buffer,
     values: wgpu::Buffer,
     /// Added to each value on the host: the origin's coordinate for runup
     /// (plus dx/2: the ground over the top wall layer) and front (the kernel
@@ -161,7 +167,9 @@ impl Probes {
             support2: (4.0 * h * h) as f32,
             dx: case.dx as f32,
             inv_rho0: (1.0 / case.physics.rho0) as f32,
-            _pad: [0.0; 3],
+            gated: 0,
+            probes: probes.len() as u32,
+            ring: LOG,
         };
         let offsets = probes
             .iter()
@@ -179,7 +187,8 @@ impl Probes {
             kernel: Kernel::new(gpu, "probes", "main", dim, 64, &[])?,
             defs: gpu.storage_init("probe definitions", &defs)?,
             params: gpu.params("probe params", &params),
-            values: gpu.storage("probe values", defs.len() as u64 * 4)?,
+            params_gated: gpu.params("probe params (clock)", &Params { gated: 1, ..params }),
+            values: gpu.storage("probe values", LOG as u64 * defs.len() as u64 * 4)?,
             defs_host: defs,
             origin,
             slow,
@@ -203,8 +212,19 @@ impl Probes {
         gpu.queue.write_buffer(&self.defs, k as u64 * size, bytemuck::bytes_of(&self.defs_host[k]));
     }
 
-    /// Records the probe kernel (one workgroup a probe) into `encoder`.
+    /// Records the probe kernel (one workgroup a probe) into `encoder`:
+    /// every probe now, into row 0.
     pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
+        self.record_with(gpu, encoder, state, &self.params);
+    }
+
+    /// As `record`, when the clock has a row due (after its `advance`), into
+    /// that row of the ring.
+    pub fn record_due(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
+        self.record_with(gpu, encoder, state, &self.params_gated);
+    }
+
+    fn record_with(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState, params: &wgpu::Buffer) {
         if self.names.is_empty() {
             return;
         }
@@ -214,7 +234,7 @@ impl Probes {
             encoder,
             &[
                 &state.grid.uniform,
-                &self.params,
+                params,
                 &self.defs,
                 state.sort.cell_start(),
                 &b.pos_hi,
@@ -226,6 +246,7 @@ impl Probes {
                 &self.values,
                 &state.set.count,
                 &b.vel,
+                &state.clock.state,
             ],
             self.names.len() as u32,
         );
@@ -240,24 +261,50 @@ impl Probes {
         self.record(gpu, &mut enc, state);
         gpu.submit(enc);
         let values: Vec<f32> = gpu.read(&self.values, self.names.len())?;
-        let values = match &state.halo {
-            None => values,
+        Ok(self.finish(state, vec![values]).remove(0))
+    }
+
+    /// Ring rows `rows` (indices the clock gave them), read back in one go.
+    pub fn rows(&self, gpu: &Gpu, state: &SphState, rows: &[u32]) -> Result<Vec<Vec<f32>>> {
+        let n = self.names.len();
+        if n == 0 || rows.is_empty() {
+            return Ok(vec![Vec::new(); rows.len()]);
+        }
+        let bytes = (n * 4) as u64;
+        let ranges: Vec<_> = rows.iter().map(|&r| (&self.values, (r % LOG) as u64 * bytes, bytes)).collect();
+        let values: Vec<f32> = bytemuck::pod_collect_to_vec(&gpu.read_ranges(&ranges)?);
+        Ok(self.finish(state, values.chunks(n).map(<[f32]>::to_vec).collect()))
+    }
+
+    /// Rows of this rank's values made the probes' values: combined over the
+    /// ranks, offsets added.
+    fn finish(&self, state: &SphState, rows: Vec<Vec<f32>>) -> Vec<Vec<f32>> {
+        let n = self.names.len();
+        let rows = match &state.halo {
+            None => rows,
             Some(h) => {
-                let local: Vec<f64> = values.iter().map(|&v| v as f64).collect();
+                let local: Vec<f64> = rows.iter().flatten().map(|&v| v as f64).collect();
                 let all = h.comm.all_gather_f64(&local);
                 let pick = |f: fn(f64, f64) -> f64, k: usize| {
                     all.iter().map(|v| v[k]).filter(|x| !x.is_nan()).reduce(f).unwrap_or(f64::NAN)
                 };
-                (0..values.len())
-                    .map(|k| match self.combine[k] {
-                        Combine::Owner(l) => all[h.slices.owner(l)][k],
-                        Combine::Max => pick(f64::max, k),
-                        Combine::Min => pick(f64::min, k),
-                        Combine::Sum => all.iter().map(|v| v[k]).sum(),
-                    } as f32)
+                (0..rows.len())
+                    .map(|r| {
+                        (0..n)
+                            .map(|p| {
+                                let k = r * n + p;
+                                (match self.combine[p] {
+                                    Combine::Owner(l) => all[h.slices.owner(l)][k],
+                                    Combine::Max => pick(f64::max, k),
+                                    Combine::Min => pick(f64::min, k),
+                                    Combine::Sum => all.iter().map(|v| v[k]).sum(),
+                                }) as f32
+                            })
+                            .collect()
+                    })
                     .collect()
             }
         };
-        Ok(values.iter().zip(&self.offsets).map(|(v, o)| v + o).collect())
+        rows.into_iter().map(|row| row.iter().zip(&self.offsets).map(|(v, o)| v + o).collect()).collect()
     }
 }

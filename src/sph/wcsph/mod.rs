@@ -1,12 +1,13 @@
 //! Explicit weakly-compressible SPH: Tait EOS, δ-SPH continuity, Morris
 //! laminar (+ optional Monaghan artificial) viscosity, Adami wall pressure,
-//! symplectic position Verlet with a variable time step. All on the GPU;
-//! the host reads back one number per step (the time-step bound, which also
-//! carries the divergence flag).
+//! symplectic position Verlet with a variable time step. All on the GPU,
+//! the step's dt too (`clock_dt` from the reduced bound, which also carries
+//! the divergence flags): on one rank a step needs nothing from the host.
 use anyhow::{Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
-use super::{Diverged, Scheme, SphState};
+use super::clock::DtRule;
+use super::{Diverged, Scheme, SphState, Stop};
 use crate::case::{Case, GAMMA};
 use crate::gpu::{Gpu, Kernel};
 use crate::linalg::{Reducer, Reduction};
@@ -34,10 +35,9 @@ struct Params {
     alpha: f32,
     eta2: f32,
     max_speed: f32,
-    dt: f32,
     dx: f32,
     wall_ks: f32,
-    _pad: f32,
+    _pad: [f32; 2],
 }
 
 pub struct Wcsph {
@@ -53,9 +53,9 @@ pub struct Wcsph {
     vel_n: wgpu::Buffer,
     rho_n: wgpu::Buffer,
     reducer: Reducer,
-    cfl: f64,
-    /// Viscous limit 0.125 h²/ν and the case's dt_max.
-    dt_cap: f64,
+    dt_rule: DtRule,
+    /// cfl h / c0: no step is longer (the bound is at most h / c0).
+    dt_ceiling: f64,
 }
 
 impl Wcsph {
@@ -83,15 +83,16 @@ impl Wcsph {
             alpha: w.alpha as f32,
             eta2: (0.01 * h * h) as f32,
             max_speed: w.max_speed.unwrap_or(c0) as f32,
-            dt: 0.0,
             dx: case.dx as f32,
             wall_ks: case.wall_ks(),
-            _pad: 0.0,
+            _pad: [0.0; 2],
         };
         let n = state.set.capacity as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
         let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
+        // The viscous limit 0.125 h²/ν and the case's dt_max.
+        let cap = viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY));
         Ok(Self {
             walls: k("wcsph_walls", "main")?,
             forces: k("wcsph_forces", "main")?,
@@ -105,8 +106,8 @@ impl Wcsph {
             vel_n: gpu.storage("velocity at n", vec_bytes)?,
             rho_n: gpu.storage("density at n", n * 4)?,
             reducer: Reducer::new(gpu, state.set.capacity)?,
-            cfl: w.cfl,
-            dt_cap: viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)),
+            dt_rule: DtRule::new(gpu, w.cfl, cap)?,
+            dt_ceiling: (w.cfl * h / c0).min(cap),
         })
     }
 
@@ -200,6 +201,7 @@ impl Wcsph {
                 &b.pressure,
                 &self.vel_n,
                 &self.rho_n,
+                &state.clock.state,
             ],
             s.n,
         );
@@ -207,7 +209,7 @@ impl Wcsph {
 }
 
 impl Wcsph {
-    /// Records the predictor and the corrector with the current dt (the
+    /// Records the predictor and the corrector with the clock's dt (the
     /// bench's per-kernel timing), calling `mark` after each.
     pub fn update_marked(
         &self,
@@ -253,40 +255,56 @@ impl Scheme for Wcsph {
     }
 
     fn step(&mut self, gpu: &Gpu, state: &mut SphState<'_>, dt_limit: f64) -> Result<f64> {
+        let enc = self.record_step(gpu, gpu.encoder("wcsph step"), state, dt_limit)?;
+        gpu.submit(enc);
+        let now = state.clock.now(gpu)?;
+        match super::clock::Stop::of(&now) {
+            Some(stop) => Err(Diverged(self.stop_cause(stop)).into()),
+            None => Ok(now.dt as f64),
+        }
+    }
+
+    fn record_step(
+        &mut self,
+        gpu: &Gpu,
+        enc: wgpu::CommandEncoder,
+        state: &mut SphState<'_>,
+        dt_limit: f64,
+    ) -> Result<wgpu::CommandEncoder> {
         // Sort (and exchange), wall pressure, rates at n and the time-step
         // bound (the divergence flags are negative, so they win the minimum).
-        state.bin(gpu)?;
+        let enc = state.bin_into(gpu, enc)?;
         self.reducer.set_len(gpu, state.set.n);
-        let mut enc = self.rates(gpu, gpu.encoder("wcsph step: rates at n"), state)?;
+        let mut enc = self.rates(gpu, enc, state)?;
         self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
-        gpu.submit(enc);
-        let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
-        let bound = state.all_min(bound);
-        if bound == -1.0 {
-            return Err(
-                Diverged("a particle has a non-finite velocity, acceleration, density or pressure".into()).into()
-            );
+        if state.halo.is_some() {
+            gpu.submit(enc);
+            let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
+            let bound = state.all_min(bound) as f32;
+            gpu.queue.write_buffer(self.reducer.result(), 0, bytemuck::bytes_of(&bound));
+            enc = gpu.encoder("wcsph step: after the global bound");
         }
-        if bound == -2.0 {
-            return Err(Diverged(format!(
-                "a particle is faster than scheme.max_speed = {} m/s (raise it, lower dt, or check the case)",
-                self.params.max_speed
-            ))
-            .into());
-        }
-        let dt = (self.cfl * bound).min(self.dt_cap).min(dt_limit);
-        if dt.is_nan() || dt <= 0.0 {
-            return Err(Diverged(format!("time step collapsed to {dt:e} s")).into());
-        }
-        self.params.dt = dt as f32;
-        gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
+        self.dt_rule.set_limit(gpu, dt_limit);
+        self.dt_rule.record(gpu, &mut enc, &state.clock, self.reducer.result());
         // Predictor, rates at n+1/2, corrector.
-        let mut enc = gpu.encoder("wcsph step: update");
         self.update(gpu, &mut enc, state, &self.predict);
         let enc = state.sync(gpu, enc, &MOVED)?;
         let mut enc = self.rates(gpu, enc, state)?;
         self.update(gpu, &mut enc, state, &self.correct);
-        gpu.submit(enc);
-        Ok(self.params.dt as f64)
+        Ok(enc)
+    }
+
+    fn dt_ceiling(&self) -> Option<f64> {
+        Some(self.dt_ceiling)
+    }
+
+    fn stop_cause(&self, stop: Stop) -> String {
+        match stop {
+            Stop::TooFast => format!(
+                "a particle is faster than scheme.max_speed = {} m/s (raise it, lower dt, or check the case)",
+                self.params.max_speed
+            ),
+            _ => stop.to_string(),
+        }
     }
 }
