@@ -72,6 +72,9 @@ pub struct Row {
     pub bytes: u64,
     pub gb_per_s: f64,
     pub pct_of_copy: f64,
+    /// Compute dispatches per step (whole-step rows).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dispatches: Option<f64>,
 }
 
 #[derive(Debug, Serialize)]
@@ -159,6 +162,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
         bytes: 0,
         gb_per_s: bw / 1e9,
         pct_of_copy: 100.0 * bw / copy,
+        dispatches: None,
     };
     let mut rows = vec![baseline("copy", copy), baseline("copy kernel", kernel_copy)];
     let row = |name: &str, dim: Dim, n: u32, secs: f64, bytes: u64| Row {
@@ -170,6 +174,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
         bytes,
         gb_per_s: bytes as f64 / secs / 1e9,
         pct_of_copy: 100.0 * bytes as f64 / secs / copy,
+        dispatches: None,
     };
     for dim in [Dim::Two, Dim::Three] {
         for &n in &opts.sizes {
@@ -250,12 +255,13 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
                 }
             }
             if wanted("wcsph step") {
-                let (n, t) = wcsph_step(gpu, dim, n as usize, opts.repeats.min(5))?;
+                let (n, t, dispatches) = wcsph_step(gpu, dim, n as usize, opts.repeats.min(5))?;
                 // A whole step is compute-bound: no bytes figure.
                 rows.push(Row {
                     bytes: 0,
                     gb_per_s: f64::NAN,
                     pct_of_copy: f64::NAN,
+                    dispatches: Some(dispatches),
                     ..row("wcsph step", dim, n, t, 0)
                 });
             }
@@ -361,8 +367,13 @@ pub fn table(report: &Report) -> String {
             ));
         } else if r.name == "wcsph step" {
             s.push_str(&format!(
-                "| {} | {}D | {} | {:.3} | {:.3e} particle-steps/s | – | – | – |\n",
-                r.name, r.dim, r.n, r.median_ms, r.particles_per_s
+                "| {} | {}D | {} | {:.3} | {:.3e} particle-steps/s, {:.0} dispatches a step | – | – | – |\n",
+                r.name,
+                r.dim,
+                r.n,
+                r.median_ms,
+                r.particles_per_s,
+                r.dispatches.unwrap_or(f64::NAN)
             ));
         } else if r.bytes == 0 {
             s.push_str(&format!("| {} | {}D | {} | {:.3} | – | – | – | – |\n", r.name, r.dim, r.n, r.median_ms));

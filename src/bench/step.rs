@@ -1,6 +1,6 @@
 //! Whole-step throughput of a scheme: a water column in a tank (the dam
-//! break's layout) sized to about N particles, timed over a few steps
-//! (wall clock: a step includes its one small readback).
+//! break's layout) sized to about N particles, timed over batches of steps
+//! recorded in one submission (wall clock, the clock read back after each).
 use std::time::Instant;
 
 use anyhow::Result;
@@ -8,7 +8,7 @@ use anyhow::Result;
 use crate::case::{build_particles, parse, Case};
 use crate::gpu::{Gpu, Profiler};
 use crate::sph::wcsph::Wcsph;
-use crate::sph::{Probes, Scheme, SphState};
+use crate::sph::{Probes, Scheme, SphState, Stop};
 use crate::Dim;
 
 /// Probes of the whole-step case: a pressure point and a level gauge.
@@ -50,23 +50,40 @@ pub fn dam_break_case(dim: Dim, n: usize, scheme: &str) -> Result<Case> {
     Ok(case)
 }
 
-/// (particles, median seconds per step) of WCSPH on `dam_break_case`.
-pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32, f64)> {
+/// Steps recorded per submission by the whole-step bench, as a run does.
+const BATCH: usize = 10;
+
+/// (particles, median seconds per step, compute dispatches per step) of
+/// WCSPH on `dam_break_case`: batches of `BATCH` steps in one submission,
+/// the clock read back after each (wall clock).
+pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32, f64, f64)> {
     let case = dam_break_case(dim, n, WCSPH)?;
     let host = build_particles(&case, u32::MAX as u64 / 4, 0)?;
     let mut state = SphState::new(gpu, &case, &host)?;
     let mut scheme = Wcsph::new(gpu, &case, &state)?;
-    scheme.step(gpu, &mut state, 1.0)?;
-    gpu.wait()?;
+    let mut batch = |state: &mut SphState| -> Result<()> {
+        let mut enc = gpu.encoder("bench steps");
+        for _ in 0..BATCH {
+            enc = scheme.record_step(gpu, enc, state, 1.0)?;
+            state.clock.record_advance(gpu, &mut enc);
+        }
+        gpu.submit(enc);
+        match Stop::of(&state.clock.now(gpu)?) {
+            Some(stop) => anyhow::bail!("the bench dam break stopped: {stop}"),
+            None => Ok(()),
+        }
+    };
+    batch(&mut state)?;
+    let before = gpu.dispatches();
     let mut samples = Vec::new();
     for _ in 0..repeats.max(1) {
         let t0 = Instant::now();
-        scheme.step(gpu, &mut state, 1.0)?;
-        gpu.wait()?;
-        samples.push(t0.elapsed().as_secs_f64());
+        batch(&mut state)?;
+        samples.push(t0.elapsed().as_secs_f64() / BATCH as f64);
     }
+    let dispatches = (gpu.dispatches() - before) as f64 / (samples.len() * BATCH) as f64;
     samples.sort_by(|a, b| a.total_cmp(b));
-    Ok((state.set.n, samples[samples.len() / 2]))
+    Ok((state.set.n, samples[samples.len() / 2], dispatches))
 }
 
 /// (particles, median seconds of each WCSPH kernel) on `dam_break_case`:

@@ -16,6 +16,8 @@ pub struct Gpu {
     /// read-back) fails with it, so a run never goes on from, or writes,
     /// what a rejected pass left behind.
     uncaptured: Arc<Mutex<Option<String>>>,
+    /// Compute dispatches recorded so far (the benches' passes per step).
+    dispatches: std::sync::atomic::AtomicU64,
 }
 
 /// What `wgsph info` prints and what benches and summaries record.
@@ -130,7 +132,7 @@ impl Gpu {
             first.lock().unwrap_or_else(|p| p.into_inner()).get_or_insert_with(|| e.to_string());
         }));
         tracing::info!(adapter = %info.name, backend = ?info.backend, "GPU device opened");
-        Ok(Self { device, queue, info, limits, features, uncaptured })
+        Ok(Self { device, queue, info, limits, features, uncaptured, dispatches: Default::default() })
     }
 
     pub fn report(&self) -> DeviceReport {
@@ -141,6 +143,15 @@ impl Gpu {
             driver: self.info.driver.clone(),
             driver_info: self.info.driver_info.clone(),
         }
+    }
+
+    /// Compute dispatches recorded since the device was opened.
+    pub fn dispatches(&self) -> u64 {
+        self.dispatches.load(std::sync::atomic::Ordering::Relaxed)
+    }
+
+    pub(super) fn count_dispatch(&self) {
+        self.dispatches.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     }
 
     pub fn has_timestamps(&self) -> bool {

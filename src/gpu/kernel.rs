@@ -102,6 +102,7 @@ impl Kernel {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, bind, &[]);
         pass.dispatch_workgroups(x, y, 1);
+        gpu.count_dispatch();
     }
 
     /// Runs one thread per element for `n` elements.

@@ -16,8 +16,7 @@ pub struct CellSort {
     keys_kernel: Kernel,
     scatter: Kernel,
     rank: Kernel,
-    /// Reorder kernels by words per element (1, 2, 4).
-    gather: [Kernel; 3],
+    reorder: Kernel,
     scan: Scan,
     keys: wgpu::Buffer,
     slots: wgpu::Buffer,
@@ -34,12 +33,11 @@ impl CellSort {
     pub fn new(gpu: &Gpu, dim: Dim, grid: &Grid, n: u32) -> Result<Self> {
         let n64 = n as u64;
         let buckets = grid.cell_start_len();
-        let gather = |w: u32| Kernel::new(gpu, "gather", "main", dim, WG, &[("WORDS", w as f64)]);
         Ok(Self {
             keys_kernel: Kernel::new(gpu, "cell_keys", "main", dim, WG, &[])?,
             scatter: Kernel::new(gpu, "cell_scatter", "main", dim, WG, &[])?,
             rank: Kernel::new(gpu, "cell_rank", "main", dim, WG, &[])?,
-            gather: [gather(1)?, gather(2)?, gather(4)?],
+            reorder: Kernel::new(gpu, "reorder", "main", dim, WG, &[])?,
             scan: Scan::new(gpu, buckets as u32)?,
             keys: gpu.storage("cell keys", n64 * 4)?,
             slots: gpu.storage("cell slots", n64 * 4)?,
@@ -97,32 +95,12 @@ impl CellSort {
             n,
         );
         mark(encoder, "rank");
-        {
-            let bind_groups: Vec<_> = b
-                .fields(set.dim)
-                .iter()
-                .zip(set.spare.fields(set.dim))
-                .map(|((src, w), (dst, _))| {
-                    let k = self.gather_for(*w);
-                    (k, k.bind(gpu, &[&set.count, &self.perm, src, dst]))
-                })
-                .collect();
-            let mut pass = encoder
-                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("reorder"), timestamp_writes: None });
-            for (k, bind) in &bind_groups {
-                k.dispatch(gpu, &mut pass, bind, n);
-            }
-        }
+        let mut arrays = vec![&set.count, &self.perm];
+        arrays.extend(b.fields(set.dim).iter().map(|f| f.0));
+        arrays.extend(set.spare.fields(set.dim).iter().map(|f| f.0));
+        self.reorder.run(gpu, encoder, &arrays, n);
         mark(encoder, "reorder");
         set.swap_banks();
-    }
-
-    fn gather_for(&self, words: u32) -> &Kernel {
-        match words {
-            1 => &self.gather[0],
-            2 => &self.gather[1],
-            _ => &self.gather[2],
-        }
     }
 
     /// The sorted-array start of each of `keys` (cell keys, or n_cells and
