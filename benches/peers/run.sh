@@ -35,11 +35,13 @@ py "$here/example_pysph.py" pysph.examples.dam_break_3d DamBreak3D --tf 0.05 -d 
 target/release/wgsph bench --filter "wcsph step" --sizes 100000 --repeats 3 --solver-sizes \
   --solver-sizes-3d >"$out/wgsph_bench.log" 2>&1
 
-wg_s=$(python3 -c "import json; print(round(json.load(open('$out/wgsph_lobovsky/summary.json'))['wall_time_s'], 1))")
+summary=$out/wgsph_lobovsky/summary.json
+wg_s=$(python3 -c "import json; print(round(json.load(open('$summary'))['wall_time_s'], 1))")
+device=$(python3 -c "import json; print(json.load(open('$summary'))['device']['name'])")
 wg2=$(grep "wcsph step | 2D" "$out/wgsph_bench.log" | cut -d'|' -f6 | grep -o '^ *[0-9.e+]*' | tr -d ' ')
 wg3=$(grep "wcsph step | 3D" "$out/wgsph_bench.log" | cut -d'|' -f6 | grep -o '^ *[0-9.e+]*' | tr -d ' ')
 cat <<TABLE
-| figure | wgsph ($(target/release/wgsph info 2>/dev/null | grep -m1 -o 'llvmpipe[^,]*\|NVIDIA[^,]*' || echo device)) | PySPH 1.0b2 (Cython, OpenMP x$(nproc)) |
+| figure | wgsph ($device) | PySPH 1.0b2 (Cython, OpenMP x$(nproc)) |
 |---|---|---|
 | Lobovský dx = 0.01 to t = 1.0 s, solve seconds | $wg_s | $(field "$out/pysph_lobovsky.log" solve_s) (+ $(field "$out/pysph_lobovsky.log" setup_s) compile) |
 | 2D WCSPH dam break, particle-steps/s | $wg2 (10^5 bench) | $(field "$out/pysph_2d.log" particle_steps_per_s) ($(field "$out/pysph_2d.log" particles) particles) |
