@@ -2,6 +2,7 @@
 //! (the CPU twins), in 2D and 3D. Run with `cargo test --release`.
 mod bench;
 mod cg;
+mod clock;
 mod common;
 mod damping;
 mod density;

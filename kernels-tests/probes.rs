@@ -12,6 +12,25 @@ fn surface(x: f64, y: f64) -> f64 {
     0.2 + 0.05 * (12.0 * x).sin() + 0.02 * (9.0 * y).cos()
 }
 
+/// A level gauge's reading (brute force, f64) at horizontal position `at`
+/// from `bottom`: the first sample above it, in dx/4 steps, where
+/// sum m W / rho0 drops below 1/2 from at least 1/2, interpolated linearly
+/// between the two; also the fraction at the bottom.
+fn twin_level(dim: Dim, host: &HostParticles, h: f64, dx: f64, at: [f64; 2], bottom: f64) -> (f64, f64) {
+    let v = dim.n() - 1;
+    let step = 0.25 * dx;
+    let fraction = |z: f64| {
+        let mut q = [at[0], at[1], 0.0];
+        q[v] = bottom + z;
+        let dist = |p: &[f64; 3]| (0..dim.n()).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>().sqrt();
+        // Rest volumes m / rho0.
+        (0..host.len()).map(|j| wendland(dim, dist(&host.pos[j]), h) * host.mass[j] as f64 / 1000.0).sum::<f64>()
+    };
+    let s = (1..).find(|&s| fraction(s as f64 * step) < 0.5 && fraction((s - 1) as f64 * step) >= 0.5).unwrap() as f64;
+    let (inside, outside) = (fraction((s - 1.0) * step), fraction(s * step));
+    ((s - 1.0 + (inside - 0.5) / (inside - outside)) * step, fraction(0.0))
+}
+
 #[test]
 fn probes_match_the_twin() {
     let mut rng = Rng::fresh("probes");
@@ -127,24 +146,9 @@ fn probes_match_the_twin() {
                 "{dim:?} p{k}: {} vs {want}",
                 got[2 * k]
             );
-            // Level: first sample above the bottom where sum m W / rho0 drops
-            // below 1/2 from at least 1/2, interpolated linearly between the two.
-            let step = 0.25 * dx;
             let bottom = if k % 2 == 1 { -0.1 } else { 0.0 };
-            let fraction = |z: f64| {
-                let mut q = [x, y, 0.0];
-                q[v] = bottom + z;
-                // Rest volumes m / rho0.
-                (0..host.len())
-                    .map(|j| wendland(dim, dist(&q, &host.pos[j]), h) * host.mass[j] as f64 / 1000.0)
-                    .sum::<f64>()
-            };
-            let s = (1..400)
-                .find(|&s| fraction(s as f64 * step) < 0.5 && fraction((s - 1) as f64 * step) >= 0.5)
-                .unwrap() as f64;
-            let (inside, outside) = (fraction((s - 1.0) * step), fraction(s * step));
-            let want = (s - 1.0 + (inside - 0.5) / (inside - outside)) * step;
-            assert!(k % 2 == 0 || fraction(0.0) < 0.5, "h{k}: the bottom is not in empty ground");
+            let (want, fraction) = twin_level(dim, &host, h, dx, [x, y], bottom);
+            assert!(k % 2 == 0 || fraction < 0.5, "h{k}: the bottom is not in empty ground");
             // The interpolated crossing is continuous where f32 rounding
             // moves the sample it starts from.
             let err = got[2 * k + 1] as f64 - want;
@@ -198,4 +202,31 @@ fn probes_match_the_twin() {
         let scale: f64 = (0..host.len()).map(|j| host.mass[j] as f64 / host.density[j] as f64).sum::<f64>() / dx;
         assert!((q - want).abs() < 1e-5 * scale, "{dim:?} discharge: {q} vs {want}");
     }
+}
+
+/// A gauge in a column of water 6 m deep at dx = 0.02 (1 200 samples, past
+/// the first window of runs the kernel scans) reads the twin's level.
+#[test]
+fn a_level_gauge_reads_a_deep_column() {
+    let (dx, depth) = (0.02, 6.0);
+    let text = format!(
+        "dim = 2\ndx = {dx}\n[domain]\nlo = [0.0, -0.1]\nhi = [0.2, 6.5]\n[physics]\nrho0 = 1000.0\n\
+         nu = 1e-6\ngravity = [0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n[[fluid]]\n\
+         lo = [0.0, 0.0]\nhi = [0.2, {depth}]\n[[probe]]\ntype = \"level\"\nname = \"h\"\nat = [0.1]\n"
+    );
+    let c: Case = parse(&text, &[]).unwrap();
+    c.validate().unwrap();
+    let mut host = HostParticles::default();
+    let mass = (1000.0 * dx * dx) as f32;
+    for i in 0..10 {
+        for j in -3..(depth / dx) as i32 {
+            let kind = if j < 0 { Kind::Wall } else { Kind::Fluid };
+            host.push([(i as f64 + 0.5) * dx, (j as f64 + 0.5) * dx, 0.0], [0.0; 3], 1000.0, mass, kind);
+        }
+    }
+    let state = SphState::new(gpu(), &c, &host).unwrap();
+    let got = Probes::new(gpu(), &c, &state).unwrap().sample(gpu(), &state).unwrap()[0] as f64;
+    let (want, _) = twin_level(Dim::Two, &host, c.h(), dx, [0.1, 0.0], 0.0);
+    assert!((got - want).abs() <= 2e-3 * dx, "level {got} vs twin {want}");
+    assert!((got - depth).abs() < dx, "level {got} in a column {depth} m deep");
 }

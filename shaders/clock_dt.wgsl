@@ -1,9 +1,13 @@
-// The step's dt from the reduced time-step bound (one thread):
-// dt = min(cfl bound, cap, limit). A bound of -1 (a non-finite particle) or
-// -2 (a particle over max_speed) stops the run, as does a dt that is not
-// positive; a stopped run takes dt = 0.
+// The end of a step whose dt the GPU picks (one workgroup): the time-step
+// bound is the minimum of the bound reduction's last block (`a`, at most
+// ITEMS * WG partials, folded here rather than in a pass of its own), then
+// dt = min(cfl bound, cap, limit) and the clock advances (`advanced`). A
+// bound of -1 (a non-finite particle) or -2 (a particle over max_speed)
+// stops the run, as does a dt that is not positive; a stopped run takes
+// dt = 0.
 
-#import clock
+#import advance
+#import reduce_block
 
 struct Rule {
     cfl: f32,
@@ -13,13 +17,16 @@ struct Rule {
 }
 
 @group(0) @binding(0) var<storage, read_write> clock: Clock;
-@group(0) @binding(1) var<storage, read> bound: array<f32>;
-@group(0) @binding(2) var<storage, read> rule: Rule;
+@group(0) @binding(1) var<storage, read> level: Level;
+@group(0) @binding(2) var<storage, read> a: array<f32>;
+@group(0) @binding(3) var<storage, read> rule: Rule;
+@group(0) @binding(4) var<storage, read> schedule: Schedule;
+@group(0) @binding(5) var<storage, read_write> dt_log: array<f32>;
+@group(0) @binding(6) var<storage, read_write> sample_steps: array<u32>;
 
-@compute @workgroup_size(1)
-fn main() {
-    let b = bound[0];
-    var status = clock.status;
+fn with_dt(now: Clock, b: f32) -> Clock {
+    var c = now;
+    var status = c.status;
     let dt = min(min(rule.cfl * b, rule.cap), rule.limit);
     if status == 0u {
         if b == -1.0 {
@@ -30,9 +37,18 @@ fn main() {
             status = STOP_DT_COLLAPSED;
         }
     }
-    if status != 0u && clock.status == 0u {
-        clock.stop_dt = dt;
+    if status != 0u && c.status == 0u {
+        c.stop_dt = dt;
     }
-    clock.status = status;
-    clock.dt = select(0.0, dt, status == 0u);
+    c.status = status;
+    c.dt = select(0.0, dt, status == 0u);
+    return c;
+}
+
+@compute @workgroup_size(WG)
+fn main(@builtin(local_invocation_index) lid: u32) {
+    let b = tree(OP_MIN, fold(OP_MIN, 0u, lid), lid);
+    if lid == 0u {
+        clock = advanced(with_dt(clock, b), schedule);
+    }
 }

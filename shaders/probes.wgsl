@@ -192,25 +192,96 @@ fn level_samples(bottom: f32) -> u32 {
     return u32(max((top - bottom) / (0.25 * prm.dx), 1.0));
 }
 
-// The lowest sample index above the bottom where the fraction drops below
-// 1/2 from at least 1/2 one sample down (a bottom buried under terrain
-// scans up through the empty ground to its wall layers first).
-fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
+// A thread's run of consecutive level samples: the candidates of a cell
+// are read once for all its samples in the run (each sample still sums its
+// own cell's strips in their order, as `fraction` does).
+const RUN: u32 = 16u;
+
+var<workgroup> run_last: array<f32, WG>;
+var<workgroup> window_first: f32;
+
+// Fractions at samples k0 .. k0 + RUN - 1 (0 past `samples`).
+fn level_run(p0: vecd, bottom: f32, k0: u32, samples: u32) -> array<f32, RUN> {
     let v = DIM - 1u;
     let step = 0.25 * prm.dx;
-    let samples = level_samples(bottom);
-    var first = f32(samples);
-    for (var k = 1u + t; k < samples; k += WG) {
+    var f: array<f32, RUN>;
+    var row: array<i32, RUN>;
+    for (var i = 0u; i < RUN; i++) {
         var p = p0;
-        p[v] = bottom + f32(k) * step;
-        if fraction(p) < 0.5 {
-            p[v] -= step;
-            if fraction(p) >= 0.5 {
-                first = min(first, f32(k));
+        p[v] = bottom + f32(k0 + i) * step;
+        row[i] = cell_of(p)[v];
+        f[i] = 0.0;
+    }
+    let last = min(k0 + RUN, samples) - 1u - k0;
+    var c = cell_of(p0);
+    for (var r = row[0]; r <= row[last]; r++) {
+        c[v] = r;
+        for (var s = 0u; s < grid.n_strips; s++) {
+            let range = strip_range(c, s);
+            for (var j = range.x; j < range.y; j++) {
+                let k = kind[j];
+                if k != KIND_FLUID && k != KIND_WALL {
+                    continue;
+                }
+                let q = pos_hi[j] + pos_lo[j];
+                let vj = mass[j] * prm.inv_rho0;
+                for (var i = 0u; i < RUN; i++) {
+                    var p = p0;
+                    p[v] = bottom + f32(k0 + i) * step;
+                    let d = p - q;
+                    let r2 = dot(d, d);
+                    if row[i] == r && i <= last && r2 < prm.support2 {
+                        f[i] += wendland(sqrt(r2), prm.inv_h, prm.norm) * vj;
+                    }
+                }
             }
         }
     }
-    return first;
+    return f;
+}
+
+// The lowest sample index above the bottom where the fraction drops below
+// 1/2 from at least 1/2 one sample down (a bottom buried under terrain
+// scans up through the empty ground to its wall layers first), `samples`
+// when there is none. Windows of WG runs go up the column until one holds
+// the crossing.
+fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
+    let samples = level_samples(bottom);
+    var below = 0.0;
+    for (var w = 0u; w * WG * RUN < samples; w++) {
+        let k0 = (w * WG + t) * RUN;
+        var f: array<f32, RUN>;
+        if k0 < samples {
+            f = level_run(p0, bottom, k0, samples);
+        }
+        run_last[t] = f[RUN - 1u];
+        workgroupBarrier();
+        var prev = select(run_last[max(t, 1u) - 1u], below, t == 0u);
+        var first = f32(samples);
+        for (var i = 0u; i < RUN; i++) {
+            let k = k0 + i;
+            if k >= 1u && k < samples && f[i] < 0.5 && prev >= 0.5 && f32(k) < first {
+                first = f32(k);
+            }
+            prev = f[i];
+        }
+        below = run_last[WG - 1u];
+        red_a[t] = first;
+        workgroupBarrier();
+        for (var s = WG / 2u; s > 0u; s = s / 2u) {
+            if t < s {
+                red_a[t] = min(red_a[t], red_a[t + s]);
+            }
+            workgroupBarrier();
+        }
+        if t == 0u {
+            window_first = red_a[0];
+        }
+        if workgroupUniformLoad(&window_first) < f32(samples) {
+            break;
+        }
+    }
+    return window_first;
 }
 
 @compute @workgroup_size(WG)

@@ -432,7 +432,6 @@ pub fn run_on(
                 if let Some(m) = &inundation {
                     m.record(gpu, &mut enc, &state);
                 }
-                state.clock.record_advance(gpu, &mut enc);
                 if state.halo.is_some() {
                     gpu.submit(enc);
                     if state.clock.now(gpu)?.due == 1 {

@@ -65,7 +65,6 @@ pub fn wcsph_step(gpu: &Gpu, dim: Dim, n: usize, repeats: usize) -> Result<(u32,
         let mut enc = gpu.encoder("bench steps");
         for _ in 0..BATCH {
             enc = scheme.record_step(gpu, enc, state, 1.0)?;
-            state.clock.record_advance(gpu, &mut enc);
         }
         gpu.submit(enc);
         match Stop::of(&state.clock.now(gpu)?) {

@@ -30,6 +30,11 @@ impl Level {
     }
 }
 
+/// A `Level` uniform saying `n` elements.
+pub fn length_uniform(gpu: &Gpu, label: &str, n: u32) -> wgpu::Buffer {
+    gpu.params(label, &LevelUniform { n, _pad: [0; 3] })
+}
+
 /// Levels for `n` elements folded `block` at a time; the last level's `out`
 /// holds the single result.
 pub fn levels(gpu: &Gpu, label: &str, n: u32, block: u32) -> Result<Vec<Level>> {
@@ -39,7 +44,7 @@ pub fn levels(gpu: &Gpu, label: &str, n: u32, block: u32) -> Result<Vec<Level>> 
         let blocks = len.div_ceil(block).max(1);
         levels.push(Level {
             n: len,
-            uniform: gpu.params(label, &LevelUniform { n: len, _pad: [0; 3] }),
+            uniform: length_uniform(gpu, label, len),
             out: gpu.storage(label, blocks as u64 * 4)?,
         });
         if blocks == 1 {

@@ -11,5 +11,5 @@ pub mod shaders;
 pub use buffers::Staging;
 pub use context::{local_rank, rank_choice, DeviceReport, Gpu};
 pub use kernel::{dispatch_size, Kernel};
-pub use levels::{levels, Level};
+pub use levels::{length_uniform, levels, Level};
 pub use profiler::Profiler;

@@ -51,6 +51,8 @@ impl Image {
         let mut enc = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // Frames are written during the run: fast deflate, about 3x quicker than the default level.
+        enc.set_compression(png::Compression::Fast);
         let mut w = enc.write_header()?;
         w.write_image_data(&self.rgb)?;
         Ok(())

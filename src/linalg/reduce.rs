@@ -33,6 +33,10 @@ pub struct Reducer {
 }
 
 impl Reducer {
+    /// Threads of a reduction workgroup, also of a kernel that folds the
+    /// last block itself (`record_but_last`).
+    pub const WORKGROUP: u32 = WG;
+
     pub fn new(gpu: &Gpu, capacity: u32) -> Result<Self> {
         let levels = levels(gpu, "reduce level", capacity, BLOCK)?;
         let k = |entry: &str| Kernel::new(gpu, "reduce", entry, Dim::Two, WG, &[]);
@@ -101,6 +105,41 @@ impl Reducer {
             let k = if l == 0 { first } else { rest };
             k.dispatch_groups(gpu, &mut pass, bind, len.div_ceil(BLOCK).max(1));
         }
+    }
+
+    /// Records every level of `op` (not a dot product) over `a` but the
+    /// last, and returns what the last would fold: at most `BLOCK`
+    /// elements and the `Level` uniform with their count, for a kernel of
+    /// `WG` threads that finishes the reduction itself
+    /// (`shaders/shared/reduce_block.wgsl`) and saves a pass.
+    pub fn record_but_last<'a>(
+        &'a self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        op: Reduction,
+        a: &'a wgpu::Buffer,
+    ) -> (&'a wgpu::Buffer, &'a wgpu::Buffer) {
+        let kernel = match op {
+            Reduction::Sum => &self.sum,
+            Reduction::Max => &self.max,
+            Reduction::Min => &self.min,
+            Reduction::Dot => unreachable!("a dot product's first level reads two arrays"),
+        };
+        let lens = self.lens.borrow();
+        // Levels past the needed ones fold one value into itself: stop at
+        // the first that gets a single block.
+        let last = lens.iter().position(|&n| n <= BLOCK).unwrap_or(lens.len() - 1);
+        let mut input = a;
+        if last > 0 {
+            let mut pass = encoder
+                .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("reduce"), timestamp_writes: None });
+            for (lv, len) in self.levels.iter().zip(lens.iter()).take(last) {
+                let bind = kernel.bind(gpu, &[&lv.uniform, input, &lv.out]);
+                kernel.dispatch_groups(gpu, &mut pass, &bind, len.div_ceil(BLOCK));
+                input = &lv.out;
+            }
+        }
+        (input, &self.levels[last].uniform)
     }
 
     /// Runs `op` and reads the value back.

@@ -1,12 +1,14 @@
 //! The simulation clock on the GPU (`shaders/clock_*.wgsl`): a scheme's
-//! step leaves its dt there (picked by a kernel from the reduced time-step
-//! bound, or written by the host), `advance` moves time and step count on,
+//! step ends there, with its dt picked by a kernel from the reduced
+//! time-step bound (`DtRule`) or written by the host, and the clock's
+//! advance (`shaders/shared/advance.wgsl`) moves time and step count on,
 //! logs the dt and schedules the probe rows. So a run records many steps in
 //! one submission and reads back one small block when it has output due.
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-use crate::gpu::{Gpu, Kernel};
+use crate::gpu::{length_uniform, Gpu, Kernel};
+use crate::linalg::Reducer;
 use crate::Dim;
 
 /// Entries of the dt log and of the probe-row ring: a batch of steps is
@@ -64,7 +66,7 @@ impl std::fmt::Display for Stop {
     }
 }
 
-/// Matches `Schedule` in `shaders/clock_advance.wgsl`.
+/// Matches `Schedule` in `shaders/shared/advance.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct Schedule {
@@ -174,20 +176,24 @@ struct Rule {
     _pad: f32,
 }
 
-/// A scheme's dt on the GPU: min(cfl bound, cap, limit) from a reduced
-/// bound, into the clock.
+/// A scheme's dt on the GPU: min(cfl bound, cap, limit) from the last
+/// block of a bound's reduction, into the clock, which then advances: the
+/// end of the step in one pass.
 pub struct DtRule {
     kernel: Kernel,
     rule: Rule,
     buffer: wgpu::Buffer,
+    /// One element: a bound reduced on the host (several ranks).
+    one: wgpu::Buffer,
 }
 
 impl DtRule {
     pub fn new(gpu: &Gpu, cfl: f64, cap: f64) -> Result<Self> {
         let rule = Rule { cfl: cfl as f32, cap: cap.min(f32::MAX as f64) as f32, limit: f32::MAX, _pad: 0.0 };
         Ok(Self {
-            kernel: Kernel::new(gpu, "clock_dt", "main", Dim::Two, 1, &[])?,
+            kernel: Kernel::new(gpu, "clock_dt", "main", Dim::Two, Reducer::WORKGROUP, &[])?,
             buffer: gpu.params("dt rule", &rule),
+            one: length_uniform(gpu, "one bound", 1),
             rule,
         })
     }
@@ -201,8 +207,27 @@ impl DtRule {
         }
     }
 
-    /// Records the dt of a step whose bound is the first element of `bound`.
-    pub fn record(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, clock: &Clock, bound: &wgpu::Buffer) {
-        self.kernel.run_groups(gpu, enc, &[&clock.state, bound, &self.buffer], 1);
+    /// Records the end of a step whose bound is the minimum of `bound`
+    /// (the elements `len`, a `Level` uniform, says: what
+    /// `Reducer::record_but_last` returns).
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        clock: &Clock,
+        bound: (&wgpu::Buffer, &wgpu::Buffer),
+    ) {
+        let (values, len) = bound;
+        self.kernel.run_groups(
+            gpu,
+            enc,
+            &[&clock.state, len, values, &self.buffer, &clock.schedule, &clock.dt_log, &clock.sample_steps],
+            1,
+        );
+    }
+
+    /// As `record`, for a bound that is the first element of `bound`.
+    pub fn record_one(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, clock: &Clock, bound: &wgpu::Buffer) {
+        self.record(gpu, enc, clock, (bound, &self.one));
     }
 }

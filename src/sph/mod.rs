@@ -157,14 +157,14 @@ pub struct Diverged(pub String);
 /// One time-step interface for every pressure scheme.
 pub trait Scheme {
     fn name(&self) -> &'static str;
-    /// Advances `state` by one step of at most `dt_limit` seconds and returns
-    /// the step taken; `Diverged` when the state blew up. The clock is not
-    /// advanced (the run loop does that).
+    /// Advances `state` by one step of at most `dt_limit` seconds, submitted
+    /// and waited for, and returns the step taken; `Diverged` when the state
+    /// blew up.
     fn step(&mut self, gpu: &Gpu, state: &mut SphState<'_>, dt_limit: f64) -> Result<f64>;
-    /// Records one step of at most `dt_limit` seconds after what `enc` holds
-    /// and returns the encoder to go on with; the step's dt is in
-    /// `state.clock`. Schemes that pick dt on the host submit, step and write
-    /// it there; those with a `dt_ceiling` record the whole step.
+    /// Records one step of at most `dt_limit` seconds after what `enc` holds,
+    /// the clock's advance by its dt included, and returns the encoder to go
+    /// on with. Schemes that pick dt on the host submit, step and write it
+    /// there; those with a `dt_ceiling` record the whole step.
     fn record_step(
         &mut self,
         gpu: &Gpu,
@@ -175,7 +175,9 @@ pub trait Scheme {
         gpu.submit(enc);
         let dt = self.step(gpu, state, dt_limit)?;
         state.clock.write_dt(gpu, dt as f32);
-        Ok(gpu.encoder("after the step"))
+        let mut enc = gpu.encoder("after the step");
+        state.clock.record_advance(gpu, &mut enc);
+        Ok(enc)
     }
     /// A bound on every dt this scheme takes when it picks dt on the GPU:
     /// then a run records as many steps per submission as cannot pass its

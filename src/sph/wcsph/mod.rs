@@ -276,16 +276,19 @@ impl Scheme for Wcsph {
         let enc = state.bin_into(gpu, enc)?;
         self.reducer.set_len(gpu, state.set.n);
         let mut enc = self.rates(gpu, enc, state)?;
-        self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
+        self.dt_rule.set_limit(gpu, dt_limit);
         if state.halo.is_some() {
+            self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dt_bound, None);
             gpu.submit(enc);
             let bound = gpu.read::<f32>(self.reducer.result(), 1)?[0] as f64;
             let bound = state.all_min(bound) as f32;
             gpu.queue.write_buffer(self.reducer.result(), 0, bytemuck::bytes_of(&bound));
             enc = gpu.encoder("wcsph step: after the global bound");
+            self.dt_rule.record_one(gpu, &mut enc, &state.clock, self.reducer.result());
+        } else {
+            let bound = self.reducer.record_but_last(gpu, &mut enc, Reduction::Min, &self.dt_bound);
+            self.dt_rule.record(gpu, &mut enc, &state.clock, bound);
         }
-        self.dt_rule.set_limit(gpu, dt_limit);
-        self.dt_rule.record(gpu, &mut enc, &state.clock, self.reducer.result());
         // Predictor, rates at n+1/2, corrector.
         self.update(gpu, &mut enc, state, &self.predict);
         let enc = state.sync(gpu, enc, &MOVED)?;
