@@ -3,6 +3,7 @@
 use std::sync::OnceLock;
 
 use wgsph::gpu::Gpu;
+use wgsph::grid::Neighbours;
 use wgsph::particles::{HostParticles, Kind};
 use wgsph::Dim;
 
@@ -10,6 +11,9 @@ pub fn gpu() -> &'static Gpu {
     static GPU: OnceLock<Gpu> = OnceLock::new();
     GPU.get_or_init(|| Gpu::new().expect("a GPU adapter (or the software Vulkan driver)"))
 }
+
+/// The neighbour-loop strategies every walking kernel's twin test runs under.
+pub const STRATEGIES: [Neighbours; 2] = [Neighbours::Cells, Neighbours::Lists];
 
 /// SplitMix64: small, fast, good enough for test inputs.
 pub struct Rng(u64);

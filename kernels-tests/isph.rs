@@ -3,13 +3,14 @@
 //! f64 host twin `sph::isph::host`, on a jittered, moving tank of water.
 #![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::case::{build_particles, parse, Case};
+use wgsph::grid::Neighbours;
 use wgsph::linalg::{CellOperator, Operator};
 use wgsph::particles::HostParticles;
 use wgsph::sph::isph::{host, Isph};
 use wgsph::sph::SphState;
 use wgsph::Dim;
 
-use crate::common::{gpu, Rng};
+use crate::common::{gpu, Rng, STRATEGIES};
 
 pub fn tank(dim: Dim, dx: f64, extra: &str) -> Case {
     let (lo, hi, g, flo, fhi, tlo, thi) = match dim {
@@ -69,8 +70,14 @@ pub struct Assembled {
 }
 
 pub fn assembled(case: &Case, parts: &HostParticles) -> Assembled {
+    assembled_under(case, parts, Neighbours::for_device(&gpu().info))
+}
+
+/// As `assembled`, walking neighbours with `neighbours`.
+pub fn assembled_under(case: &Case, parts: &HostParticles, neighbours: Neighbours) -> Assembled {
     let gpu = gpu();
     let mut state = SphState::new(gpu, case, parts).unwrap();
+    state.neighbours = neighbours;
     let mut isph = Isph::new(gpu, case, &state).unwrap();
     let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
     isph.predict_and_assemble(gpu, &mut state, dt).unwrap();
@@ -90,11 +97,17 @@ fn max_rel(a: &[f64], b: &[f64]) -> f64 {
 const CORRECTED: &str = "laplacian = \"corrected\"\n[scheme.solver]\nmethod = \"bicgstab\"";
 
 fn check_assembly(dim: Dim, corrected: bool) {
+    for neighbours in STRATEGIES {
+        check_assembly_under(dim, corrected, neighbours);
+    }
+}
+
+fn check_assembly_under(dim: Dim, corrected: bool, neighbours: Neighbours) {
     let gpu = gpu();
     let case = tank(dim, if dim == Dim::Two { 0.02 } else { 0.025 }, if corrected { CORRECTED } else { "" });
-    let mut rng = Rng::fresh(&format!("isph assembly {dim:?}"));
+    let mut rng = Rng::fresh(&format!("isph assembly {dim:?} ({neighbours})"));
     let parts = disturbed(&mut rng, &case);
-    let Assembled { state, isph, down, class, host: m } = assembled(&case, &parts);
+    let Assembled { state, isph, down, class, host: m } = assembled_under(&case, &parts, neighbours);
     let n = state.set.n as usize;
     let rhs: Vec<f32> = gpu.read(&isph.ppe.rhs, n).unwrap();
     let dinv: Vec<f32> = gpu.read(&isph.ppe.inv_diag, n).unwrap();

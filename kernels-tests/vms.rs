@@ -1,6 +1,7 @@
 //! The VMS block system on the GPU against the exact hydrostatic state and
 //! the f64 host twin `sph::vms::host`.
 use wgsph::case::{build_particles, parse, Case};
+use wgsph::grid::Neighbours;
 use wgsph::linalg::Operator;
 use wgsph::sph::isph::host as ppe_host;
 use wgsph::sph::vms::host::{HostVms, Inputs};
@@ -8,7 +9,7 @@ use wgsph::sph::vms::{stride, Vms};
 use wgsph::sph::SphState;
 use wgsph::Dim;
 
-use crate::common::{gpu, Rng};
+use crate::common::{gpu, Rng, STRATEGIES};
 
 /// A tank of one wall layer (a U-shaped line), water at rest 0.3 m deep.
 pub fn line_tank(dx: f64, extra: &str) -> Case {
@@ -140,10 +141,17 @@ fn read64(buf: &wgpu::Buffer, n: usize) -> Vec<f64> {
 /// beta, the right-hand side and A x on a random vector against the f64
 /// twin; with tau -> 0 the operator is the unstabilised saddle-point one.
 fn check_block_system(dim: Dim) {
+    for neighbours in STRATEGIES {
+        check_block_system_under(dim, neighbours);
+    }
+}
+
+fn check_block_system_under(dim: Dim, neighbours: Neighbours) {
     let gpu = gpu();
-    let mut rng = Rng::fresh(&format!("vms block system {dim:?}"));
+    let mut rng = Rng::fresh(&format!("vms block system {dim:?} ({neighbours})"));
     let (case, parts) = moving_case(dim, &mut rng);
     let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    state.neighbours = neighbours;
     let mut vms = Vms::new(gpu, &case, &state).unwrap();
     for tau_scale in [1.0, 0.0] {
         vms.set_tau_scale(gpu, tau_scale);

@@ -2,12 +2,13 @@
 //! an f64 twin that finds neighbours by brute force, on a jittered, moving,
 //! compressed block of fluid over a wall.
 use wgsph::case::{parse, Case, GAMMA};
+use wgsph::grid::Neighbours;
 use wgsph::particles::{HostParticles, Kind};
 use wgsph::sph::wcsph::Wcsph;
 use wgsph::sph::{wendland, wendland_grad, SphState};
 use wgsph::Dim;
 
-use crate::common::{gpu, Rng};
+use crate::common::{gpu, Rng, STRATEGIES};
 
 /// `friction`: the wall function's roughness, if any.
 fn case(dim: Dim, nu: f64, friction: Option<f64>) -> Case {
@@ -112,10 +113,19 @@ fn wall_pressure_and_rates_match_the_twin() {
     for dim in [Dim::Two, Dim::Three] {
         let c = case(dim, 0.001, None);
         let host = particles(&mut rng, dim, &c);
-        let mut state = SphState::new(gpu(), &c, &host).unwrap();
-        let scheme = Wcsph::new(gpu(), &c, &state).unwrap();
-        let rates = scheme.rates_now(gpu(), &mut state).unwrap();
-        let p = state.set.download(gpu()).unwrap();
+        let under = |neighbours: Neighbours| {
+            let mut state = SphState::new(gpu(), &c, &host).unwrap();
+            state.neighbours = neighbours;
+            let scheme = Wcsph::new(gpu(), &c, &state).unwrap();
+            let rates = scheme.rates_now(gpu(), &mut state).unwrap();
+            let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let p = state.set.download(gpu()).unwrap();
+            let all = [bits(&rates.acc), bits(&rates.drho), bits(&rates.dt_bound), bits(&p.pressure)].concat();
+            (rates, p, all)
+        };
+        // Every strategy visits the same pairs in the same order.
+        let [(rates, p, cells), (_, _, lists)] = STRATEGIES.map(under);
+        assert!(cells == lists, "{dim:?}: the neighbour lists' rates differ from the cells' in their bits");
         let (d, w) = (dim.n(), dim.vec_words() as usize);
         let h = c.h();
         let (c0, rho0, nu, alpha, delta) =

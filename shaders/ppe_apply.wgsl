@@ -9,7 +9,7 @@
 #import dispatch
 #import particle
 #import ds
-#import neighbours
+#import walk
 #import wendland
 #import isph
 
@@ -25,6 +25,7 @@
 @group(0) @binding(9) var<storage, read> vacuum: array<f32>;
 @group(0) @binding(10) var<storage, read> ls: array<f32>;
 @group(0) @binding(11) var<storage, read_write> y: array<f32>;
+@group(0) @binding(12) var<storage, read> nb_list: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -53,7 +54,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let hi = pos_hi[i];
     let lo = pos_lo[i];
     let m_i = mass[i];
-    let c = cell_of(hi + lo);
+    let nbr = walk_of(i, hi + lo);
     var sum = vacuum[i] * x_i;
     let corrected = prm.corrected != 0u && ls[i * LS_STRIDE + LS_FLAG] > 0.5;
     var a: array<f32, 9>;
@@ -62,9 +63,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             a[k] = ls[i * LS_STRIDE + k];
         }
     }
-    for (var s = 0u; s < grid.n_strips; s++) {
-        let r = strip_range(c, s);
-        for (var j = r.x; j < r.y; j++) {
+    for (var s = 0u; s < walk_runs(nbr); s++) {
+        let r = walk_run(nbr, s);
+        for (var kk = r.x; kk < r.y; kk++) {
+            let j = walk_at(nbr, kk);
             let cls = row_class[j];
             if cls == ROW_INACTIVE {
                 continue;

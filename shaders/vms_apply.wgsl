@@ -22,7 +22,7 @@
 #import dispatch
 #import particle
 #import ds
-#import neighbours
+#import walk
 #import wendland
 #import vms
 #import stored_correction
@@ -45,6 +45,7 @@
 @group(0) @binding(15) var<storage, read> form: array<u32>;
 @group(0) @binding(16) var<storage, read> x: array<f32>;
 @group(0) @binding(17) var<storage, read_write> y: array<f32>;
+@group(0) @binding(18) var<storage, read> nb_list: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -109,7 +110,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let hi = pos_hi[i];
     let lo = pos_lo[i];
     let m_i = mass[i];
-    let c = cell_of(hi + lo);
+    let nbr = walk_of(i, hi + lo);
     let binv = load_correction(i);
     let f = form[i];
     let corrected = f == FORM_CORRECTED;
@@ -123,9 +124,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var div_g = 0.0;
     var kq = vacuum[i] * q_i;
     var kv = vecd(0.0);
-    for (var s = 0u; s < grid.n_strips; s++) {
-        let r = strip_range(c, s);
-        for (var j = r.x; j < r.y; j++) {
+    for (var s = 0u; s < walk_runs(nbr); s++) {
+        let r = walk_run(nbr, s);
+        for (var kk = r.x; kk < r.y; kk++) {
+            let j = walk_at(nbr, kk);
             if row_class[j] == ROW_INACTIVE {
                 continue;
             }

@@ -6,7 +6,7 @@
 #import dispatch
 #import particle
 #import ds
-#import neighbours
+#import walk
 #import wendland
 #import vms
 #import stored_correction
@@ -22,6 +22,7 @@
 @group(0) @binding(8) var<storage, read> corr: array<f32>;
 @group(0) @binding(9) var<storage, read> x: array<f32>;
 @group(0) @binding(10) var<storage, read_write> g: array<vecd>;
+@group(0) @binding(11) var<storage, read> nb_list: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -48,11 +49,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let hi = pos_hi[i];
     let lo = pos_lo[i];
     let q_i = q_of(i);
-    let c = cell_of(hi + lo);
+    let nbr = walk_of(i, hi + lo);
     var sum = vec3<f32>(0.0);
-    for (var s = 0u; s < grid.n_strips; s++) {
-        let r = strip_range(c, s);
-        for (var j = r.x; j < r.y; j++) {
+    for (var s = 0u; s < walk_runs(nbr); s++) {
+        let r = walk_run(nbr, s);
+        for (var kk = r.x; kk < r.y; kk++) {
+            let j = walk_at(nbr, kk);
             if row_class[j] == ROW_INACTIVE {
                 continue;
             }

@@ -16,7 +16,7 @@
 #import dispatch
 #import particle
 #import ds
-#import neighbours
+#import walk
 #import wendland
 #import wcsph
 #import wall_function
@@ -35,6 +35,7 @@
 @group(0) @binding(11) var<storage, read_write> acc: array<vecd>;
 @group(0) @binding(12) var<storage, read_write> drho: array<f32>;
 @group(0) @binding(13) var<storage, read_write> dt_bound: array<f32>;
+@group(0) @binding(14) var<storage, read> nb_list: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -64,13 +65,14 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let p_i = pressure[i];
     let pr_i = p_i / (rho_i * rho_i);
     let g = vecd_of(prm.gravity);
-    let c = cell_of(hi + lo);
+    let nbr = walk_of(i, hi + lo);
     var a = vecd(0.0);
     var dr = 0.0;
     var walls = wall_sum_empty();
-    for (var s = 0u; s < grid.n_strips; s++) {
-        let r = strip_range(c, s);
-        for (var j = r.x; j < r.y; j++) {
+    for (var s = 0u; s < walk_runs(nbr); s++) {
+        let r = walk_run(nbr, s);
+        for (var k = r.x; k < r.y; k++) {
+            let j = walk_at(nbr, k);
             let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
             let r2 = dot(d, d);
             if r2 >= prm.support2 || r2 == 0.0 {

@@ -7,7 +7,7 @@
 #import dispatch
 #import particle
 #import ds
-#import neighbours
+#import walk
 #import wendland
 #import wcsph
 
@@ -20,6 +20,7 @@
 @group(0) @binding(6) var<storage, read> kind: array<u32>;
 @group(0) @binding(7) var<storage, read_write> density: array<f32>;
 @group(0) @binding(8) var<storage, read_write> pressure: array<f32>;
+@group(0) @binding(9) var<storage, read> nb_list: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -37,14 +38,15 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let hi = pos_hi[i];
     let lo = pos_lo[i];
-    let c = cell_of(hi + lo);
+    let nbr = walk_of(i, hi + lo);
     let g = vecd_of(prm.gravity);
     var sum_pw = 0.0;
     var sum_rw = 0.0;
     var sum_w = 0.0;
-    for (var s = 0u; s < grid.n_strips; s++) {
-        let r = strip_range(c, s);
-        for (var j = r.x; j < r.y; j++) {
+    for (var s = 0u; s < walk_runs(nbr); s++) {
+        let r = walk_run(nbr, s);
+        for (var k = r.x; k < r.y; k++) {
+            let j = walk_at(nbr, k);
             if kind[j] != KIND_FLUID {
                 continue;
             }

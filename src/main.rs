@@ -13,6 +13,10 @@ struct Cli {
     /// More log output (-v info, -vv debug); WGSPH_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
+    /// Neighbour-loop strategy: `cells` (walk the cell strips) or `lists`
+    /// (per-step neighbour lists); default lists on a CPU driver, cells on a GPU.
+    #[arg(long, global = true, value_name = "STRATEGY")]
+    neighbours: Option<wgsph::grid::Neighbours>,
     #[command(subcommand)]
     command: Command,
 }
@@ -162,6 +166,9 @@ fn main() -> ExitCode {
     let filter = EnvFilter::try_from_env("WGSPH_LOG")
         .unwrap_or_else(|_| EnvFilter::new(format!("{default},wgpu_core=warn,wgpu_hal=warn,naga=warn")));
     tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).init();
+    if let Some(n) = cli.neighbours {
+        n.force();
+    }
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -1044,3 +1044,29 @@ fn host_memory_stays_level_over_a_run() {
     let growth = end.saturating_sub(first) as f64 / (1 << 20) as f64;
     assert!(growth < 40.0, "host memory grew by {growth:.1} MB over {steps} steps: {mem}");
 }
+
+/// `--neighbours` from the command line: the ISPH dam break (whose solves
+/// walk neighbours in every operator apply) writes the same probes, bit
+/// for bit, with neighbour lists as with the cell strips.
+#[test]
+fn neighbour_strategies_give_the_same_bits_from_the_command_line() {
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/dam_break_lobovsky_isph_2d.toml");
+    let run = |strategy: &str| {
+        let out = out_dir(&format!("neighbours_{strategy}"));
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_wgsph"))
+            .args(["--neighbours", strategy, "run"])
+            .arg(&config)
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet")
+            .args(["--set", "dx=0.02", "--set", "time.end=0.15", "--set", "output.vtk_interval=1.0"])
+            .args(["--set", "output.probe_interval=0.002"])
+            .output()
+            .unwrap();
+        assert!(run.status.success(), "{strategy}: {}", String::from_utf8_lossy(&run.stderr));
+        std::fs::read_to_string(out.join("probes.csv")).unwrap()
+    };
+    let cells = run("cells");
+    assert!(cells.lines().count() > 10, "{cells}");
+    assert!(cells == run("lists"), "probes differ between the strategies");
+}

@@ -2,12 +2,14 @@
 //! key layout, and the GPU sort that bins particles into it every step. The
 //! same cells are the multigrid's finest coarse level and the unit of the
 //! domain decomposition.
+mod neighbour_list;
 mod scan;
 mod sort;
 
 use anyhow::{bail, ensure, Result};
 use bytemuck::{Pod, Zeroable};
 
+pub use neighbour_list::{NeighbourList, Neighbours};
 pub use scan::Scan;
 pub use sort::CellSort;
 

@@ -23,7 +23,7 @@ use crate::case::Case;
 use crate::dist::halo::{Arrays, Domain, Halo};
 use crate::dist::{Comm, Solo};
 use crate::gpu::Gpu;
-use crate::grid::{CellSort, Grid};
+use crate::grid::{CellSort, Grid, Neighbours};
 use crate::particles::{Field, HostParticles, ParticleSet};
 use crate::Dim;
 
@@ -40,6 +40,9 @@ pub struct SphState<'c> {
     pub grid_version: u64,
     /// Time, step and the step's dt, on the GPU.
     pub clock: Clock,
+    /// How the schemes built on this state walk neighbours (the device's
+    /// choice unless set before they are built).
+    pub neighbours: Neighbours,
 }
 
 impl SphState<'static> {
@@ -50,7 +53,8 @@ impl SphState<'static> {
         let set = ParticleSet::upload(gpu, domain.dim, domain.lo, host)?;
         let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
         let clock = Clock::new(gpu)?;
-        let mut state = Self { grid, set, sort, halo: None, grid_version: 0, clock };
+        let neighbours = Neighbours::for_device(&gpu.info);
+        let mut state = Self { grid, set, sort, halo: None, grid_version: 0, clock, neighbours };
         state.bin(gpu)?;
         Ok(state)
     }
@@ -65,7 +69,8 @@ impl<'c> SphState<'c> {
         let set = ParticleSet::upload_with_capacity(gpu, domain.dim, domain.lo, host, capacity)?;
         let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
         let clock = Clock::new(gpu)?;
-        let mut state = Self { grid, set, sort, halo: Some(halo), grid_version: 0, clock };
+        let neighbours = Neighbours::for_device(&gpu.info);
+        let mut state = Self { grid, set, sort, halo: Some(halo), grid_version: 0, clock, neighbours };
         state.bin(gpu)?;
         Ok(state)
     }

@@ -325,7 +325,7 @@ impl Isph {
             advance: k("isph_advance")?,
             correct: k("isph_correct")?,
             drift,
-            ppe: Ppe::new(gpu, state, params.corrected != 0)?,
+            ppe: Ppe::new(gpu, state, params.corrected != 0, case.dx)?,
             params,
             uniform: gpu.params("isph params", &params),
             acc: gpu.storage("isph acceleration / displacement", vec_bytes)?,

@@ -8,6 +8,7 @@ use super::host;
 
 use crate::dist::halo::SliceRanks;
 use crate::gpu::{Gpu, Kernel};
+use crate::grid::NeighbourList;
 use crate::linalg::{CellLayout, CellOperator, Operator, Ranks};
 use crate::sph::SphState;
 
@@ -15,6 +16,9 @@ const WG: u32 = 64;
 
 /// The PPE kernels and the per-row arrays of the current system.
 pub struct Ppe {
+    /// The candidates of the operator's rows within the support (every
+    /// coupling past it is zero), built with the system.
+    neighbours: NeighbourList,
     surface: Kernel,
     rhs_kernel: Kernel,
     /// The corrected Laplacian's coefficients (when the case asks for it).
@@ -35,15 +39,20 @@ pub struct Ppe {
 pub const LS_STRIDE: u64 = 10;
 
 impl Ppe {
-    pub fn new(gpu: &Gpu, state: &SphState, corrected: bool) -> Result<Self> {
+    /// The system's arrays for particles spaced about `dx`.
+    pub fn new(gpu: &Gpu, state: &SphState, corrected: bool, dx: f64) -> Result<Self> {
         let dim = state.set.dim;
         let n = state.set.capacity as u64;
+        let support = state.grid.edge;
+        let neighbours = NeighbourList::new(gpu, dim, n as usize, dx, support, state.neighbours)?;
+        let walking = neighbours.constants();
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         Ok(Self {
             surface: k("ppe_surface")?,
             rhs_kernel: k("ppe_rhs")?,
             corrected: if corrected { Some(k("ppe_corrected")?) } else { None },
-            apply: k("ppe_apply")?,
+            apply: Kernel::new(gpu, "ppe_apply", "main", dim, WG, &walking)?,
+            neighbours,
             galerkin: k("ppe_galerkin")?,
             row_class: gpu.storage("ppe row class", n * 4)?,
             rhs: gpu.storage("ppe rhs", n * 4)?,
@@ -51,6 +60,11 @@ impl Ppe {
             vacuum: gpu.storage("ppe vacuum coupling", n * 4)?,
             ls: gpu.storage("ppe corrected Laplacian", if corrected { n * LS_STRIDE * 4 } else { 4 })?,
         })
+    }
+
+    /// The rows' neighbour lists (for the kernels of a system built on this one).
+    pub fn neighbours(&self) -> &NeighbourList {
+        &self.neighbours
     }
 
     /// Records the system at the current (predicted, sorted) positions and
@@ -70,6 +84,7 @@ impl Ppe {
         let b = &s.bufs;
         let g = &state.grid;
         let cs = state.sort.cell_start();
+        self.neighbours.record(gpu, &mut enc, g, &state.sort, s);
         if state.halo.is_some() {
             enc.clear_buffer(&self.rhs, 0, None);
             enc.clear_buffer(&self.inv_diag, 0, None);
@@ -187,6 +202,7 @@ impl Operator for PpeOperator<'_> {
                 &self.ppe.vacuum,
                 &self.ppe.ls,
                 y,
+                self.ppe.neighbours.rows(),
             ],
             s.n,
         );

@@ -190,7 +190,7 @@ impl Vms {
         drift.set_dt(gpu, 1.0);
         let rows = state.set.capacity * stride(dim);
         Ok(Self {
-            system: BlockSystem::new(gpu, state, corrected)?,
+            system: BlockSystem::new(gpu, state, corrected, case.dx)?,
             drift,
             isph,
             params,

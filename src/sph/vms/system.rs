@@ -54,21 +54,25 @@ pub struct BlockSystem {
 }
 
 impl BlockSystem {
-    pub fn new(gpu: &Gpu, state: &SphState, corrected: bool) -> Result<Self> {
+    pub fn new(gpu: &Gpu, state: &SphState, corrected: bool, dx: f64) -> Result<Self> {
         let dim = state.set.dim;
         let n = state.set.capacity as u64;
         let s = stride(dim) as u64;
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
+        let ppe = Ppe::new(gpu, state, corrected, dx)?;
+        // The operator's passes walk the PPE's lists (the same support).
+        let walking = ppe.neighbours().constants();
+        let kw = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &walking);
         Ok(Self {
             bound: k("vms_bound", "main")?,
             prepare: k("vms_prepare", "main")?,
             diagonal: k("vms_diagonal", "main")?,
-            gradient: k("vms_gradient", "main")?,
-            apply: k("vms_apply", "main")?,
+            gradient: kw("vms_gradient")?,
+            apply: kw("vms_apply")?,
             pack: k("vms_unknowns", "pack")?,
             unpack: k("vms_unknowns", "unpack")?,
             displace: k("vms_displace", "main")?,
-            ppe: Ppe::new(gpu, state, corrected)?,
+            ppe,
             beta: gpu.storage("vms beta", n * 4)?,
             corr: gpu.storage("vms gradient correction", n * 36)?,
             rhs: gpu.storage("vms rhs", n * s * 4)?,
@@ -250,6 +254,7 @@ impl Operator for BlockOperator<'_> {
                 &sys.corr,
                 x,
                 &sys.grad,
+                ppe.neighbours().rows(),
             ],
             s.n,
         );
@@ -280,6 +285,7 @@ impl Operator for BlockOperator<'_> {
                 &sys.form,
                 x,
                 y,
+                ppe.neighbours().rows(),
             ],
             s.n,
         );

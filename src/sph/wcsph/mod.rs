@@ -10,6 +10,7 @@ use super::clock::DtRule;
 use super::{Diverged, Scheme, SphState, Stop};
 use crate::case::{Case, GAMMA};
 use crate::gpu::{Gpu, Kernel};
+use crate::grid::NeighbourList;
 use crate::linalg::{Reducer, Reduction};
 use crate::particles::Field;
 
@@ -41,6 +42,7 @@ struct Params {
 }
 
 pub struct Wcsph {
+    neighbours: NeighbourList,
     walls: Kernel,
     forces: Kernel,
     predict: Kernel,
@@ -89,15 +91,22 @@ impl Wcsph {
         };
         let n = state.set.capacity as u64;
         let vec_bytes = n * dim.vec_words() as u64 * 4;
+        // The predictor moves a particle (dt/2)|v| < cfl h / 2 (dt <= cfl h / (c0 + |v|)):
+        // no pair of the step's second rates comes closer than cfl h more.
+        let cutoff = (2.0 + 1.01 * w.cfl) * h;
+        let neighbours = NeighbourList::new(gpu, dim, n as usize, case.dx, cutoff, state.neighbours)?;
+        let walking = neighbours.constants();
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
+        let kw = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &walking);
         let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
         // The viscous limit 0.125 h²/ν and the case's dt_max.
         let cap = viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY));
         Ok(Self {
-            walls: k("wcsph_walls", "main")?,
-            forces: k("wcsph_forces", "main")?,
+            walls: kw("wcsph_walls")?,
+            forces: kw("wcsph_forces")?,
             predict: k("wcsph_update", "predict")?,
             correct: k("wcsph_update", "correct")?,
+            neighbours,
             params,
             uniform: gpu.params("wcsph params", &params),
             acc: gpu.storage("acceleration", vec_bytes)?,
@@ -135,10 +144,17 @@ impl Wcsph {
         state: &SphState,
         mark: &mut dyn FnMut(&mut wgpu::CommandEncoder, &'static str),
     ) {
+        self.record_lists(gpu, encoder, state);
+        mark(encoder, "lists");
         self.record_walls(gpu, encoder, state);
         mark(encoder, "walls");
         self.record_forces(gpu, encoder, state);
         mark(encoder, "forces");
+    }
+
+    /// The step's neighbour lists, from the sorted set (nothing under `cells`).
+    fn record_lists(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
+        self.neighbours.record(gpu, encoder, &state.grid, &state.sort, &state.set);
     }
 
     fn record_walls(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
@@ -149,7 +165,18 @@ impl Wcsph {
         self.walls.run(
             gpu,
             encoder,
-            &[&g.uniform, &s.count, &self.uniform, cs, &b.pos_hi, &b.pos_lo, &b.kind, &b.density, &b.pressure],
+            &[
+                &g.uniform,
+                &s.count,
+                &self.uniform,
+                cs,
+                &b.pos_hi,
+                &b.pos_lo,
+                &b.kind,
+                &b.density,
+                &b.pressure,
+                self.neighbours.rows(),
+            ],
             s.n,
         );
     }
@@ -177,6 +204,7 @@ impl Wcsph {
                 &self.acc,
                 &self.drho,
                 &self.dt_bound,
+                self.neighbours.rows(),
             ],
             s.n,
         );
@@ -237,7 +265,9 @@ impl Wcsph {
     /// Wall pressure and rates for the state as it is (after a sort), read
     /// back; the state's wall pressures and densities are updated.
     pub fn rates_now(&self, gpu: &Gpu, state: &mut SphState) -> Result<Rates> {
-        let enc = self.rates(gpu, gpu.encoder("wcsph rates"), state)?;
+        let mut enc = gpu.encoder("wcsph rates");
+        self.record_lists(gpu, &mut enc, state);
+        let enc = self.rates(gpu, enc, state)?;
         gpu.submit(enc);
         let n = state.set.n as usize;
         let w = state.set.dim.vec_words() as usize;
@@ -273,7 +303,8 @@ impl Scheme for Wcsph {
     ) -> Result<wgpu::CommandEncoder> {
         // Sort (and exchange), wall pressure, rates at n and the time-step
         // bound (the divergence flags are negative, so they win the minimum).
-        let enc = state.bin_into(gpu, enc)?;
+        let mut enc = state.bin_into(gpu, enc)?;
+        self.record_lists(gpu, &mut enc, state);
         self.reducer.set_len(gpu, state.set.n);
         let mut enc = self.rates(gpu, enc, state)?;
         self.dt_rule.set_limit(gpu, dt_limit);

@@ -1,0 +1,139 @@
+//! How neighbour loops find their candidates, and the neighbour lists of the
+//! `lists` strategy. `cells` walks the cell strips around each particle (a
+//! GPU's best: coalesced loads, no memory beyond the sort's). `lists` keeps,
+//! per particle, the candidates of its strips within a cutoff a little past
+//! the support, built once after each sort and read by every neighbour pass
+//! of the step: a CPU driver, which pays per loaded candidate, then loads
+//! ~0.4 of them (2D; 0.3 in 3D). Both visit the same pairs in the same order
+//! (`shaders/shared/walk.wgsl`), so the results agree to the bit.
+use std::fmt;
+use std::str::FromStr;
+use std::sync::OnceLock;
+
+use anyhow::{bail, Result};
+use bytemuck::{Pod, Zeroable};
+
+use super::{CellSort, Grid};
+use crate::gpu::{Gpu, Kernel};
+use crate::particles::ParticleSet;
+use crate::Dim;
+
+const WG: u32 = 64;
+
+/// A neighbour-loop strategy (`--neighbours`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Neighbours {
+    Cells,
+    Lists,
+}
+
+/// The strategy `--neighbours` chose for the whole process.
+static FORCED: OnceLock<Neighbours> = OnceLock::new();
+
+impl Neighbours {
+    /// Makes `for_device` answer `self` from now on (`--neighbours`).
+    pub fn force(self) {
+        let _ = FORCED.set(self);
+    }
+
+    /// What suits the device: lists on a CPU driver, cells on a GPU, unless
+    /// forced.
+    pub fn for_device(info: &wgpu::AdapterInfo) -> Self {
+        if let Some(forced) = FORCED.get() {
+            return *forced;
+        }
+        match info.device_type {
+            wgpu::DeviceType::Cpu => Self::Lists,
+            _ => Self::Cells,
+        }
+    }
+}
+
+impl fmt::Display for Neighbours {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Cells => "cells",
+            Self::Lists => "lists",
+        })
+    }
+}
+
+impl FromStr for Neighbours {
+    type Err = anyhow::Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "cells" => Ok(Self::Cells),
+            "lists" => Ok(Self::Lists),
+            _ => bail!("unknown neighbour strategy `{s}`: use `cells` or `lists`"),
+        }
+    }
+}
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+struct ListParams {
+    cutoff2: f32,
+    _pad: [f32; 3],
+}
+
+/// The rows that `walk.wgsl` reads: NB_STRIDE words per particle (a count,
+/// then the candidates), or one unused word under `cells`.
+pub struct NeighbourList {
+    strategy: Neighbours,
+    stride: u32,
+    build: Option<Kernel>,
+    uniform: wgpu::Buffer,
+    rows: wgpu::Buffer,
+}
+
+impl NeighbourList {
+    /// Lists of the candidates within `cutoff` (≥ the support) for up to
+    /// `capacity` particles spaced about `dx`. A row holds 1.5 times a
+    /// lattice's count; a denser neighbourhood falls back to the strips.
+    pub fn new(gpu: &Gpu, dim: Dim, capacity: usize, dx: f64, cutoff: f64, strategy: Neighbours) -> Result<Self> {
+        let uniform = gpu.params("neighbour list", &ListParams { cutoff2: (cutoff * cutoff) as f32, _pad: [0.0; 3] });
+        if strategy == Neighbours::Cells {
+            let rows = gpu.storage("neighbour list (unused)", 4)?;
+            return Ok(Self { strategy, stride: 1, build: None, uniform, rows });
+        }
+        let q = cutoff / dx;
+        let lattice = match dim {
+            Dim::Two => std::f64::consts::PI * q * q,
+            Dim::Three => 4.0 / 3.0 * std::f64::consts::PI * q * q * q,
+        };
+        let stride = ((1.5 * lattice) as u32 + 1).next_multiple_of(4);
+        let words = capacity as u64 * stride as u64;
+        if words > u32::MAX as u64 {
+            bail!("neighbour lists of {capacity} particles need {words} rows' words (over 2^32): use `--neighbours cells`");
+        }
+        let rows = gpu.storage("neighbour list", words * 4)?;
+        let build = Kernel::new(gpu, "neighbour_list", "main", dim, WG, &[("NB_STRIDE", stride as f64)])?;
+        Ok(Self { strategy, stride, build: Some(build), uniform, rows })
+    }
+
+    pub fn strategy(&self) -> Neighbours {
+        self.strategy
+    }
+
+    /// The override constants of a kernel that walks with `walk.wgsl`.
+    pub fn constants(&self) -> [(&'static str, f64); 2] {
+        [("NB_LISTS", f64::from(u8::from(self.strategy == Neighbours::Lists))), ("NB_STRIDE", self.stride as f64)]
+    }
+
+    /// The buffer a walking kernel binds as `nb_list`.
+    pub fn rows(&self) -> &wgpu::Buffer {
+        &self.rows
+    }
+
+    /// Rebuilds the rows from the sorted set (nothing under `cells`).
+    pub fn record(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, grid: &Grid, sort: &CellSort, set: &ParticleSet) {
+        let Some(build) = &self.build else { return };
+        let b = &set.bufs;
+        build.run(
+            gpu,
+            enc,
+            &[&grid.uniform, &set.count, &self.uniform, sort.cell_start(), &b.pos_hi, &b.pos_lo, &b.kind, &self.rows],
+            set.n,
+        );
+    }
+}
