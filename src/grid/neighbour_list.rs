@@ -102,11 +102,14 @@ impl NeighbourList {
             Dim::Three => 4.0 / 3.0 * std::f64::consts::PI * q * q * q,
         };
         let stride = ((1.5 * lattice) as u32 + 1).next_multiple_of(4);
-        let words = capacity as u64 * stride as u64;
-        if words > u32::MAX as u64 {
-            bail!("neighbour lists of {capacity} particles need {words} rows' words (over 2^32): use `--neighbours cells`");
+        let bytes = capacity as u64 * stride as u64 * 4;
+        let limit = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size).min(1 << 32);
+        if bytes > limit {
+            // The strips give the same bits: only slower on this device.
+            tracing::warn!("neighbour lists of {capacity} particles need {bytes} bytes (the device binds {limit}): walking the cells");
+            return Self::new(gpu, dim, capacity, dx, cutoff, Neighbours::Cells);
         }
-        let rows = gpu.storage("neighbour list", words * 4)?;
+        let rows = gpu.storage("neighbour list", bytes)?;
         let build = Kernel::new(gpu, "neighbour_list", "main", dim, WG, &[("NB_STRIDE", stride as f64)])?;
         Ok(Self { strategy, stride, build: Some(build), uniform, rows })
     }
