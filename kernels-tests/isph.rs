@@ -70,7 +70,7 @@ pub struct Assembled {
 }
 
 pub fn assembled(case: &Case, parts: &HostParticles) -> Assembled {
-    assembled_under(case, parts, Neighbours::for_device(&gpu().info))
+    assembled_under(case, parts, Neighbours::chosen())
 }
 
 /// As `assembled`, walking neighbours with `neighbours`.

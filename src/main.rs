@@ -13,8 +13,9 @@ struct Cli {
     /// More log output (-v info, -vv debug); WGSPH_LOG overrides.
     #[arg(short, long, action = clap::ArgAction::Count, global = true)]
     verbose: u8,
-    /// Neighbour-loop strategy: `cells` (walk the cell strips) or `lists`
-    /// (per-step neighbour lists); default lists on a CPU driver, cells on a GPU.
+    /// Neighbour-loop strategy: `cells` (walk the cell strips), `lists`
+    /// (per-step neighbour lists) or `auto` (the default: lists on a CPU
+    /// driver for the implicit solvers and 3D WCSPH, cells otherwise).
     #[arg(long, global = true, value_name = "STRATEGY")]
     neighbours: Option<wgsph::grid::Neighbours>,
     #[command(subcommand)]

@@ -4,8 +4,9 @@
 //! per particle, the candidates of its strips within a cutoff a little past
 //! the support, built once after each sort and read by every neighbour pass
 //! of the step: a CPU driver, which pays per loaded candidate, then loads
-//! ~0.4 of them (2D; 0.3 in 3D). Both visit the same pairs in the same order
-//! (`shaders/shared/walk.wgsl`), so the results agree to the bit.
+//! ~0.4 of them (2D; 0.3 in 3D), and gains where a build serves enough
+//! passes (`Neighbours::resolve`). Both visit the same pairs in the same
+//! order (`shaders/shared/walk.wgsl`), so the results agree to the bit.
 use std::fmt;
 use std::str::FromStr;
 use std::sync::OnceLock;
@@ -23,6 +24,8 @@ const WG: u32 = 64;
 /// A neighbour-loop strategy (`--neighbours`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Neighbours {
+    /// Per kernel family and device (`resolve`).
+    Auto,
     Cells,
     Lists,
 }
@@ -31,20 +34,25 @@ pub enum Neighbours {
 static FORCED: OnceLock<Neighbours> = OnceLock::new();
 
 impl Neighbours {
-    /// Makes `for_device` answer `self` from now on (`--neighbours`).
+    /// Makes `chosen` answer `self` from now on (`--neighbours`).
     pub fn force(self) {
         let _ = FORCED.set(self);
     }
 
-    /// What suits the device: lists on a CPU driver, cells on a GPU, unless
-    /// forced.
-    pub fn for_device(info: &wgpu::AdapterInfo) -> Self {
-        if let Some(forced) = FORCED.get() {
-            return *forced;
-        }
-        match info.device_type {
-            wgpu::DeviceType::Cpu => Self::Lists,
-            _ => Self::Cells,
+    /// The process's choice: `--neighbours`, else `Auto`.
+    pub fn chosen() -> Self {
+        FORCED.get().copied().unwrap_or(Self::Auto)
+    }
+
+    /// `Auto` made concrete for kernels that walk the same neighbourhoods
+    /// `passes` times per build on `info`'s device: lists on a CPU driver
+    /// where they were measured to pay (3D, or a build serving more than a
+    /// 2D WCSPH step's four passes: benches/RESULTS.md), cells otherwise.
+    pub fn resolve(self, info: &wgpu::AdapterInfo, dim: Dim, passes: u32) -> Self {
+        match self {
+            Self::Auto if info.device_type == wgpu::DeviceType::Cpu && (dim == Dim::Three || passes > 4) => Self::Lists,
+            Self::Auto => Self::Cells,
+            chosen => chosen,
         }
     }
 }
@@ -52,6 +60,7 @@ impl Neighbours {
 impl fmt::Display for Neighbours {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
+            Self::Auto => "auto",
             Self::Cells => "cells",
             Self::Lists => "lists",
         })
@@ -62,9 +71,10 @@ impl FromStr for Neighbours {
     type Err = anyhow::Error;
     fn from_str(s: &str) -> Result<Self> {
         match s {
+            "auto" => Ok(Self::Auto),
             "cells" => Ok(Self::Cells),
             "lists" => Ok(Self::Lists),
-            _ => bail!("unknown neighbour strategy `{s}`: use `cells` or `lists`"),
+            _ => bail!("unknown neighbour strategy `{s}`: use `auto`, `cells` or `lists`"),
         }
     }
 }
@@ -88,11 +98,12 @@ pub struct NeighbourList {
 
 impl NeighbourList {
     /// Lists of the candidates within `cutoff` (≥ the support) for up to
-    /// `capacity` particles spaced about `dx`. A row holds 1.5 times a
+    /// `capacity` particles spaced about `dx` (`strategy` resolved: `Auto`
+    /// walks the cells). A row holds 1.5 times a
     /// lattice's count; a denser neighbourhood falls back to the strips.
     pub fn new(gpu: &Gpu, dim: Dim, capacity: usize, dx: f64, cutoff: f64, strategy: Neighbours) -> Result<Self> {
         let uniform = gpu.params("neighbour list", &ListParams { cutoff2: (cutoff * cutoff) as f32, _pad: [0.0; 3] });
-        if strategy == Neighbours::Cells {
+        if strategy != Neighbours::Lists {
             let rows = gpu.storage("neighbour list (unused)", 4)?;
             return Ok(Self { strategy, stride: 1, build: None, uniform, rows });
         }

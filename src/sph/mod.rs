@@ -40,8 +40,8 @@ pub struct SphState<'c> {
     pub grid_version: u64,
     /// Time, step and the step's dt, on the GPU.
     pub clock: Clock,
-    /// How the schemes built on this state walk neighbours (the device's
-    /// choice unless set before they are built).
+    /// How the schemes built on this state walk neighbours (`--neighbours`,
+    /// else per kernel family and device; set before they are built).
     pub neighbours: Neighbours,
 }
 
@@ -53,7 +53,7 @@ impl SphState<'static> {
         let set = ParticleSet::upload(gpu, domain.dim, domain.lo, host)?;
         let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
         let clock = Clock::new(gpu)?;
-        let neighbours = Neighbours::for_device(&gpu.info);
+        let neighbours = Neighbours::chosen();
         let mut state = Self { grid, set, sort, halo: None, grid_version: 0, clock, neighbours };
         state.bin(gpu)?;
         Ok(state)
@@ -69,7 +69,7 @@ impl<'c> SphState<'c> {
         let set = ParticleSet::upload_with_capacity(gpu, domain.dim, domain.lo, host, capacity)?;
         let sort = CellSort::new(gpu, domain.dim, &grid, set.capacity)?;
         let clock = Clock::new(gpu)?;
-        let neighbours = Neighbours::for_device(&gpu.info);
+        let neighbours = Neighbours::chosen();
         let mut state = Self { grid, set, sort, halo: Some(halo), grid_version: 0, clock, neighbours };
         state.bin(gpu)?;
         Ok(state)

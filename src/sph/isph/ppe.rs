@@ -44,7 +44,9 @@ impl Ppe {
         let dim = state.set.dim;
         let n = state.set.capacity as u64;
         let support = state.grid.edge;
-        let neighbours = NeighbourList::new(gpu, dim, n as usize, dx, support, state.neighbours)?;
+        // One pass per operator apply: tens a solve.
+        let strategy = state.neighbours.resolve(&gpu.info, dim, u32::MAX);
+        let neighbours = NeighbourList::new(gpu, dim, n as usize, dx, support, strategy)?;
         let walking = neighbours.constants();
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         Ok(Self {

@@ -94,7 +94,9 @@ impl Wcsph {
         // The predictor moves a particle (dt/2)|v| < cfl h / 2 (dt <= cfl h / (c0 + |v|)):
         // no pair of the step's second rates comes closer than cfl h more.
         let cutoff = (2.0 + 1.01 * w.cfl) * h;
-        let neighbours = NeighbourList::new(gpu, dim, n as usize, case.dx, cutoff, state.neighbours)?;
+        // Four passes a build: walls and rates, at n and at n+1/2.
+        let strategy = state.neighbours.resolve(&gpu.info, dim, 4);
+        let neighbours = NeighbourList::new(gpu, dim, n as usize, case.dx, cutoff, strategy)?;
         let walking = neighbours.constants();
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
         let kw = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &walking);
