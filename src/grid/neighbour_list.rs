@@ -125,10 +125,6 @@ impl NeighbourList {
         Ok(Self { strategy, stride, build: Some(build), uniform, rows })
     }
 
-    pub fn strategy(&self) -> Neighbours {
-        self.strategy
-    }
-
     /// The override constants of a kernel that walks with `walk.wgsl`.
     pub fn constants(&self) -> [(&'static str, f64); 2] {
         [("NB_LISTS", f64::from(u8::from(self.strategy == Neighbours::Lists))), ("NB_STRIDE", self.stride as f64)]
