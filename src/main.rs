@@ -107,8 +107,8 @@ enum Command {
         experiment: Experiment,
         /// The run's output folder (holding probes.csv).
         run: PathBuf,
-        /// The experiment's data folder (default ../shared/validation/<experiment>,
-        /// or under $WGSPH_VALIDATION_DATA).
+        /// The experiment's data folder (default: <experiment> under
+        /// $WGSPH_VALIDATION_DATA, else the checkout's validation/data/).
         #[arg(long)]
         data: Option<PathBuf>,
         /// The case the run was made from (bp4: the wave's H/d and depth).
@@ -219,7 +219,7 @@ fn run(command: Command) -> Result<()> {
             if let Some(h) = &s.hydrostatic {
                 print!("{}", h.report());
             }
-            let root = wgsph::validate::data_root();
+            let root = wgsph::validate::data_root(Some(&case));
             let report = match (parsed.validation.as_deref(), parsed.solitary_wave()) {
                 (Some("lobovsky2014"), _) => {
                     Some(wgsph::validate::validate_lobovsky(&out, &root.join("lobovsky2014")).map(|f| f.report()))
@@ -243,7 +243,7 @@ fn run(command: Command) -> Result<()> {
             render(&snapshot, &out, field, colormap, range, &size, radius, camera)
         }
         Command::Validate { experiment, run, data, case, sets } => {
-            let root = wgsph::validate::data_root();
+            let root = wgsph::validate::data_root(case.as_deref());
             match experiment {
                 Experiment::Lobovsky => {
                     let data = data.unwrap_or_else(|| root.join("lobovsky2014"));

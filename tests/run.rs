@@ -249,7 +249,7 @@ fn dam_break_front_reaches_the_gauges_on_time() {
     );
     let out = out_dir("dam_break");
     wgsph::run::run(gpu(), &c, "dam", &out, false).unwrap();
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/lobovsky2014");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/data/lobovsky2014");
     let f = wgsph::validate::validate_lobovsky(&out, &data).unwrap();
     assert!(f.sensor1_post_within_band, "{}", f.report());
     assert!(f.gauge_rms.iter().all(|g| g.rms < 0.06), "{}", f.report());
@@ -476,7 +476,7 @@ fn isph_dam_break_front_and_impact() {
     let out = out_dir("isph_dam_break");
     let s = wgsph::run::run(gpu(), &c, "isph dam", &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0);
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/lobovsky2014");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/data/lobovsky2014");
     let f = wgsph::validate::validate_lobovsky(&out, &data).unwrap();
     assert!(f.sensor1_post_within_band, "{}", f.report());
     let (header, rows) = read_csv(&out.join("probes.csv"));
@@ -759,7 +759,7 @@ fn bp4_breaking_runup_at_a_coarse_resolution() {
     let out = out_dir("bp4_coarse");
     let s = wgsph::run::run(gpu(), &c, "bp4", &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0, "{} of {} fluid particles left", s.out_of_domain, s.particles.fluid);
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/nthmp_bp4");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/data/nthmp_bp4");
     let f = wgsph::validate::validate_bp4(&out, &data, 0.3, 0.3).unwrap();
     let [lo, hi] = f.target;
     assert!((lo - 0.487).abs() < 1e-9 && (hi - 0.591).abs() < 1e-9, "lab scatter {lo}..{hi}");

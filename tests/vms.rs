@@ -102,7 +102,7 @@ fn vms_tank_at_rest_for_1000_steps() {
 }
 
 /// The Lobovský dam break at dx = 0.02 (H/15) to t = 0.9 s against the
-/// experiment (../shared/validation/lobovsky2014): every solve converges in
+/// experiment (validation/data/lobovsky2014): every solve converges in
 /// few iterations, nothing leaves the tank, the fronts reach H2-H4 within
 /// 12 % (measured: -3.7 / -9.7 / -9.3 %; ISPH's and WCSPH's at this
 /// resolution are within 8 %: the front is its leading particles, which
@@ -124,7 +124,7 @@ fn vms_dam_break_agrees_with_the_experiment() {
     assert_eq!(solver["unconverged"], 0, "{solver}");
     let mean = solver["iterations"]["mean"].as_f64().unwrap();
     assert!(mean < 20.0, "{mean} iterations a solve");
-    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/lobovsky2014");
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/data/lobovsky2014");
     let f = wgsph::validate::validate_lobovsky(&out, &data).unwrap();
     for a in &f.front_arrival {
         assert!(a.rel_error.abs() < 0.12, "{}", f.report());

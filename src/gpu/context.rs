@@ -5,6 +5,32 @@ use std::sync::{Arc, Mutex};
 use anyhow::{anyhow, Context as _, Result};
 use serde::Serialize;
 
+/// Mesa's window-system probe prints `error: XDG_RUNTIME_DIR is invalid or
+/// not set in the environment.` where no login session made that folder (a
+/// batch node, CI, a container); the run is fine, but the line reads like a
+/// failure. So when it is unset or missing, point it at a private folder of
+/// our own (0700, this user's) before the first instance is made.
+fn ensure_runtime_dir() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        if std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| std::path::Path::new(&d).is_dir()) {
+            return;
+        }
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
+            let Ok(uid) = std::fs::metadata("/proc/self").map(|m| m.uid()) else { return };
+            let dir = std::env::temp_dir().join(format!("wgsph-runtime-{uid}"));
+            let _ = std::fs::DirBuilder::new().mode(0o700).create(&dir);
+            let ours = std::fs::symlink_metadata(&dir)
+                .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.permissions().mode() & 0o777 == 0o700);
+            if ours {
+                std::env::set_var("XDG_RUNTIME_DIR", &dir);
+            }
+        }
+    });
+}
+
 /// The device every kernel and buffer of a run lives on.
 pub struct Gpu {
     pub device: wgpu::Device,
@@ -89,6 +115,7 @@ impl Gpu {
 
     /// Adapters in preference order, best first.
     pub fn adapters() -> Vec<wgpu::Adapter> {
+        ensure_runtime_dir();
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
         adapters.sort_by_key(|a| {

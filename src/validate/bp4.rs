@@ -224,7 +224,7 @@ mod tests {
     use super::*;
 
     fn data() -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/validation/nthmp_bp4")
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/data/nthmp_bp4")
     }
 
     fn run_with(runup: &[(f64, f64)]) -> std::path::PathBuf {

@@ -77,8 +77,8 @@ fn unzip(d: &[(f64, f64)]) -> (Vec<f64>, Vec<f64>) {
 pub fn validate_lobovsky(run: &Path, data: &Path) -> Result<LobovskyFigures> {
     if !data.join("pressure").is_dir() {
         bail!(
-            "no Lobovský data at {}: point WGSPH_VALIDATION_DATA at the folder holding lobovsky2014/ \
-             (or run from the project root, next to ../shared)",
+            "no Lobovský data at {}: the checkout's validation/data/lobovsky2014 is missing; \
+             point WGSPH_VALIDATION_DATA at a folder holding lobovsky2014/ (or pass --data)",
             data.display()
         );
     }

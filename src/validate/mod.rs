@@ -1,5 +1,6 @@
-//! Comparisons of a run's probes with experiments (`../shared/validation/`),
-//! and of a fluid at rest with the hydrostatic pressure.
+//! Comparisons of a run's probes with experiments (the data in the
+//! repository's `validation/data/`), and of a fluid at rest with the
+//! hydrostatic pressure.
 mod bp4;
 mod hydrostatic;
 mod lobovsky;
@@ -63,10 +64,45 @@ pub fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     }
 }
 
-/// Where validation data lives: `WGSPH_VALIDATION_DATA`, else
-/// `../shared/validation` from the working directory.
-pub fn data_root() -> PathBuf {
-    std::env::var_os("WGSPH_VALIDATION_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("../shared/validation"))
+/// The experiments' data folder inside a checkout.
+const DATA: &str = "validation/data";
+
+/// Where the experiments' data folders live: `WGSPH_VALIDATION_DATA`, else
+/// the first `validation/data` above the case file, the running binary (a
+/// checkout's `target/release/wgsph`) or the working directory, else the
+/// one in the source tree this binary was built from.
+pub fn data_root(case_file: Option<&Path>) -> PathBuf {
+    if let Some(dir) = std::env::var_os("WGSPH_VALIDATION_DATA") {
+        return PathBuf::from(dir);
+    }
+    let case_dir = case_file.and_then(|c| c.canonicalize().ok()).and_then(|c| c.parent().map(Path::to_path_buf));
+    let exe_dir = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf));
+    let starts = [case_dir, exe_dir, std::env::current_dir().ok()];
+    starts
+        .iter()
+        .flatten()
+        .flat_map(|s| s.ancestors())
+        .map(|a| a.join(DATA))
+        .find(|d| d.is_dir())
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join(DATA))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn data_is_found_beside_the_case_files_checkout() {
+        let root = std::env::temp_dir().join(format!("wgsph-data-root-{}", std::process::id()));
+        let data = root.join(DATA);
+        std::fs::create_dir_all(&data).unwrap();
+        std::fs::create_dir_all(root.join("configs")).unwrap();
+        let case = root.join("configs/case.toml");
+        std::fs::write(&case, "").unwrap();
+        if std::env::var_os("WGSPH_VALIDATION_DATA").is_none() {
+            assert_eq!(data_root(Some(&case)), data.canonicalize().unwrap());
+            assert!(data_root(None).join("lobovsky2014/pressure").is_dir(), "the checkout carries its data");
+        }
+        std::fs::remove_dir_all(&root).unwrap();
+    }
 }
