@@ -1,7 +1,7 @@
 //! wgsph: a GPU-first SPH fluid engine on wgpu/WGSL.
 //!
 //! All particle data lives on the GPU; the host schedules passes and reads
-//! back only what it writes out. See `README.md` for the tour.
+//! back only what it writes out. See `README.md` and `docs/` for the tour.
 pub mod bench;
 pub mod case;
 pub mod demo;

@@ -1,5 +1,5 @@
 //! The VMS monolithic scheme end to end from case files: the constriction
-//! tank against rho g (H - y) (method.md §5 reports RSE = 0.47 %), a tank
+//! tank against rho g (H - y) (docs/vms.md reports RSE = 0.47 %), a tank
 //! at rest for 1000 steps, the dam break against the experiment, and the case
 //! rules of line walls.
 #[path = "../kernels-tests/common.rs"]

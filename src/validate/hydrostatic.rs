@@ -1,7 +1,7 @@
 //! A fluid at rest against the analytic hydrostatic pressure
 //! p = rho0 g (H - y), H the still-water level (the fluid blocks' top): the
 //! relative squared error RSE = Σ (p - p_exact)² / Σ p_exact² over the fluid
-//! particles, the figure method.md §5 reports for the constriction tank.
+//! particles, the figure docs/vms.md reports for the constriction tank.
 use serde::Serialize;
 
 use crate::case::Case;

@@ -1,5 +1,5 @@
 //! Velocity–pressure monolithic implicit SPH stabilised by variational
-//! multiscale subgrid scales (method.md §5). Each step solves, for every
+//! multiscale subgrid scales (docs/vms.md). Each step solves, for every
 //! particle at x^n, the velocity v = v̄^{n+1} and q = dt p^{n+1} / rho0 of
 //!
 //! ```text
