@@ -27,7 +27,7 @@ use crate::linalg::Ranks;
 use crate::particles::{CountUniform, Field, ParticleSet};
 
 /// What a run's exchanges cost, for summary.json.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct HaloStats {
     /// Exchanges with migration (one a step) and halo refreshes.
     pub exchanges: u64,

@@ -7,6 +7,7 @@ pub mod check;
 pub mod comm;
 pub mod halo;
 pub mod plan;
+pub mod report;
 pub mod slices;
 
 pub use comm::{launched_with_ranks, on_world, world, Comm, Solo};

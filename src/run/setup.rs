@@ -1,0 +1,113 @@
+//! A run's start: the case's particles on the device (split over the ranks
+//! when there are several), the scheme, probes, wave makers, absorbing
+//! layers, inundation maps and the output files.
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context as _, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::outputs::Outputs;
+use super::summary::{Counts, RunSummary};
+use super::{device_bytes_per_particle, Run, RunOptions};
+use crate::case::{build_with_pistons, Case, Scheme as SchemeKind};
+use crate::dist::halo::Halo;
+use crate::dist::Comm;
+use crate::gpu::Gpu;
+use crate::particles::{HostParticles, Kind};
+use crate::sph::isph::Isph;
+use crate::sph::vms::Vms;
+use crate::sph::wcsph::Wcsph;
+use crate::sph::{domain, Damping, Inundation, Pistons, Probes, Scheme, SphState};
+
+impl<'a> Run<'a> {
+    pub(super) fn new(
+        gpu: &'a Gpu,
+        comm: &'a dyn Comm,
+        case: &'a Case,
+        case_name: &str,
+        out: &'a Path,
+        opts: RunOptions,
+    ) -> Result<Self> {
+        let ranks = comm.size();
+        let per = device_bytes_per_particle(case);
+        // The largest single array is a vector array; it must fit one binding.
+        let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
+        let max_particles = (max_binding / (case.dimension().vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
+        let (host, piston_ids) =
+            build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
+        let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
+        let counts = Counts { fluid, wall: host.len() - fluid, total: host.len() };
+        if comm.rank() == 0 {
+            tracing::info!(particles = host.len(), fluid, bytes = per * host.len() as u64, ranks, "particles built");
+        }
+        std::fs::create_dir_all(out.join("vtk"))
+            .with_context(|| format!("cannot create output folder {}", out.display()))?;
+        let state = state_on(gpu, comm, case, &host, per, max_particles)?;
+        drop(host);
+        let mut scheme: Box<dyn Scheme> = match case.scheme {
+            SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
+            SchemeKind::Isph(_) => Box::new(Isph::new(gpu, case, &state)?),
+            SchemeKind::Vms(_) => Box::new(Vms::new(gpu, case, &state)?),
+        };
+        if let Some(step) = opts.dump_ppe {
+            scheme.dump_system_at(step, &out.join("ppe"))?;
+        }
+        let probes = Probes::new(gpu, case, &state)?;
+        let outputs = Outputs::create(gpu, comm, case, out, &probes.names, counts.total as u32)?;
+        let bytes = per * state.set.capacity as u64 * ranks as u64;
+        let summary = RunSummary::start(case_name.to_string(), scheme.name(), gpu.report(), case.dim, counts, bytes);
+        let bar = if opts.progress && comm.rank() == 0 { ProgressBar::new(1000) } else { ProgressBar::hidden() };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:40} {percent:>3}% t={msg} eta {eta}").expect("valid template"),
+        );
+        Ok(Self {
+            gpu,
+            comm,
+            case,
+            out,
+            opts,
+            inundation: Inundation::new(gpu, case, &state)?,
+            damping: Damping::new(gpu, case, &state)?,
+            pistons: Pistons::new(gpu, case, &state, &piston_ids)?,
+            state,
+            scheme,
+            probes,
+            outputs,
+            summary,
+            first_step_rss: None,
+            t: 0.0,
+            started: Instant::now(),
+            bar,
+        })
+    }
+}
+
+/// The particles on this rank's device: all of them on one rank, else the
+/// rank's slice of the decomposition with room for the run to shift load.
+fn state_on<'a>(
+    gpu: &Gpu,
+    comm: &'a dyn Comm,
+    case: &Case,
+    host: &HostParticles,
+    per: u64,
+    max_particles: u64,
+) -> Result<SphState<'a>> {
+    if comm.size() == 1 {
+        return SphState::new(gpu, case, host);
+    }
+    let plan = crate::dist::plan::plan_for(case, host, comm.size())?;
+    let capacity = plan.capacity();
+    let need = per * capacity as u64;
+    anyhow::ensure!(
+        capacity as u64 <= max_particles,
+        "rank {} would hold up to {capacity} particles ({need} bytes), more than this device binds: run on more ranks",
+        comm.rank()
+    );
+    if comm.rank() == 0 {
+        tracing::info!(capacity, bytes_per_rank = need, "slices:\n{}", plan.report());
+    }
+    let mine = plan.particles_of(host, comm.rank());
+    let halo = Halo::new(comm, plan.slices.clone(), domain(case), plan.align, &case.parallel);
+    SphState::distributed(gpu, &mine, capacity, halo)
+}

@@ -1,0 +1,187 @@
+//! `summary.json`: what a run did, filled in at its end (also when it
+//! failed).
+use anyhow::{Context as _, Result};
+use serde::Serialize;
+
+use super::Run;
+use crate::dist::report::{gather_reports, RankReport};
+use crate::gpu::DeviceReport;
+use crate::particles::{HostParticles, FLAG_OUT};
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Counts {
+    pub fluid: usize,
+    pub wall: usize,
+    pub total: usize,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub case: String,
+    pub scheme: String,
+    pub status: String,
+    pub error: Option<String>,
+    pub device: DeviceReport,
+    pub dim: usize,
+    pub particles: Counts,
+    pub bytes_on_device: u64,
+    pub steps: u64,
+    pub sim_time: f64,
+    pub wall_time_s: f64,
+    pub particle_steps_per_s: f64,
+    pub dt_min: f64,
+    pub dt_max: f64,
+    /// Submissions of steps whose clock was then read back: fewer than the
+    /// steps when the scheme picks dt on the GPU.
+    pub step_batches: u64,
+    pub snapshots: usize,
+    pub frames: usize,
+    pub probe_samples: usize,
+    pub out_of_domain: u32,
+    /// The pressure solves of an implicit scheme: iterations (mean, max),
+    /// the largest final residual, how many did not converge.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub solver: Option<serde_json::Value>,
+    /// Per rank, on several ranks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ranks: Option<Vec<RankReport>>,
+    /// With `[output.inundation]`: map cells ever wet and the largest
+    /// depth and speed over them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inundation: Option<InundationReport>,
+    /// Host memory (Linux): resident bytes after the first step and at the
+    /// end, and the peak. The first two stay level over a long run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub host_memory: Option<HostMemory>,
+    /// With `validation = "hydrostatic"`: the final pressure against
+    /// rho g (H - y).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub hydrostatic: Option<crate::validate::HydrostaticFigures>,
+}
+
+impl RunSummary {
+    /// A run about to start: nothing done yet.
+    pub(super) fn start(
+        case: String,
+        scheme: &str,
+        device: DeviceReport,
+        dim: usize,
+        particles: Counts,
+        bytes: u64,
+    ) -> Self {
+        Self {
+            case,
+            scheme: scheme.to_string(),
+            status: "running".into(),
+            error: None,
+            device,
+            dim,
+            particles,
+            bytes_on_device: bytes,
+            steps: 0,
+            sim_time: 0.0,
+            wall_time_s: 0.0,
+            particle_steps_per_s: 0.0,
+            dt_min: f64::INFINITY,
+            dt_max: 0.0,
+            step_batches: 0,
+            snapshots: 0,
+            frames: 0,
+            probe_samples: 0,
+            out_of_domain: 0,
+            solver: None,
+            ranks: None,
+            inundation: None,
+            host_memory: None,
+            hydrostatic: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct HostMemory {
+    pub after_first_step: u64,
+    pub end: u64,
+    pub peak: u64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct InundationReport {
+    pub cells: usize,
+    pub wet_cells: usize,
+    pub max_depth: f64,
+    pub max_speed: f64,
+}
+
+impl Run<'_> {
+    /// Fills in the summary from the end state (collective on several
+    /// ranks), writes the inundation maps and `summary.json` (rank 0), and
+    /// hands back the summary or the run's error.
+    pub(super) fn finish(mut self, result: Result<()>) -> Result<RunSummary> {
+        self.bar.finish_and_clear();
+        let (gpu, comm) = (self.gpu, self.comm);
+        let owned = self.state.set.download_owned(gpu);
+        let out_here =
+            owned.as_ref().map(|p| p.kind.iter().filter(|&&k| k & FLAG_OUT != 0).count() as u64).unwrap_or(0);
+        let out_of_domain = comm.all_sum_u64(&[out_here])[0] as u32;
+        let steps = self.summary.steps;
+        let ranks = self.state.halo.as_ref().map(|h| {
+            let mine = owned.as_ref().map(|p| p.len() as u64).unwrap_or(0);
+            gather_reports(comm, h, mine, self.state.set.capacity as u64, steps)
+        });
+        let hydrostatic =
+            (self.case.validation.as_deref() == Some("hydrostatic")).then(|| hydrostatic(&self, owned.as_ref().ok()));
+        let inundation = self.inundation_maps()?;
+        let s = &mut self.summary;
+        s.sim_time = self.t;
+        s.wall_time_s = self.started.elapsed().as_secs_f64();
+        s.particle_steps_per_s = s.steps as f64 * s.particles.total as f64 / s.wall_time_s.max(1e-9);
+        s.out_of_domain = out_of_domain;
+        s.ranks = ranks;
+        s.solver = self.scheme.solver_report();
+        s.host_memory = self
+            .first_step_rss
+            .zip(crate::host_memory::resident())
+            .map(|(first, (end, peak))| HostMemory { after_first_step: first, end, peak });
+        s.hydrostatic = hydrostatic;
+        s.inundation = inundation;
+        match &result {
+            Ok(()) => s.status = "completed".into(),
+            Err(e) => {
+                s.status = "failed".into();
+                s.error = Some(format!("{e:#}"));
+            }
+        }
+        if comm.rank() == 0 {
+            let path = self.out.join("summary.json");
+            std::fs::write(&path, serde_json::to_string_pretty(s)?)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        result.map(|()| self.summary)
+    }
+
+    /// With `[output.inundation]`: the maps (written by rank 0) and their
+    /// figures.
+    fn inundation_maps(&self) -> Result<Option<InundationReport>> {
+        let Some(m) = &self.inundation else { return Ok(None) };
+        let maps = m.maps(self.gpu, &self.state)?;
+        if self.comm.rank() == 0 {
+            crate::io::inundation::write_maps(&self.out.join("inundation"), &maps)?;
+        }
+        let top = |v: &[f64]| v.iter().copied().filter(|x| x.is_finite()).fold(0.0, f64::max);
+        Ok(Some(InundationReport {
+            cells: maps.nx * maps.ny,
+            wet_cells: maps.wet(),
+            max_depth: top(&maps.depth),
+            max_speed: top(&maps.speed),
+        }))
+    }
+}
+
+/// The hydrostatic figures over every rank's fluid (collective).
+fn hydrostatic(run: &Run, owned: Option<&HostParticles>) -> crate::validate::HydrostaticFigures {
+    let sums = owned.map(|p| crate::validate::hydrostatic_sums(run.case, p)).unwrap_or([0.0; 4]);
+    let max = run.comm.all_max(sums[2]);
+    let total = run.comm.all_sum(&[sums[0], sums[1], sums[3]]);
+    crate::validate::hydrostatic_figures(run.case, [total[0], total[1], max, total[2]])
+}
