@@ -2,7 +2,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use clap::{Parser, Subcommand};
 use tracing_subscriber::EnvFilter;
 use wgsph::gpu::Gpu;
@@ -219,23 +219,14 @@ fn run(command: Command) -> Result<()> {
             if let Some(h) = &s.hydrostatic {
                 print!("{}", h.report());
             }
-            let root = wgsph::validate::data_root(Some(&case));
-            let report = match (parsed.validation.as_deref(), parsed.solitary_wave()) {
-                (Some("lobovsky2014"), _) => {
-                    Some(wgsph::validate::validate_lobovsky(&out, &root.join("lobovsky2014")).map(|f| f.report()))
+            if let Some(experiment) = wgsph::validate::Experiment::of_case(&parsed) {
+                match wgsph::validate::compare(experiment, &out, None, Some((&parsed, &case))) {
+                    Ok(r) => {
+                        print!("{r}");
+                        println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
+                    }
+                    Err(e) => tracing::warn!("validation skipped: {e:#}"),
                 }
-                (Some("nthmp_bp4"), Some((h, d))) => {
-                    Some(wgsph::validate::validate_bp4(&out, &root.join("nthmp_bp4"), h, d).map(|f| f.report()))
-                }
-                _ => None,
-            };
-            match report {
-                Some(Ok(r)) => {
-                    print!("{r}");
-                    println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
-                }
-                Some(Err(e)) => tracing::warn!("validation skipped: {e:#}"),
-                None => {}
             }
             Ok(())
         }),
@@ -243,20 +234,14 @@ fn run(command: Command) -> Result<()> {
             render(&snapshot, &out, field, colormap, range, &size, radius, camera)
         }
         Command::Validate { experiment, run, data, case, sets } => {
-            let root = wgsph::validate::data_root(case.as_deref());
-            match experiment {
-                Experiment::Lobovsky => {
-                    let data = data.unwrap_or_else(|| root.join("lobovsky2014"));
-                    print!("{}", wgsph::validate::validate_lobovsky(&run, &data)?.report());
-                }
-                Experiment::Bp4 => {
-                    let case = case.context("bp4 needs the run's case: --case CASE.toml [--set …]")?;
-                    let parsed = wgsph::case::load_case(&case, &sets)?;
-                    let (h, d) = parsed.solitary_wave().context("the case has no solitary wave")?;
-                    let data = data.unwrap_or_else(|| root.join("nthmp_bp4"));
-                    print!("{}", wgsph::validate::validate_bp4(&run, &data, h, d)?.report());
-                }
-            }
+            let parsed = case.as_ref().map(|c| wgsph::case::load_case(c, &sets)).transpose()?;
+            let experiment = match experiment {
+                Experiment::Lobovsky => wgsph::validate::Experiment::Lobovsky,
+                Experiment::Bp4 => wgsph::validate::Experiment::Bp4,
+            };
+            let report =
+                wgsph::validate::compare(experiment, &run, data.as_deref(), parsed.as_ref().zip(case.as_deref()))?;
+            print!("{report}");
             println!("wrote {}/validation.json and plots in {}/plots/", run.display(), run.display());
             Ok(())
         }

@@ -54,3 +54,15 @@ pub fn series_text(path: &Path, text: &str, names: &str, what: &str) -> Result<V
     let width = names.split_whitespace().count();
     Ok((0..width).map(|c| rows.iter().map(|(_, r)| r[c]).collect()).collect())
 }
+
+/// Linear interpolation of sorted samples at x (clamped at the ends).
+pub fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
+    match xs.partition_point(|&v| v < x) {
+        0 => ys[0],
+        k if k >= xs.len() => ys[xs.len() - 1],
+        k => {
+            let t = (x - xs[k - 1]) / (xs[k] - xs[k - 1]);
+            ys[k - 1] + t * (ys[k] - ys[k - 1])
+        }
+    }
+}

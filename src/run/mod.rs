@@ -6,6 +6,7 @@
 //! On several ranks each rank advances its slice; rank 0 writes the
 //! probes, the frames (from the gathered particles), the `.pvtu`/`.pvd`
 //! files over the ranks' `.vtu` pieces and the summary.
+pub mod hydrostatic;
 mod outputs;
 mod setup;
 mod steps;

@@ -56,7 +56,7 @@ pub struct RunSummary {
     /// With `validation = "hydrostatic"`: the final pressure against
     /// rho g (H - y).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub hydrostatic: Option<crate::validate::HydrostaticFigures>,
+    pub hydrostatic: Option<super::hydrostatic::HydrostaticFigures>,
 }
 
 impl RunSummary {
@@ -179,9 +179,9 @@ impl Run<'_> {
 }
 
 /// The hydrostatic figures over every rank's fluid (collective).
-fn hydrostatic(run: &Run, owned: Option<&HostParticles>) -> crate::validate::HydrostaticFigures {
-    let sums = owned.map(|p| crate::validate::hydrostatic_sums(run.case, p)).unwrap_or([0.0; 4]);
+fn hydrostatic(run: &Run, owned: Option<&HostParticles>) -> super::hydrostatic::HydrostaticFigures {
+    let sums = owned.map(|p| super::hydrostatic::partial_sums(run.case, p)).unwrap_or([0.0; 4]);
     let max = run.comm.all_max(sums[2]);
     let total = run.comm.all_sum(&[sums[0], sums[1], sums[3]]);
-    crate::validate::hydrostatic_figures(run.case, [total[0], total[1], max, total[2]])
+    super::hydrostatic::figures(run.case, [total[0], total[1], max, total[2]])
 }

@@ -15,9 +15,9 @@ use anyhow::{bail, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::{Probes, SphState};
+use crate::case::table::interpolate;
 use crate::case::{table, Case, Probe, Wall};
 use crate::gpu::{Gpu, Kernel};
-use crate::validate::interpolate;
 
 /// Goring's solitary-wave paddle path.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -13,7 +13,8 @@ use std::path::Path;
 use anyhow::{Context as _, Result};
 use serde::Serialize;
 
-use super::{interpolate, read_columns, read_probes, ProbeTable};
+use super::{read_columns, read_probes, ProbeTable};
+use crate::case::table::interpolate;
 use crate::io::plot::{LinePlot, Series};
 
 const COT_BETA: f64 = 19.85;

@@ -7,7 +7,8 @@ use std::path::Path;
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
 
-use super::{interpolate, read_columns, read_probes};
+use super::{read_columns, read_probes};
+use crate::case::table::interpolate;
 use crate::io::plot::{LinePlot, Series};
 
 const H: f64 = 0.3;

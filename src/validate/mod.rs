@@ -1,17 +1,72 @@
-//! Comparisons of a run's probes with experiments (the data in the
-//! repository's `validation/data/`), and of a fluid at rest with the
-//! hydrostatic pressure.
+//! Comparisons of a finished run with experiments (the data in the
+//! repository's `validation/data/`): what a case's `validation = …` asks
+//! for after `wgsph run`, and `wgsph validate`, both through `compare`.
+//! The engine never calls in here; the hydrostatic figure, which needs the
+//! particles on the device, is the run's own (`run::hydrostatic`).
 mod bp4;
-mod hydrostatic;
 mod lobovsky;
 
 pub use bp4::{runup_law, validate_bp4, Bp4Figures};
-pub use hydrostatic::{figures as hydrostatic_figures, partial_sums as hydrostatic_sums, HydrostaticFigures};
 pub use lobovsky::{validate_lobovsky, LobovskyFigures};
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result};
+
+use crate::case::Case;
+
+/// The experiments a finished run can be compared with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Experiment {
+    /// The Lobovský et al. (2014) dam break, H = 300 mm.
+    Lobovsky,
+    /// NTHMP BP4: solitary-wave runup on a 1:19.85 beach.
+    Bp4,
+}
+
+impl Experiment {
+    /// The experiment a case's `validation = …` names, if any
+    /// ("hydrostatic" is the run's own figure).
+    pub fn of_case(case: &Case) -> Option<Self> {
+        match case.validation.as_deref() {
+            Some("lobovsky2014") => Some(Self::Lobovsky),
+            Some("nthmp_bp4") => Some(Self::Bp4),
+            _ => None,
+        }
+    }
+
+    /// Its folder under the data root.
+    fn folder(self) -> &'static str {
+        match self {
+            Self::Lobovsky => "lobovsky2014",
+            Self::Bp4 => "nthmp_bp4",
+        }
+    }
+}
+
+/// Compares the finished run in `run` with `experiment`'s data (`data`, else
+/// its folder under `data_root`), writes `validation.json` and `plots/`
+/// into `run` and returns the report. `case` is the case the run was made
+/// from, with its file: BP4 reads the wave from it.
+pub fn compare(
+    experiment: Experiment,
+    run: &Path,
+    data: Option<&Path>,
+    case: Option<(&Case, &Path)>,
+) -> Result<String> {
+    let data = match data {
+        Some(d) => d.to_path_buf(),
+        None => data_root(case.map(|c| c.1)).join(experiment.folder()),
+    };
+    match experiment {
+        Experiment::Lobovsky => Ok(validate_lobovsky(run, &data)?.report()),
+        Experiment::Bp4 => {
+            let (case, _) = case.context("bp4 needs the run's case: --case CASE.toml [--set …]")?;
+            let (h, d) = case.solitary_wave().context("the case has no solitary wave")?;
+            Ok(validate_bp4(run, &data, h, d)?.report())
+        }
+    }
+}
 
 /// Two-column data (`#` comments skipped).
 pub fn read_columns(path: &Path) -> Result<Vec<(f64, f64)>> {
@@ -50,18 +105,6 @@ pub fn read_probes(path: &Path) -> Result<ProbeTable> {
     }
     let time = cols.remove(0);
     Ok(ProbeTable { time, columns: header.into_iter().skip(1).zip(cols).collect() })
-}
-
-/// Linear interpolation of sorted samples at x (clamped at the ends).
-pub fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
-    match xs.partition_point(|&v| v < x) {
-        0 => ys[0],
-        k if k >= xs.len() => ys[xs.len() - 1],
-        k => {
-            let t = (x - xs[k - 1]) / (xs[k] - xs[k - 1]);
-            ys[k - 1] + t * (ys[k] - ys[k - 1])
-        }
-    }
 }
 
 /// The experiments' data folder inside a checkout.
