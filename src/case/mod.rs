@@ -2,6 +2,7 @@
 //! name the field and the fix, the particles a case builds (`geometry`),
 //! terrain surfaces from profiles, GIS grids and point files (`terrain`),
 //! STL solids (`stl`) and the numeric tables cases name (`table`).
+mod checks;
 mod geometry;
 mod schema;
 pub mod stl;

@@ -1,0 +1,456 @@
+//! What a case must satisfy beyond what serde checks: each part of the case
+//! checks itself; messages name the field (with its index in a list) and
+//! the fix.
+use anyhow::{bail, ensure, Context as _, Result};
+
+use super::schema::*;
+
+impl Case {
+    /// Checks everything serde cannot; messages name the field and the fix.
+    pub fn validate(&self) -> Result<()> {
+        self.check_setting()?;
+        match &self.scheme {
+            Scheme::Wcsph(w) => w.validate()?,
+            Scheme::Isph(i) => i.validate()?,
+            Scheme::Vms(v) => v.validate()?,
+        }
+        ensure!(!self.fluid.is_empty(), "no `[[fluid]]` block: add at least one box of fluid");
+        for (k, b) in self.fluid.iter().enumerate() {
+            b.check(self, &format!("fluid[{k}]"))?;
+        }
+        for (k, wall) in self.wall.iter().enumerate() {
+            wall.check(self, &format!("wall[{k}]"))?;
+        }
+        self.output.check(self)?;
+        self.check_validation()?;
+        let mut names = std::collections::HashSet::new();
+        for (k, p) in self.probe.iter().enumerate() {
+            let field = format!("probe[{k}]");
+            ensure!(!p.name().is_empty() && !p.name().contains(','), "`{field}.name` must be non-empty without commas");
+            for one in p.expand() {
+                ensure!(
+                    names.insert(one.name().to_string()),
+                    "`{field}.name`: probe `{}` is defined twice",
+                    one.name()
+                );
+            }
+            p.check(&field, self.dim)?;
+        }
+        Ok(())
+    }
+
+    /// Dimension, spacing, physics, domain, time, damping zones, ranks.
+    fn check_setting(&self) -> Result<()> {
+        ensure!(self.dim == 2 || self.dim == 3, "`dim` must be 2 or 3, got {}", self.dim);
+        let n = self.dim;
+        positive("dx", self.dx)?;
+        positive("h_ratio", self.h_ratio)?;
+        positive("physics.rho0", self.physics.rho0)?;
+        ensure!(self.physics.nu.is_finite() && self.physics.nu >= 0.0, "`physics.nu` must be zero or positive");
+        check_vec("physics.gravity", &self.physics.gravity, n)?;
+        if let Some(f) = &self.physics.wall_friction {
+            ensure!(
+                f.roughness.is_finite() && f.roughness >= 0.0,
+                "`physics.wall_friction.roughness` is a length (ks, m): zero (smooth) or positive"
+            );
+            ensure!(
+                !matches!(self.scheme, Scheme::Vms(_)),
+                "`physics.wall_friction` is a wall function for the layered walls of `wcsph` and `isph`; the VMS \
+                 scheme's walls are no-slip Dirichlet: remove it or change `scheme.type`"
+            );
+        }
+        check_box("domain", &self.domain, n)?;
+        positive("time.end", self.time.end)?;
+        ensure!(self.damping.len() <= 4, "at most 4 `[[damping]]` zones");
+        for (k, z) in self.damping.iter().enumerate() {
+            ensure!(
+                z.x0.is_finite() && z.x1.is_finite() && z.x0 != z.x1,
+                "`damping[{k}]`: x0 and x1 must differ (x0 where the layer starts, x1 its outer end)"
+            );
+            positive(&format!("damping[{k}].strength"), z.strength)?;
+        }
+        ensure!(self.parallel.rebalance_every >= 1, "`parallel.rebalance_every` must be at least 1 step");
+        ensure!(
+            self.parallel.rebalance_threshold >= 1.0,
+            "`parallel.rebalance_threshold` is the largest load over the mean and must be at least 1 (1.1: rebalance \
+             past 10 % imbalance)"
+        );
+        if let Some(dt) = self.time.dt_max {
+            positive("time.dt_max", dt)?;
+        }
+        Ok(())
+    }
+
+    fn check_validation(&self) -> Result<()> {
+        let Some(v) = &self.validation else { return Ok(()) };
+        ensure!(VALIDATIONS.contains(&v.as_str()), "`validation`: unknown `{v}`; known: {}", VALIDATIONS.join(", "));
+        if v == "nthmp_bp4" {
+            ensure!(
+                self.solitary_wave().is_some(),
+                "`validation = \"nthmp_bp4\"` needs a fluid block with a `solitary` wave"
+            );
+        }
+        Ok(())
+    }
+
+    fn inside_domain(&self, field: &str, lo: &[f64], hi: &[f64]) -> Result<()> {
+        for a in 0..self.dim {
+            if lo[a] < self.domain.lo[a] || hi[a] > self.domain.hi[a] {
+                bail!(
+                    "`{field}` lies outside the domain along axis {a} ({}..{} vs domain {}..{}): \
+                     enlarge `[domain]` or move it inside",
+                    lo[a],
+                    hi[a],
+                    self.domain.lo[a],
+                    self.domain.hi[a]
+                );
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Fluid {
+    fn check(&self, case: &Case, field: &str) -> Result<()> {
+        let n = case.dim;
+        check_box(field, &self.aabb(), n)?;
+        case.inside_domain(field, &self.lo, &self.hi)?;
+        if let Some(s) = &self.solitary {
+            let d = self.hi[n - 1] - self.lo[n - 1];
+            positive(&format!("{field}.solitary.height"), s.height)?;
+            ensure!(
+                s.height / d <= 0.78,
+                "`{field}.solitary`: H/d = {:.3} is past the highest solitary wave (0.78): \
+                 lower the height or deepen the block",
+                s.height / d
+            );
+            ensure!(
+                s.crest.is_some() != s.toe.is_some(),
+                "`{field}.solitary` needs exactly one of `crest` (X1) or `toe` (X0, the crest then at X0 + L/2)"
+            );
+            ensure!(
+                s.toward == "-x" || s.toward == "+x",
+                "`{field}.solitary.toward` must be \"-x\" or \"+x\", got {:?}",
+                s.toward
+            );
+            let crest_top = self.hi[n - 1] + s.height;
+            ensure!(
+                crest_top <= case.domain.hi[n - 1],
+                "`{field}.solitary`: the crest reaches {crest_top} m, above the domain's top {}: raise domain.hi",
+                case.domain.hi[n - 1]
+            );
+        }
+        Ok(())
+    }
+}
+
+impl Wall {
+    fn check(&self, case: &Case, field: &str) -> Result<()> {
+        let n = case.dim;
+        let vms = matches!(case.scheme, Scheme::Vms(_));
+        match self {
+            Wall::Line { .. } if !vms => bail!(
+                "`{field}` is a line wall (one particle layer), which only the VMS scheme's Dirichlet walls \
+                 support: use `scheme.type = \"vms\"`, or a polygon or tank wall"
+            ),
+            Wall::Piston { .. } if vms => bail!(
+                "`{field}`: the VMS scheme holds walls at rest (Dirichlet v = 0); moving pistons need \
+                 `scheme.type = \"wcsph\"` or `\"isph\"`"
+            ),
+            _ => {}
+        }
+        match self {
+            Wall::Box { lo, hi } => {
+                check_box(field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
+                case.inside_domain(field, lo, hi)?;
+            }
+            Wall::Piston { lo, hi, height, depth, series, inflow } => {
+                check_box(field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
+                case.inside_domain(field, lo, hi)?;
+                if let Some(d) = depth {
+                    positive(&format!("{field}.depth"), *d)?;
+                }
+                check_drive(case, field, *height, *depth, series.as_deref(), inflow.as_deref())?;
+            }
+            Wall::Tank { lo, hi, layers, open_top } => {
+                check_box(field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
+                ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+                let band = case.tank_layers(*layers) as f64 * case.dx;
+                let mut olo = lo.clone();
+                let mut ohi = hi.clone();
+                for a in 0..n {
+                    olo[a] -= band;
+                    if a + 1 < n || !open_top {
+                        ohi[a] += band;
+                    }
+                }
+                case.inside_domain(&format!("{field} (with its {band} m of wall layers)"), &olo, &ohi)?;
+            }
+            Wall::Stl { path, layers } => {
+                ensure!(n == 3, "`{field}`: STL walls are 3D; use `polygon` or `line` walls in 2D");
+                ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+                let mesh = super::stl::Mesh::load(path).with_context(|| format!("`{field}.path`"))?;
+                case.inside_domain(&format!("{field} ({})", path.display()), &mesh.lo, &mesh.hi)?;
+            }
+            Wall::Polygon { points } => {
+                ensure!(n == 2, "`{field}`: polygons are 2D only; use boxes in 3D");
+                ensure!(points.len() >= 3, "`{field}.points` needs at least 3 vertices");
+                let xs: Vec<f64> = points.iter().map(|p| p[0]).collect();
+                let ys: Vec<f64> = points.iter().map(|p| p[1]).collect();
+                let lo = vec![xs.iter().copied().fold(f64::MAX, f64::min), ys.iter().copied().fold(f64::MAX, f64::min)];
+                let hi = vec![xs.iter().copied().fold(f64::MIN, f64::max), ys.iter().copied().fold(f64::MIN, f64::max)];
+                case.inside_domain(field, &lo, &hi)?;
+            }
+            Wall::Line { points, closed } => {
+                ensure!(n == 2, "`{field}`: line walls are 2D only");
+                ensure!(
+                    points.len() >= if *closed { 3 } else { 2 },
+                    "`{field}.points` needs at least {} points",
+                    if *closed { 3 } else { 2 }
+                );
+                for (k, w) in points.windows(2).enumerate() {
+                    ensure!(w[0] != w[1], "`{field}.points`: points {k} and {} coincide", k + 1);
+                }
+                for p in points {
+                    case.inside_domain(field, &p[..], &p[..])?;
+                }
+            }
+            Wall::Terrain { profile, grid, layers } => {
+                ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+                match (profile, grid) {
+                    (Some(points), None) => {
+                        ensure!(n == 2, "`{field}.profile` is a 2D ground line; in 3D give a `grid` (.asc)");
+                        ensure!(points.len() >= 2, "`{field}.profile` needs at least 2 points");
+                        if let Some(k) = points.windows(2).position(|w| w[1][0] <= w[0][0] || w[1][0].is_nan()) {
+                            bail!("`{field}.profile`: x must increase from point to point (points {k} and {})", k + 1);
+                        }
+                    }
+                    (None, Some(path)) => {
+                        ensure!(n == 3, "`{field}.grid` is a 3D terrain; in 2D give a `profile`");
+                        super::terrain::Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
+                    }
+                    _ => bail!("`{field}` needs exactly one of `profile` (2D) or `grid` (3D, an .asc file)"),
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A piston's drive: exactly one of Goring's wave (`height`), a displacement
+/// `series` or an `inflow` boundary's offshore series.
+fn check_drive(
+    case: &Case,
+    field: &str,
+    height: Option<f64>,
+    depth: Option<f64>,
+    series: Option<&std::path::Path>,
+    inflow: Option<&std::path::Path>,
+) -> Result<()> {
+    match (height, series, inflow) {
+        (Some(height), None, None) => {
+            positive(&format!("{field}.height"), height)?;
+            let d = depth.unwrap_or_else(|| case.fluid_height());
+            positive(&format!("{field}.depth"), d)?;
+            ensure!(height / d <= 0.78, "`{field}`: H/d = {:.3} is past the highest solitary wave (0.78)", height / d);
+        }
+        (None, Some(path), None) => {
+            crate::sph::piston::Series::load(path).with_context(|| format!("`{field}.series`"))?;
+        }
+        (None, None, Some(path)) => {
+            crate::sph::piston::Offshore::load(path).with_context(|| format!("`{field}.inflow`"))?;
+        }
+        _ => bail!(
+            "`{field}`: give the piston one of `height` (Goring's solitary wave), `series` (a file \
+             of t X rows) or `inflow` (a file of t eta u rows)"
+        ),
+    }
+    Ok(())
+}
+
+impl Output {
+    fn check(&self, case: &Case) -> Result<()> {
+        let n = case.dim;
+        if let Some(v) = self.vtk_interval {
+            positive("output.vtk_interval", v)?;
+        }
+        positive("output.probe_interval", self.probe_interval)?;
+        if let Some(m) = &self.inundation {
+            if let Some(c) = m.cell {
+                positive("output.inundation.cell", c)?;
+            }
+            ensure!(
+                case.wall.iter().any(|w| matches!(w, Wall::Terrain { .. })),
+                "`output.inundation` maps flow depth over the ground: add a `[[wall]] type = \"terrain\"`"
+            );
+        }
+        if let Some(r) = &self.render {
+            positive("output.render.interval", r.interval)?;
+            ensure!(r.width >= 160 && r.height >= 64, "`output.render`: width and height must be at least 160 x 64");
+            if let Some(range) = r.range {
+                ensure!(range[1] > range[0], "`output.render.range` must be [min, max] with max > min");
+            }
+            if let Some(cam) = &r.camera {
+                ensure!(n == 3, "`output.render.camera` is for 3D; 2D frames fit the domain");
+                check_vec("output.render.camera.position", &cam.position, 3)?;
+                check_vec("output.render.camera.target", &cam.target, 3)?;
+                ensure!(cam.fov > 1.0 && cam.fov < 170.0, "`output.render.camera.fov` must be in 1..170 degrees");
+            }
+        }
+        for f in &self.fields {
+            ensure!(FIELDS.contains(&f.as_str()), "`output.fields`: unknown field `{f}`; known: {}", FIELDS.join(", "));
+        }
+        Ok(())
+    }
+}
+
+impl Probe {
+    fn check(&self, field: &str, n: usize) -> Result<()> {
+        match self {
+            Probe::Pressure { at, .. } => check_vec(&format!("{field}.at"), at, n)?,
+            Probe::Velocity { at, axis, .. } => {
+                check_vec(&format!("{field}.at"), at, n)?;
+                ensure!(*axis < n, "`{field}.axis` must be 0..{} (0 = x)", n - 1);
+            }
+            Probe::Discharge { x, lo, hi, .. } => {
+                ensure!(x.is_finite(), "`{field}.x` must be finite");
+                ensure!(
+                    n == 3 || (lo.is_none() && hi.is_none()),
+                    "`{field}`: `lo`/`hi` bound y in 3D; a 2D discharge is per unit width"
+                );
+                if let (Some(a), Some(b)) = (lo, hi) {
+                    ensure!(b > a, "`{field}`: hi = {b} must exceed lo = {a}");
+                }
+            }
+            Probe::Level { at, .. } => check_vec(&format!("{field}.at"), at, n - 1)?,
+            Probe::Levels { lo, hi, count, .. } => {
+                check_vec(&format!("{field}.lo"), lo, n - 1)?;
+                check_vec(&format!("{field}.hi"), hi, n - 1)?;
+                ensure!(
+                    (2..=4096).contains(count),
+                    "`{field}.count` must be 2..4096 gauges along the transect, got {count}"
+                );
+            }
+            Probe::Runup { lo, hi, .. } | Probe::Front { lo, hi, .. } => {
+                if let Probe::Front { toward, .. } = self {
+                    ensure!(
+                        toward == "-x" || toward == "+x",
+                        "`{field}.toward` must be \"-x\" or \"+x\", got {toward:?}"
+                    );
+                }
+                check_vec(&format!("{field}.lo"), lo, n - 1)?;
+                check_vec(&format!("{field}.hi"), hi, n - 1)?;
+                for a in 0..n - 1 {
+                    ensure!(hi[a] > lo[a], "`{field}`: hi[{a}] = {} must exceed lo[{a}] = {}", hi[a], lo[a]);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+impl Wcsph {
+    fn validate(&self) -> Result<()> {
+        if let Some(c0) = self.c0 {
+            positive("scheme.c0", c0)?;
+        }
+        positive("scheme.cfl", self.cfl)?;
+        ensure!(self.delta >= 0.0 && self.alpha >= 0.0, "`scheme.delta` and `scheme.alpha` must not be negative");
+        if let Some(v) = self.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        Ok(())
+    }
+}
+
+fn check_vec(field: &str, v: &[f64], n: usize) -> Result<()> {
+    ensure!(v.len() == n, "`{field}` needs {n} components (dim = {n}), got {}", v.len());
+    ensure!(v.iter().all(|x| x.is_finite()), "`{field}` has a non-finite component");
+    Ok(())
+}
+
+fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
+    check_vec(&format!("{field}.lo"), &b.lo, n)?;
+    check_vec(&format!("{field}.hi"), &b.hi, n)?;
+    for a in 0..n {
+        ensure!(b.hi[a] > b.lo[a], "`{field}`: hi[{a}] = {} must exceed lo[{a}] = {}", b.hi[a], b.lo[a]);
+    }
+    Ok(())
+}
+
+fn surface_fraction(v: f64) -> Result<()> {
+    ensure!(v > 0.0 && v < 1.0, "`scheme.surface` must lie between 0 and 1 (a fraction of the rest density), got {v}");
+    Ok(())
+}
+
+fn positive(field: &str, v: f64) -> Result<()> {
+    ensure!(v.is_finite() && v > 0.0, "`{field}` must be positive, got {v}");
+    Ok(())
+}
+
+impl Solver {
+    fn validate(&self) -> Result<()> {
+        let s = self;
+        ensure!(
+            METHODS.contains(&s.method.as_str()),
+            "`scheme.solver.method` = {:?} is not one of {METHODS:?}",
+            s.method
+        );
+        ensure!(
+            PRECONDITIONERS.contains(&s.preconditioner.as_str()),
+            "`scheme.solver.preconditioner` = {:?} is not one of {PRECONDITIONERS:?}",
+            s.preconditioner
+        );
+        ensure!(s.tol > 0.0 && s.tol < 1.0, "`scheme.solver.tol` must lie between 0 and 1, got {}", s.tol);
+        ensure!(
+            s.max_iter >= 1 && s.mg_sweeps >= 1 && s.check_every >= 1,
+            "`scheme.solver.max_iter`, `check_every` and `mg_sweeps` must be at least 1"
+        );
+        ensure!(s.mg_omega > 0.0 && s.mg_omega <= 1.0, "`scheme.solver.mg_omega` must lie in (0, 1]");
+        positive("scheme.solver.mg_scale", s.mg_scale)?;
+        Ok(())
+    }
+}
+
+impl Vms {
+    fn validate(&self) -> Result<()> {
+        positive("scheme.cfl", self.cfl)?;
+        positive("scheme.c1", self.c1)?;
+        positive("scheme.c2", self.c2)?;
+        positive("scheme.tau_dyn", self.tau_dyn)?;
+        ensure!(self.stabilisation >= 0.0, "`scheme.stabilisation` must not be negative");
+        ensure!(self.shifting >= 0.0, "`scheme.shifting` must not be negative (0 turns it off)");
+        if let Some(s) = self.surface {
+            surface_fraction(s)?;
+        }
+        if let Some(v) = self.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        self.solver.validate()?;
+        ensure!(
+            self.solver.method == "bicgstab",
+            "the VMS block system is not symmetric, which CG cannot solve: set `scheme.solver.method = \"bicgstab\"`"
+        );
+        Ok(())
+    }
+}
+
+impl Isph {
+    fn validate(&self) -> Result<()> {
+        positive("scheme.cfl", self.cfl)?;
+        ensure!(self.alpha >= 0.0 && self.shifting >= 0.0, "`scheme.alpha` and `scheme.shifting` must not be negative");
+        surface_fraction(self.surface)?;
+        if let Some(v) = self.max_speed {
+            positive("scheme.max_speed", v)?;
+        }
+        self.solver.validate()?;
+        let s = &self.solver;
+        if self.laplacian == Laplacian::Corrected && s.method == "cg" {
+            bail!(
+                "`scheme.laplacian = \"corrected\"` gives a non-symmetric matrix, which CG cannot solve: \
+                 set `scheme.solver.method = \"bicgstab\"`"
+            );
+        }
+        Ok(())
+    }
+}
