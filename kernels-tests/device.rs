@@ -14,12 +14,12 @@ fn a_rejected_pass_fails_the_next_read_back() {
     let dst = gpu.storage("dst", 1024).unwrap();
     let count = gpu.params("count", &CountUniform::new(64));
     let mut enc = gpu.encoder("good copy");
-    copy.run(&gpu, &mut enc, &[&count, &src, &dst], 64);
+    copy.run(&gpu, &mut enc, &[("count_in", &count), ("src", &src), ("dst", &dst)], 64);
     gpu.submit(enc);
     assert_eq!(gpu.read::<u32>(&dst, 256).unwrap(), data, "a valid pass reads back");
     // One buffer short of the kernel's bindings: the device rejects it.
     let mut enc = gpu.encoder("bad copy");
-    copy.run(&gpu, &mut enc, &[&count, &src], 64);
+    copy.run(&gpu, &mut enc, &[("count_in", &count), ("src", &src)], 64);
     gpu.submit(enc);
     let err = gpu.read::<u32>(&dst, 256).expect_err("a read-back after a rejected pass must fail");
     assert!(err.to_string().contains("rejected a pass"), "{err}");

@@ -23,6 +23,6 @@ impl CopyKernel {
     }
 
     pub fn record(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, src: &wgpu::Buffer, dst: &wgpu::Buffer) {
-        self.kernel.run(gpu, encoder, &[&self.count, src, dst], self.n);
+        self.kernel.run(gpu, encoder, &[("count_in", &self.count), ("src", src), ("dst", dst)], self.n);
     }
 }

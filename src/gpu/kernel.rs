@@ -12,6 +12,8 @@ use crate::Dim;
 const CACHED_BIND_GROUPS: usize = 16;
 
 pub struct Kernel {
+    /// The shader's bindings in group 0, by binding number (naga's reading).
+    bindings: Vec<Binding>,
     pipeline: wgpu::ComputePipeline,
     layout: wgpu::BindGroupLayout,
     workgroup: u32,
@@ -42,6 +44,7 @@ impl Kernel {
     ) -> Result<Self> {
         let label = format!("{file}::{entry} ({}D)", dim.n());
         let wgsl = shaders::compose(file, dim, workgroup)?;
+        let bindings = reflect(&wgsl).map_err(|e| anyhow!("kernel {label}: {e}"))?;
         let scope = gpu.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let desc = wgpu::ShaderModuleDescriptor { label: Some(&label), source: wgpu::ShaderSource::Wgsl(wgsl.into()) };
         // SAFETY: every loop in shaders/ is a `for` over a finite range (the
@@ -66,12 +69,18 @@ impl Kernel {
             return Err(anyhow!("kernel {label} failed to build: {e}"));
         }
         let layout = pipeline.get_bind_group_layout(0);
-        Ok(Self { pipeline, layout, workgroup, label, bind_groups: Mutex::new(Vec::new()) })
+        Ok(Self { bindings, pipeline, layout, workgroup, label, bind_groups: Mutex::new(Vec::new()) })
     }
 
-    /// Binds whole buffers to bindings 0, 1, 2, … in order; the last few
-    /// bind groups are reused.
-    pub fn bind(&self, gpu: &Gpu, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+    /// Binds whole buffers to bindings 0, 1, 2, … in order, each named as the
+    /// shader names that binding: a name that differs (a binding moved in
+    /// the WGSL, or a buffer out of place here) or a buffer that cannot hold
+    /// one element is a bug, caught on the first dispatch. The last few bind
+    /// groups are reused.
+    #[track_caller]
+    pub fn bind(&self, gpu: &Gpu, named: &[(&str, &wgpu::Buffer)]) -> wgpu::BindGroup {
+        self.check(named);
+        let buffers: Vec<&wgpu::Buffer> = named.iter().map(|(_, b)| *b).collect();
         let mut cache = self.bind_groups.lock().unwrap_or_else(|e| e.into_inner());
         if let Some((_, group)) = cache.iter().find(|(key, _)| key.iter().eq(buffers.iter().copied())) {
             return group.clone();
@@ -93,6 +102,16 @@ impl Kernel {
         group
     }
 
+    /// Panics (at the caller) when `named` does not match the shader's
+    /// bindings by name, or a buffer is smaller than one element.
+    #[track_caller]
+    fn check(&self, named: &[(&str, &wgpu::Buffer)]) {
+        let given: Vec<(&str, u64)> = named.iter().map(|(n, b)| (*n, b.size())).collect();
+        if let Some(e) = mismatch(&self.bindings, &given) {
+            panic!("{}: {e}", self.label);
+        }
+    }
+
     /// Runs `groups` workgroups in `pass`.
     pub fn dispatch_groups(&self, gpu: &Gpu, pass: &mut wgpu::ComputePass, bind: &wgpu::BindGroup, groups: u32) {
         if groups == 0 {
@@ -111,7 +130,8 @@ impl Kernel {
     }
 
     /// Binds and dispatches in a pass of its own.
-    pub fn run(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, buffers: &[&wgpu::Buffer], n: u32) {
+    #[track_caller]
+    pub fn run(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, buffers: &[(&str, &wgpu::Buffer)], n: u32) {
         let bind = self.bind(gpu, buffers);
         let mut pass = encoder
             .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(&self.label), timestamp_writes: None });
@@ -119,7 +139,14 @@ impl Kernel {
     }
 
     /// As `run`, with a workgroup count instead of an element count.
-    pub fn run_groups(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, buffers: &[&wgpu::Buffer], groups: u32) {
+    #[track_caller]
+    pub fn run_groups(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        buffers: &[(&str, &wgpu::Buffer)],
+        groups: u32,
+    ) {
         let bind = self.bind(gpu, buffers);
         let mut pass = encoder
             .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(&self.label), timestamp_writes: None });
@@ -127,9 +154,91 @@ impl Kernel {
     }
 }
 
+/// One binding of a kernel's group 0 as the shader declares it.
+#[derive(Debug, Clone, PartialEq)]
+struct Binding {
+    name: String,
+    /// Bytes of one element (arrays) or of the whole struct.
+    stride: u32,
+}
+
+/// Why buffers `given` (name, bytes), bound in order, do not fit `declared`.
+fn mismatch(declared: &[Binding], given: &[(&str, u64)]) -> Option<String> {
+    let names_match = given.len() <= declared.len() && declared.iter().zip(given).all(|(d, g)| d.name == g.0);
+    if !names_match {
+        let declared: Vec<&str> = declared.iter().map(|b| b.name.as_str()).collect();
+        let given: Vec<&str> = given.iter().map(|g| g.0).collect();
+        return Some(format!("bound {given:?}, the shader declares {declared:?}"));
+    }
+    let small = given.iter().zip(declared).find(|(g, d)| g.1 < d.stride as u64)?;
+    Some(format!("`{}` is {} bytes, less than one element ({} bytes)", small.0 .0, small.0 .1, small.1.stride))
+}
+
+/// The group-0 bindings of a composed shader, in binding order, read by
+/// naga (so the Rust side can be checked against what the shader declares).
+fn reflect(wgsl: &str) -> Result<Vec<Binding>> {
+    let module = naga::front::wgsl::parse_str(wgsl).map_err(|e| anyhow!("{}", e.emit_to_string(wgsl)))?;
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).map_err(|e| anyhow!("layout: {e}"))?;
+    let mut out: Vec<(u32, Binding)> = Vec::new();
+    for (_, var) in module.global_variables.iter() {
+        let Some(rb) = &var.binding else { continue };
+        if rb.group != 0 {
+            continue;
+        }
+        let ty = &module.types[var.ty];
+        let stride = match ty.inner {
+            naga::TypeInner::Array { stride, .. } => stride,
+            _ => layouter[var.ty].size,
+        };
+        let name = var.name.clone().unwrap_or_default();
+        out.push((rb.binding, Binding { name, stride }));
+    }
+    out.sort_by_key(|(b, _)| *b);
+    for (k, (b, binding)) in out.iter().enumerate() {
+        if *b != k as u32 {
+            return Err(anyhow!(
+                "binding numbers must run 0, 1, 2, … without gaps: `{}` is @binding({b})",
+                binding.name
+            ));
+        }
+    }
+    Ok(out.into_iter().map(|(_, b)| b).collect())
+}
+
 #[cfg(test)]
 mod tests {
-    use super::dispatch_size;
+    use super::{dispatch_size, mismatch, reflect};
+    use crate::gpu::shaders::{compose, kernel_names};
+    use crate::Dim;
+
+    #[test]
+    fn every_kernel_declares_its_bindings_in_order() {
+        for name in kernel_names() {
+            for dim in [Dim::Two, Dim::Three] {
+                let b = reflect(&compose(name, dim, 64).unwrap()).unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert!(!b.is_empty() && b.iter().all(|b| b.stride > 0 && !b.name.is_empty()), "{name}: {b:?}");
+            }
+        }
+    }
+
+    /// Two bindings swapped in the WGSL (or two buffers swapped in Rust)
+    /// no longer match the names the Rust side binds: every bind panics.
+    #[test]
+    fn a_swapped_binding_is_caught() {
+        let src = compose("wcsph_forces", Dim::Two, 64).unwrap();
+        let rust = reflect(&src).unwrap();
+        let given: Vec<(&str, u64)> = rust.iter().map(|b| (b.name.as_str(), 1 << 20)).collect();
+        assert_eq!(mismatch(&rust, &given), None);
+        let swapped = src
+            .replace("@binding(4)", "@binding(X)")
+            .replace("@binding(5)", "@binding(4)")
+            .replace("@binding(X)", "@binding(5)");
+        let e = mismatch(&reflect(&swapped).unwrap(), &given).expect("the swap is caught");
+        assert!(e.contains("pos_hi") && e.contains("pos_lo"), "{e}");
+        let short: Vec<(&str, u64)> = given.iter().map(|g| (g.0, 4)).collect();
+        assert!(mismatch(&rust, &short).unwrap().contains("less than one element"));
+    }
 
     #[test]
     fn dispatch_splits_past_the_limit() {

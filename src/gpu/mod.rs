@@ -13,3 +13,5 @@ pub use context::{local_rank, rank_choice, DeviceReport, Gpu};
 pub use kernel::{dispatch_size, Kernel};
 pub use levels::{length_uniform, levels, Level};
 pub use profiler::Profiler;
+#[cfg(test)]
+pub(crate) use shaders::assert_mirrors;

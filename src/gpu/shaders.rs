@@ -87,6 +87,36 @@ pub fn validate(name: &str, wgsl: &str) -> Result<()> {
     Ok(())
 }
 
+/// Asserts that the Rust mirror `T` of the WGSL struct `name` declared in
+/// `file` (a kernel or a `shared/` module) has the layout naga gives it, in
+/// 2D and 3D: the same size, padded to a multiple of 16 bytes as the
+/// parameter buffers are, and no stricter alignment.
+#[cfg(test)]
+pub(crate) fn assert_mirrors<T>(file: &str, name: &str) {
+    let marker = format!("// ---- {file}\n");
+    for dim in [Dim::Two, Dim::Three] {
+        let src = kernel_names()
+            .filter_map(|k| compose(k, dim, 64).ok())
+            .find(|src| src.contains(&marker))
+            .unwrap_or_else(|| panic!("no kernel includes {file}"));
+        let module = naga::front::wgsl::parse_str(&src).expect("kernels parse");
+        let (handle, _) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("{file} declares no `struct {name}`"));
+        let mut layouter = naga::proc::Layouter::default();
+        layouter.update(module.to_ctx()).expect("kernels lay out");
+        let (size, align) = (layouter[handle].size, layouter[handle].alignment.round_up(1));
+        assert_eq!(
+            std::mem::size_of::<T>(),
+            size.next_multiple_of(16) as usize,
+            "`{name}` ({dim:?}): Rust size vs WGSL"
+        );
+        assert!(std::mem::align_of::<T>() <= align as usize, "`{name}` ({dim:?}): Rust alignment vs WGSL");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

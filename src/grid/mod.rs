@@ -191,6 +191,12 @@ pub struct Layout {
 mod tests {
     use super::*;
 
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<GridUniform>("shared/cells.wgsl", "Grid");
+    }
+
     #[test]
     fn slowest_axis_is_the_longest() {
         let (l, u) = Grid::layout(Dim::Three, [0.0; 3], [1.0, 4.0, 2.0], 0.5).unwrap();

@@ -142,7 +142,16 @@ impl NeighbourList {
         build.run(
             gpu,
             enc,
-            &[&grid.uniform, &set.count, &self.uniform, sort.cell_start(), &b.pos_hi, &b.pos_lo, &b.kind, &self.rows],
+            &[
+                ("grid_in", &grid.uniform),
+                ("count_in", &set.count),
+                ("prm_in", &self.uniform),
+                ("cell_start", sort.cell_start()),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("kind", &b.kind),
+                ("nb_list", &self.rows),
+            ],
             set.n,
         );
     }

@@ -40,8 +40,8 @@ impl Scan {
             .map(|(l, lv)| {
                 let d = if l == 0 { data } else { &self.levels[l - 1].out };
                 (
-                    self.scan_blocks.bind(gpu, &[&lv.uniform, d, &lv.out]),
-                    self.add_sums.bind(gpu, &[&lv.uniform, d, &lv.out]),
+                    self.scan_blocks.bind(gpu, &[("level", &lv.uniform), ("data", d), ("sums", &lv.out)]),
+                    self.add_sums.bind(gpu, &[("level", &lv.uniform), ("data", d), ("sums", &lv.out)]),
                 )
             })
             .collect();

@@ -12,6 +12,10 @@ use crate::Dim;
 
 const WG: u32 = 64;
 
+/// The particle arrays in `ParticleBuffers::fields` order, as `reorder.wgsl`
+/// names them (the sorted copies add `_out`).
+const FIELD_NAMES: [&str; 8] = ["pos_hi", "pos_lo", "vel", "density", "pressure", "mass", "kind", "id"];
+
 pub struct CellSort {
     keys_kernel: Kernel,
     scatter: Kernel,
@@ -73,7 +77,16 @@ impl CellSort {
             self.keys_kernel.run(
                 gpu,
                 encoder,
-                &[&grid.uniform, &set.count, &b.pos_hi, &b.pos_lo, &b.kind, &self.keys, &self.slots, &self.cell_start],
+                &[
+                    ("grid_in", &grid.uniform),
+                    ("count_in", &set.count),
+                    ("pos_hi", &b.pos_hi),
+                    ("pos_lo", &b.pos_lo),
+                    ("kind", &b.kind),
+                    ("keys", &self.keys),
+                    ("slots", &self.slots),
+                    ("counts", &self.cell_start),
+                ],
                 n,
             );
         }
@@ -84,20 +97,37 @@ impl CellSort {
         self.scatter.run(
             gpu,
             encoder,
-            &[&set.count, &self.keys, &self.slots, &self.cell_start, &b.id, &self.cell_ids],
+            &[
+                ("count_in", &set.count),
+                ("keys", &self.keys),
+                ("slots", &self.slots),
+                ("cell_start", &self.cell_start),
+                ("id", &b.id),
+                ("cell_ids", &self.cell_ids),
+            ],
             n,
         );
         mark(encoder, "scatter");
         self.rank.run(
             gpu,
             encoder,
-            &[&set.count, &self.keys, &self.cell_start, &b.id, &self.cell_ids, &self.perm, &grid.uniform, &self.slots],
+            &[
+                ("count_in", &set.count),
+                ("keys", &self.keys),
+                ("cell_start", &self.cell_start),
+                ("id", &b.id),
+                ("cell_ids", &self.cell_ids),
+                ("perm", &self.perm),
+                ("grid_in", &grid.uniform),
+                ("slots", &self.slots),
+            ],
             n,
         );
         mark(encoder, "rank");
-        let mut arrays = vec![&set.count, &self.perm];
-        arrays.extend(b.fields(set.dim).iter().map(|f| f.0));
-        arrays.extend(set.spare.fields(set.dim).iter().map(|f| f.0));
+        let outs = FIELD_NAMES.map(|f| format!("{f}_out"));
+        let mut arrays = vec![("count_in", &set.count), ("perm", &self.perm)];
+        arrays.extend(FIELD_NAMES.iter().zip(b.fields(set.dim)).map(|(name, f)| (*name, f.0)));
+        arrays.extend(outs.iter().zip(set.spare.fields(set.dim)).map(|(name, f)| (name.as_str(), f.0)));
         self.reorder.run(gpu, encoder, &arrays, n);
         mark(encoder, "reorder");
         set.swap_banks();

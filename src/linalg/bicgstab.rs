@@ -124,14 +124,14 @@ impl BiCgStab {
         gpu.submit(enc);
         ws.iterate(gpu, System { a, b, x }, &self.r, b_norm, opts, |enc| {
             ws.dot(gpu, enc, a, &self.rhat, &self.r, RHO_NEW)?;
-            self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
+            self.beta.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
             // p = r + beta (p - omega v)
             ws.axmy(gpu, enc, &self.by_omega, &self.v, &self.p);
             ws.xpby(gpu, enc, &self.by_beta, &self.r, &self.p);
             pre.apply(gpu, enc, a, &self.p, &self.phat)?;
             ws.apply(gpu, enc, a, &self.phat, &self.v)?;
             ws.dot(gpu, enc, a, &self.rhat, &self.v, RHAT_V)?;
-            self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
+            self.alpha.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
             // s = r - alpha v
             ws.copy(enc, &self.r, &self.s);
             ws.axmy(gpu, enc, &self.by_alpha, &self.v, &self.s);
@@ -139,7 +139,7 @@ impl BiCgStab {
             ws.apply(gpu, enc, a, &self.shat, &self.t)?;
             ws.dot(gpu, enc, a, &self.t, &self.s, TS)?;
             ws.dot(gpu, enc, a, &self.t, &self.t, TT)?;
-            self.omega.run_groups(gpu, enc, &[&ws.scalars], 1);
+            self.omega.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
             // x += alpha phat + omega shat; r = s - omega t
             ws.axpy(gpu, enc, &self.by_alpha, &self.phat, x);
             ws.axpy(gpu, enc, &self.by_omega, &self.shat, x);

@@ -70,12 +70,12 @@ impl Cg {
         ws.iterate(gpu, System { a, b, x }, &self.r, b_norm, opts, |enc| {
             ws.apply(gpu, enc, a, &self.p, &self.ap)?;
             ws.dot(gpu, enc, a, &self.p, &self.ap, PAP)?;
-            self.alpha.run_groups(gpu, enc, &[&ws.scalars], 1);
+            self.alpha.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
             ws.axpy(gpu, enc, &self.by_alpha, &self.p, x);
             ws.axmy(gpu, enc, &self.by_alpha, &self.ap, &self.r);
             pre.apply(gpu, enc, a, &self.r, &self.z)?;
             ws.dot(gpu, enc, a, &self.r, &self.z, RZ_NEW)?;
-            self.beta.run_groups(gpu, enc, &[&ws.scalars], 1);
+            self.beta.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
             ws.xpby(gpu, enc, &self.by_beta, &self.z, &self.p);
             Ok(())
         })

@@ -57,7 +57,19 @@ impl Operator for CsrMatrix {
     }
 
     fn apply(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, x: &wgpu::Buffer, y: &wgpu::Buffer) -> Result<()> {
-        self.spmv.run(gpu, encoder, &[&self.rows, &self.row_start, &self.col, &self.val, x, y], self.n);
+        self.spmv.run(
+            gpu,
+            encoder,
+            &[
+                ("rows", &self.rows),
+                ("row_start", &self.row_start),
+                ("col", &self.col),
+                ("val", &self.val),
+                ("x", x),
+                ("y", y),
+            ],
+            self.n,
+        );
         Ok(())
     }
 

@@ -99,9 +99,25 @@ impl Preconditioner for FieldSplit {
         let block = Self::block(a)?;
         let n = block.op.rows();
         self.ops.diag(gpu, enc, &self.dinv, r, z);
-        self.gather.run(gpu, enc, &[&self.split, block.scale, r, &self.r_field], n);
+        self.gather.run(
+            gpu,
+            enc,
+            &[("split", &self.split), ("scale", block.scale), ("r", r), ("field", &self.r_field)],
+            n,
+        );
         self.inner.apply(gpu, enc, block.op, &self.r_field, &self.z_field)?;
-        self.scatter.run(gpu, enc, &[&self.split, &self.z_field, z], n);
+        self.scatter.run(gpu, enc, &[("split", &self.split), ("field", &self.z_field), ("z", z)], n);
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<Split>("shared/split.wgsl", "Split");
     }
 }

@@ -90,11 +90,12 @@ impl Reducer {
         for (l, lv) in self.levels.iter().enumerate() {
             let bind = if l == 0 {
                 match op {
-                    Reduction::Dot => first.bind(gpu, &[&lv.uniform, a, &lv.out, b.unwrap_or(a)]),
-                    _ => first.bind(gpu, &[&lv.uniform, a, &lv.out]),
+                    Reduction::Dot => first
+                        .bind(gpu, &[("level", &lv.uniform), ("a", a), ("partial", &lv.out), ("b", b.unwrap_or(a))]),
+                    _ => first.bind(gpu, &[("level", &lv.uniform), ("a", a), ("partial", &lv.out)]),
                 }
             } else {
-                rest.bind(gpu, &[&lv.uniform, &self.levels[l - 1].out, &lv.out])
+                rest.bind(gpu, &[("level", &lv.uniform), ("a", &self.levels[l - 1].out), ("partial", &lv.out)])
             };
             binds.push(bind);
         }
@@ -134,7 +135,7 @@ impl Reducer {
             let mut pass = encoder
                 .begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("reduce"), timestamp_writes: None });
             for (lv, len) in self.levels.iter().zip(lens.iter()).take(last) {
-                let bind = kernel.bind(gpu, &[&lv.uniform, input, &lv.out]);
+                let bind = kernel.bind(gpu, &[("level", &lv.uniform), ("a", input), ("partial", &lv.out)]);
                 kernel.dispatch_groups(gpu, &mut pass, &bind, len.div_ceil(BLOCK));
                 input = &lv.out;
             }

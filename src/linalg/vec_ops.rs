@@ -57,7 +57,7 @@ impl VecOps {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.axpy.run(gpu, enc, &[op, scalars, x, y], self.n);
+        self.axpy.run(gpu, enc, &[("op", op), ("coef", scalars), ("x", x), ("y", y)], self.n);
     }
 
     /// y -= s x
@@ -70,7 +70,7 @@ impl VecOps {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.axmy.run(gpu, enc, &[op, scalars, x, y], self.n);
+        self.axmy.run(gpu, enc, &[("op", op), ("coef", scalars), ("x", x), ("y", y)], self.n);
     }
 
     /// y = x + s y
@@ -83,7 +83,7 @@ impl VecOps {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.xpby.run(gpu, enc, &[op, scalars, x, y], self.n);
+        self.xpby.run(gpu, enc, &[("op", op), ("coef", scalars), ("x", x), ("y", y)], self.n);
     }
 
     /// y = c x element-wise
@@ -95,7 +95,7 @@ impl VecOps {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.diag.run(gpu, enc, &[&self.len, c, x, y], self.n);
+        self.diag.run(gpu, enc, &[("op", &self.len), ("coef", c), ("x", x), ("y", y)], self.n);
     }
 
     /// y += c x element-wise
@@ -107,10 +107,21 @@ impl VecOps {
         x: &wgpu::Buffer,
         y: &wgpu::Buffer,
     ) {
-        self.diag_add.run(gpu, enc, &[&self.len, c, x, y], self.n);
+        self.diag_add.run(gpu, enc, &[("op", &self.len), ("coef", c), ("x", x), ("y", y)], self.n);
     }
 
     pub fn copy(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer) {
         enc.copy_buffer_to_buffer(from, 0, to, 0, self.n as u64 * 4);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<OpUniform>("vec_ops.wgsl", "Op");
     }
 }

@@ -46,7 +46,16 @@ impl Drift {
         steps: u32,
     ) {
         let b = &set.bufs;
-        let bind = self.kernel.bind(gpu, &[&set.count, &self.params, v, &b.pos_hi, &b.pos_lo]);
+        let bind = self.kernel.bind(
+            gpu,
+            &[
+                ("count_in", &set.count),
+                ("prm_in", &self.params),
+                ("vel", v),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+            ],
+        );
         let mut pass =
             encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("drift"), timestamp_writes: None });
         for _ in 0..steps {

@@ -350,3 +350,14 @@ impl ParticleSet {
         std::mem::swap(&mut self.bufs, &mut self.spare);
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<CountUniform>("shared/particle.wgsl", "Count");
+    }
+}

@@ -171,7 +171,16 @@ impl Renderer {
         self.range_kernel.run(
             gpu,
             &mut enc,
-            &[&count, &prm, &b.vel, &b.pressure, &b.density, &b.kind, &self.range_lo, &self.range_hi],
+            &[
+                ("count_in", &count),
+                ("prm_in", &prm),
+                ("vel", &b.vel),
+                ("pressure", &b.pressure),
+                ("density", &b.density),
+                ("kind", &b.kind),
+                ("lo", &self.range_lo),
+                ("hi", &self.range_hi),
+            ],
             set.n,
         );
         gpu.submit(enc);

@@ -125,7 +125,17 @@ impl Clock {
 
     /// Records the end of a step: time, step count, log, probe schedule.
     pub fn record_advance(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder) {
-        self.advance.run_groups(gpu, enc, &[&self.state, &self.schedule, &self.dt_log, &self.sample_steps], 1);
+        self.advance.run_groups(
+            gpu,
+            enc,
+            &[
+                ("clock", &self.state),
+                ("schedule", &self.schedule),
+                ("dt_log", &self.dt_log),
+                ("sample_steps", &self.sample_steps),
+            ],
+            1,
+        );
     }
 
     /// The clock as the GPU left it (one blocking read).
@@ -221,7 +231,15 @@ impl DtRule {
         self.kernel.run_groups(
             gpu,
             enc,
-            &[&clock.state, len, values, &self.buffer, &clock.schedule, &clock.dt_log, &clock.sample_steps],
+            &[
+                ("clock", &clock.state),
+                ("level", len),
+                ("a", values),
+                ("rule", &self.buffer),
+                ("schedule", &clock.schedule),
+                ("dt_log", &clock.dt_log),
+                ("sample_steps", &clock.sample_steps),
+            ],
             1,
         );
     }
@@ -229,5 +247,18 @@ impl DtRule {
     /// As `record`, for a bound that is the first element of `bound`.
     pub fn record_one(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, clock: &Clock, bound: &wgpu::Buffer) {
         self.record(gpu, enc, clock, (bound, &self.one));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<ClockState>("shared/clock.wgsl", "Clock");
+        crate::gpu::assert_mirrors::<Schedule>("shared/advance.wgsl", "Schedule");
+        crate::gpu::assert_mirrors::<Rule>("clock_dt.wgsl", "Rule");
     }
 }

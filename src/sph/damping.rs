@@ -43,7 +43,15 @@ impl Damping {
     pub fn record(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState) {
         let s = &state.set;
         let b = &s.bufs;
-        let bufs = [&s.count, &self.uniform, &b.pos_hi, &b.pos_lo, &b.kind, &b.vel, &state.clock.state];
+        let bufs = [
+            ("count_in", &s.count),
+            ("zones", &self.uniform),
+            ("pos_hi", &b.pos_hi),
+            ("pos_lo", &b.pos_lo),
+            ("kind", &b.kind),
+            ("vel", &b.vel),
+            ("clock", &state.clock.state),
+        ];
         self.kernel.run(gpu, enc, &bufs, s.n);
     }
 }
@@ -54,4 +62,15 @@ pub fn damping_factor(case: &Case, x: f64, dt: f64) -> f64 {
     let rate: f64 =
         case.damping.iter().map(|z| z.strength * ((x - z.x0) / (z.x1 - z.x0)).clamp(0.0, 1.0).powi(2)).sum();
     (-rate * dt).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<ZonesUniform>("damping.wgsl", "Zones");
+    }
 }

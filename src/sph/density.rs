@@ -56,7 +56,17 @@ impl SummationDensity {
         self.kernel.run(
             gpu,
             encoder,
-            &[&grid.uniform, &set.count, &self.params, cell_start, &b.pos_hi, &b.pos_lo, &b.mass, &b.kind, &b.density],
+            &[
+                ("grid_in", &grid.uniform),
+                ("count_in", &set.count),
+                ("prm_in", &self.params),
+                ("cell_start", cell_start),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("mass", &b.mass),
+                ("kind", &b.kind),
+                ("density", &b.density),
+            ],
             set.n,
         );
     }

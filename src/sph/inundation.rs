@@ -115,7 +115,16 @@ impl Inundation {
         self.kernel.run(
             gpu,
             enc,
-            &[&s.count, &self.uniform, &b.pos_hi, &b.pos_lo, &b.vel, &b.kind, &self.surface, &self.speed],
+            &[
+                ("count_in", &s.count),
+                ("map", &self.uniform),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("vel", &b.vel),
+                ("kind", &b.kind),
+                ("surface", &self.surface),
+                ("speed", &self.speed),
+            ],
             s.n,
         );
     }
@@ -164,6 +173,12 @@ impl Inundation {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<MapUniform>("inundation.wgsl", "Map");
+    }
 
     /// The shader's encoding, in Rust: monotone, and `unordered` inverts it.
     fn ordered(x: f32) -> u32 {

@@ -325,7 +325,19 @@ impl Pistons {
             };
             self.x[k] = x;
             gpu.queue.write_buffer(uniform, 0, bytemuck::bytes_of(&u));
-            self.kernel.run(gpu, enc, &[&s.count, uniform, &b.id, &b.pos_hi, &b.pos_lo, &b.vel], s.n);
+            self.kernel.run(
+                gpu,
+                enc,
+                &[
+                    ("count_in", &s.count),
+                    ("piston", uniform),
+                    ("id", &b.id),
+                    ("pos_hi", &b.pos_hi),
+                    ("pos_lo", &b.pos_lo),
+                    ("vel", &b.vel),
+                ],
+                s.n,
+            );
         }
         if let Some(levels) = &mut self.levels {
             for g in &mut self.gauges {
@@ -346,6 +358,12 @@ impl Pistons {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<PistonUniform>("piston.wgsl", "Piston");
+    }
 
     /// The path starts at rest and ends at the stroke √(16 H d / 3), and
     /// halfway (when the crest leaves the paddle) it is at half the stroke.

@@ -127,10 +127,25 @@ impl Hierarchy {
     /// stencils (already written).
     pub fn record_setup(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder) {
         for w in self.levels.windows(2) {
-            self.coarsen.run(gpu, enc, &[&w[0].uniform, &w[1].uniform, &w[0].stencil, &w[1].stencil], w[1].n);
+            self.coarsen.run(
+                gpu,
+                enc,
+                &[
+                    ("fine", &w[0].uniform),
+                    ("coarse", &w[1].uniform),
+                    ("fine_stencil", &w[0].stencil),
+                    ("coarse_stencil", &w[1].stencil),
+                ],
+                w[1].n,
+            );
         }
         let last = self.levels.last().unwrap();
-        self.factor.run_groups(gpu, enc, &[&last.uniform, &last.stencil, &self.inverse], 1);
+        self.factor.run_groups(
+            gpu,
+            enc,
+            &[("lv", &last.uniform), ("stencil", &last.stencil), ("inv", &self.inverse)],
+            1,
+        );
     }
 
     /// Records x_l ~= A_l^-1 b_l for level `l` (b in `levels[l].b`, result
@@ -138,7 +153,7 @@ impl Hierarchy {
     pub fn cycle(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, l: usize) {
         let lv = &self.levels[l];
         if l + 1 == self.levels.len() {
-            self.solve.run(gpu, enc, &[&lv.uniform, &self.inverse, &lv.b, &lv.x], lv.n);
+            self.solve.run(gpu, enc, &[("lv", &lv.uniform), ("inv", &self.inverse), ("b", &lv.b), ("x", &lv.x)], lv.n);
             return;
         }
         enc.clear_buffer(&lv.x, 0, None);
@@ -147,18 +162,49 @@ impl Hierarchy {
         // A second exact solve of the bottom would change nothing.
         let visits = if l + 2 == self.levels.len() { 1 } else { self.visits };
         for _ in 0..visits {
-            self.residual.run(gpu, enc, &[&lv.uniform, &lv.stencil, &lv.b, &lv.x, &lv.tmp], lv.n);
-            self.restrict.run(gpu, enc, &[&lv.uniform, &next.uniform, &lv.tmp, &next.b], next.n);
+            self.residual.run(
+                gpu,
+                enc,
+                &[("lv", &lv.uniform), ("stencil", &lv.stencil), ("b", &lv.b), ("x", &lv.x), ("out", &lv.tmp)],
+                lv.n,
+            );
+            self.restrict.run(
+                gpu,
+                enc,
+                &[("fine", &lv.uniform), ("coarse", &next.uniform), ("from_level", &lv.tmp), ("to_level", &next.b)],
+                next.n,
+            );
             self.cycle(gpu, enc, l + 1);
-            self.prolong.run(gpu, enc, &[&lv.uniform, &next.uniform, &next.x, &lv.x], lv.n);
+            self.prolong.run(
+                gpu,
+                enc,
+                &[("fine", &lv.uniform), ("coarse", &next.uniform), ("from_level", &next.x), ("to_level", &lv.x)],
+                lv.n,
+            );
         }
         self.smooth(gpu, enc, lv);
     }
 
     fn smooth(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, lv: &Level) {
         for _ in 0..self.sweeps {
-            self.jacobi.run(gpu, enc, &[&lv.uniform, &lv.stencil, &lv.b, &lv.x, &lv.tmp], lv.n);
+            self.jacobi.run(
+                gpu,
+                enc,
+                &[("lv", &lv.uniform), ("stencil", &lv.stencil), ("b", &lv.b), ("x", &lv.x), ("out", &lv.tmp)],
+                lv.n,
+            );
             enc.copy_buffer_to_buffer(&lv.tmp, 0, &lv.x, 0, lv.n as u64 * 4);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<LevelUniform>("shared/stencil.wgsl", "Level");
     }
 }

@@ -235,7 +235,18 @@ impl CellMultigrid {
             None => (top.n, &top.b, &top.x),
             Some(l) => (l.n, &l.b, &l.x),
         };
-        self.restrict.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), v, b], cells);
+        self.restrict.run(
+            gpu,
+            enc,
+            &[
+                ("tr", &self.transfer),
+                ("cell_start", c.cell_start()),
+                ("row_class", c.row_class()),
+                ("from_vec", v),
+                ("to_vec", b),
+            ],
+            cells,
+        );
         if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
             gpu.submit(std::mem::replace(enc, gpu.encoder("mg after gather")));
             r.gather_cells(gpu, &l.b, &top.b, 1)?;
@@ -244,7 +255,18 @@ impl CellMultigrid {
         if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
             enc.copy_buffer_to_buffer(&top.x, r.cell_offset() as u64 * 4, &l.x, 0, l.n as u64 * 4);
         }
-        self.prolong.run(gpu, enc, &[&self.transfer, c.cell_start(), c.row_class(), x, z], cells);
+        self.prolong.run(
+            gpu,
+            enc,
+            &[
+                ("tr", &self.transfer),
+                ("cell_start", c.cell_start()),
+                ("row_class", c.row_class()),
+                ("from_vec", x),
+                ("to_vec", z),
+            ],
+            cells,
+        );
         Ok(())
     }
 
@@ -321,5 +343,16 @@ impl Preconditioner for CellMultigrid {
                 Ok(())
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<TransferUniform>("mg_particles.wgsl", "Transfer");
     }
 }

@@ -380,17 +380,17 @@ impl Isph {
             gpu,
             &mut enc,
             &[
-                &g.uniform,
-                &s.count,
-                &self.uniform,
-                state.sort.cell_start(),
-                &b.pos_hi,
-                &b.pos_lo,
-                &b.vel,
-                &b.mass,
-                &b.kind,
-                &self.acc,
-                &self.dt_bound,
+                ("grid_in", &g.uniform),
+                ("count_in", &s.count),
+                ("prm_in", &self.uniform),
+                ("cell_start", state.sort.cell_start()),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("vel", &b.vel),
+                ("mass", &b.mass),
+                ("kind", &b.kind),
+                ("acc", &self.acc),
+                ("dt_bound", &self.dt_bound),
             ],
             s.n,
         );
@@ -425,7 +425,18 @@ impl Isph {
         {
             let s = &state.set;
             let b = &s.bufs;
-            self.advance.run(gpu, &mut enc, &[&s.count, &self.uniform, &b.kind, &self.acc, &b.vel], s.n);
+            self.advance.run(
+                gpu,
+                &mut enc,
+                &[
+                    ("count_in", &s.count),
+                    ("prm_in", &self.uniform),
+                    ("kind", &b.kind),
+                    ("acc", &self.acc),
+                    ("vel", &b.vel),
+                ],
+                s.n,
+            );
         }
         let enc = state.sync(gpu, enc, &[Field::Vel])?;
         let enc = self.ppe.assemble(gpu, enc, state, &self.uniform)?;
@@ -497,19 +508,19 @@ impl Isph {
             gpu,
             &mut enc,
             &[
-                &g.uniform,
-                &s.count,
-                &self.uniform,
-                state.sort.cell_start(),
-                &b.pos_hi,
-                &b.pos_lo,
-                &b.pressure,
-                &b.mass,
-                &self.ppe.row_class,
-                &b.density,
-                &b.kind,
-                &b.vel,
-                &self.acc,
+                ("grid_in", &g.uniform),
+                ("count_in", &s.count),
+                ("prm_in", &self.uniform),
+                ("cell_start", state.sort.cell_start()),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("pressure", &b.pressure),
+                ("mass", &b.mass),
+                ("row_class", &self.ppe.row_class),
+                ("density", &b.density),
+                ("kind", &b.kind),
+                ("vel", &b.vel),
+                ("disp", &self.acc),
             ],
             s.n,
         );
@@ -548,5 +559,16 @@ impl Scheme for Isph {
 
     fn solver_report(&self) -> Option<serde_json::Value> {
         serde_json::to_value(&self.report).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<Params>("shared/isph.wgsl", "Isph");
     }
 }

@@ -390,6 +390,12 @@ impl Scheme for Vms {
 mod tests {
     use super::*;
 
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<Params>("shared/vms.wgsl", "Vms");
+    }
+
     /// h# is the diameter of the circle (sphere) with one cell's area
     /// (volume); beta is 1 at rest without viscosity and falls with speed.
     #[test]

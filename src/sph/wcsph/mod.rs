@@ -168,16 +168,16 @@ impl Wcsph {
             gpu,
             encoder,
             &[
-                &g.uniform,
-                &s.count,
-                &self.uniform,
-                cs,
-                &b.pos_hi,
-                &b.pos_lo,
-                &b.kind,
-                &b.density,
-                &b.pressure,
-                self.neighbours.rows(),
+                ("grid_in", &g.uniform),
+                ("count_in", &s.count),
+                ("prm_in", &self.uniform),
+                ("cell_start", cs),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("kind", &b.kind),
+                ("density", &b.density),
+                ("pressure", &b.pressure),
+                ("nb_list", self.neighbours.rows()),
             ],
             s.n,
         );
@@ -192,21 +192,21 @@ impl Wcsph {
             gpu,
             encoder,
             &[
-                &g.uniform,
-                &s.count,
-                &self.uniform,
-                cs,
-                &b.pos_hi,
-                &b.pos_lo,
-                &b.vel,
-                &b.density,
-                &b.pressure,
-                &b.mass,
-                &b.kind,
-                &self.acc,
-                &self.drho,
-                &self.dt_bound,
-                self.neighbours.rows(),
+                ("grid_in", &g.uniform),
+                ("count_in", &s.count),
+                ("prm_in", &self.uniform),
+                ("cell_start", cs),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("vel", &b.vel),
+                ("density", &b.density),
+                ("pressure", &b.pressure),
+                ("mass", &b.mass),
+                ("kind", &b.kind),
+                ("acc", &self.acc),
+                ("drho", &self.drho),
+                ("dt_bound", &self.dt_bound),
+                ("nb_list", self.neighbours.rows()),
             ],
             s.n,
         );
@@ -219,19 +219,19 @@ impl Wcsph {
             gpu,
             encoder,
             &[
-                &s.count,
-                &self.uniform,
-                &b.kind,
-                &self.acc,
-                &self.drho,
-                &b.pos_hi,
-                &b.pos_lo,
-                &b.vel,
-                &b.density,
-                &b.pressure,
-                &self.vel_n,
-                &self.rho_n,
-                &state.clock.state,
+                ("count", &s.count),
+                ("prm", &self.uniform),
+                ("kind", &b.kind),
+                ("acc", &self.acc),
+                ("drho", &self.drho),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("vel", &b.vel),
+                ("density", &b.density),
+                ("pressure", &b.pressure),
+                ("vel_n", &self.vel_n),
+                ("rho_n", &self.rho_n),
+                ("clock", &state.clock.state),
             ],
             s.n,
         );
@@ -342,5 +342,16 @@ impl Scheme for Wcsph {
             ),
             _ => stop.to_string(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The Rust mirrors have the layout naga gives the WGSL structs.
+    #[test]
+    fn mirrors_match_the_wgsl_layout() {
+        crate::gpu::assert_mirrors::<Params>("shared/wcsph.wgsl", "Wcsph");
     }
 }
