@@ -88,7 +88,7 @@ enum Command {
         #[arg(long, value_enum, default_value = "viridis")]
         colormap: wgsph::render::Colormap,
         /// Fixed colour range MIN,MAX (default: the fluid's range).
-        #[arg(long, value_delimiter = ',', num_args = 2)]
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         range: Option<Vec<f32>>,
         /// Image size WIDTHxHEIGHT.
         #[arg(long, default_value = "1280x720")]
@@ -97,7 +97,7 @@ enum Command {
         #[arg(long)]
         radius: Option<f64>,
         /// 3D camera X,Y,Z,TARGET_X,TARGET_Y,TARGET_Z,FOV_DEGREES.
-        #[arg(long, value_delimiter = ',', num_args = 7)]
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         camera: Option<Vec<f64>>,
     },
     /// Compare a finished run's probes with an experiment; writes
@@ -307,6 +307,16 @@ fn render(
 ) -> Result<()> {
     use anyhow::Context as _;
     use wgsph::render::{Camera, Frame, Renderer};
+    if let Some(r) = &range {
+        anyhow::ensure!(r.len() == 2, "--range takes MIN,MAX (two comma-separated numbers), got {} values", r.len());
+    }
+    if let Some(c) = &camera {
+        anyhow::ensure!(
+            c.len() == 7,
+            "--camera takes X,Y,Z,TARGET_X,TARGET_Y,TARGET_Z,FOV_DEGREES (seven comma-separated numbers), got {} values",
+            c.len()
+        );
+    }
     let (w, h) = size
         .split_once('x')
         .and_then(|(w, h)| Some((w.parse::<u32>().ok()?, h.parse::<u32>().ok()?)))

@@ -1070,3 +1070,30 @@ fn neighbour_strategies_give_the_same_bits_from_the_command_line() {
     assert!(cells.lines().count() > 10, "{cells}");
     assert!(cells == run("lists"), "probes differ between the strategies");
 }
+
+/// `wgsph render` takes the comma forms the docs show, negative numbers
+/// included (`--camera X,Y,Z,TX,TY,TZ,FOV`, `--range MIN,MAX`), and refuses
+/// a camera of the wrong length with what it needs.
+#[test]
+fn render_takes_the_documented_comma_forms() {
+    let c = config("dam_break_obstacle_3d.toml", &["dx=0.05"]);
+    let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
+    let out = out_dir("render_cli");
+    std::fs::create_dir_all(&out).unwrap();
+    let vtu = out.join("s.vtu");
+    wgsph::io::write_vtu(&vtu, &host, &["velocity".to_string(), "pressure".to_string()], 0.0).unwrap();
+    let png = out.join("s.png");
+    let render = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_wgsph"))
+            .args(["render", vtu.to_str().unwrap(), "--out", png.to_str().unwrap(), "--size", "320x200"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let ok = render(&["--camera", "-1.5,-2,1.2,0.8,0.3,0.2,40", "--range", "-1,2", "--field", "pressure"]);
+    assert!(ok.status.success(), "{}", String::from_utf8_lossy(&ok.stderr));
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    let bad = render(&["--camera", "1,2,3"]);
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(!bad.status.success() && stderr.contains("seven comma-separated numbers"), "{stderr}");
+}
