@@ -1097,3 +1097,80 @@ fn render_takes_the_documented_comma_forms() {
     let stderr = String::from_utf8_lossy(&bad.stderr);
     assert!(!bad.status.success() && stderr.contains("seven comma-separated numbers"), "{stderr}");
 }
+
+/// Every key the case schema accepts is in the case-file reference
+/// (docs/cases.md): serde's own refusal of an unknown key lists each
+/// table's fields, for every table and every `type` of scheme, wall and
+/// probe, so a field added to the schema without its row fails here.
+#[test]
+fn every_case_key_is_in_the_reference() {
+    let reference = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/cases.md")).unwrap();
+    let base = "dim = 2\ndx = 0.1\n[domain]\nlo = [0.0, 0.0]\nhi = [1.0, 1.0]\n[physics]\nrho0 = 1000.0\nnu = 1e-6\n\
+                gravity = [0.0, -9.81]\n[time]\nend = 1.0\n[[fluid]]\nlo = [0.0, 0.0]\nhi = [0.5, 0.5]\n";
+    let wcsph = "[scheme]\ntype = \"wcsph\"\n";
+    let mut probes: Vec<String> =
+        ["", "[domain]\n", "[physics]\n", "[time]\n", "[[fluid]]\n"].iter().map(|t| format!("{t}__x = 1\n")).collect();
+    probes.extend(["wcsph", "isph", "vms"].map(|s| format!("[scheme]\ntype = \"{s}\"\n__x = 1\n")));
+    probes.push("[scheme]\ntype = \"isph\"\n[scheme.solver]\n__x = 1\n".into());
+    for w in ["tank", "box", "polygon", "line", "piston", "stl", "terrain"] {
+        probes.push(format!("{wcsph}[[wall]]\ntype = \"{w}\"\n__x = 1\n"));
+    }
+    for p in ["pressure", "velocity", "discharge", "level", "levels", "runup", "front"] {
+        probes.push(format!("{wcsph}[[probe]]\ntype = \"{p}\"\n__x = 1\n"));
+    }
+    for t in
+        ["[output]", "[output.render]", "[output.render.camera]", "[output.inundation]", "[parallel]", "[[damping]]"]
+    {
+        probes.push(format!("{wcsph}{t}\n__x = 1\n"));
+    }
+    probes.push(format!("{wcsph}[physics.wall_friction]\n__x = 1\n"));
+    let mut keys = std::collections::BTreeSet::new();
+    for probe in &probes {
+        let text = if probe.starts_with("[scheme]") || probe.contains("type = \"wcsph\"") {
+            format!("{base}{probe}")
+        } else {
+            format!("{base}{wcsph}{probe}")
+        };
+        // A table given twice ([domain], [physics], …) merges in TOML terms
+        // only through a rewrite: put the probe key in the existing table.
+        let text = merge_tables(&text);
+        let e = format!("{:#}", parse::<Case>(&text, &[]).unwrap_err());
+        let listed = e.split("expected").nth(1).unwrap_or_else(|| panic!("no field list for {probe:?}: {e}"));
+        let found: Vec<&str> = listed.split('`').skip(1).step_by(2).collect();
+        assert!(!found.is_empty(), "{probe:?}: {e}");
+        keys.extend(found.into_iter().map(String::from));
+    }
+    // The reference names keys in code spans, alone or in a path
+    // (`physics.nu`, `[output.render]` `interval`, `width`).
+    let named: std::collections::HashSet<&str> = reference
+        .split('`')
+        .skip(1)
+        .step_by(2)
+        .flat_map(|span| span.split(|c: char| !(c.is_alphanumeric() || c == '_')))
+        .collect();
+    let missing: Vec<&String> = keys.iter().filter(|k| !named.contains(k.as_str())).collect();
+    assert!(missing.is_empty(), "keys the schema accepts but docs/cases.md does not name: {missing:?}");
+    assert!(keys.len() > 60, "only {} keys found: {keys:?}", keys.len());
+}
+
+/// Folds a table header that appears twice (`[domain]` in the base and in
+/// a probe) into its first appearance.
+fn merge_tables(text: &str) -> String {
+    let mut tables: Vec<(String, Vec<String>)> = vec![(String::new(), Vec::new())];
+    for line in text.lines() {
+        if line.starts_with('[') && !line.starts_with("[[") {
+            match tables.iter().position(|(h, _)| h == line) {
+                Some(k) => {
+                    let t = tables.remove(k);
+                    tables.push(t);
+                }
+                None => tables.push((line.to_string(), Vec::new())),
+            }
+        } else if line.starts_with("[[") {
+            tables.push((line.to_string(), Vec::new()));
+        } else {
+            tables.last_mut().unwrap().1.push(line.to_string());
+        }
+    }
+    tables.into_iter().map(|(h, body)| format!("{h}\n{}\n", body.join("\n"))).collect()
+}
