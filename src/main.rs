@@ -182,20 +182,20 @@ fn main() -> ExitCode {
 fn run(command: Command) -> Result<()> {
     match command {
         Command::Info => info(),
-        Command::Ranks { case, sets, ranks } => wgsph::dist::on_world(|comm| {
+        Command::Ranks { case, sets, ranks } => wgsph::ranks::on_world(|comm| {
             let gpu = Gpu::new()?;
-            let (line, verdict) = wgsph::dist::check::check(comm, &gpu.info.name)?;
+            let (line, verdict) = wgsph::ranks::check::check(comm, &gpu.info.name)?;
             println!("{line}");
             if let Some(v) = verdict {
                 println!("{v}");
                 if let Some(case) = &case {
                     let parsed = wgsph::case::load_case(case, &sets)?;
-                    print!("{}", wgsph::dist::plan::plan(&parsed, ranks.unwrap_or(comm.size()))?.report());
+                    print!("{}", wgsph::ranks::plan::plan(&parsed, ranks.unwrap_or(comm.size()))?.report());
                 }
             }
             Ok(())
         }),
-        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit } => wgsph::dist::on_world(|comm| {
+        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit } => wgsph::ranks::on_world(|comm| {
             let parsed = wgsph::case::load_case(&case, &sets)?;
             let gpu = Gpu::new()?;
             let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();

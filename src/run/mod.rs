@@ -19,15 +19,15 @@ use anyhow::Result;
 use indicatif::ProgressBar;
 
 use crate::case::{Case, Scheme as SchemeKind};
-use crate::dist::{Comm, Solo};
 use crate::gpu::Gpu;
 use crate::particles::bytes_per_particle;
+use crate::ranks::{Comm, Solo};
 use crate::sph::isph::Isph;
 use crate::sph::vms::Vms;
 use crate::sph::wcsph::Wcsph;
 use crate::sph::{Damping, Inundation, Pistons, Probes, Scheme, SphState};
 
-pub use crate::dist::report::RankReport;
+pub use crate::ranks::report::RankReport;
 pub use outputs::frame_for;
 pub use summary::{Counts, HostMemory, InundationReport, RunSummary};
 

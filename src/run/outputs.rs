@@ -6,10 +6,10 @@ use std::path::Path;
 use anyhow::{Context as _, Result};
 
 use crate::case::{Case, RenderOutput};
-use crate::dist::Comm;
 use crate::gpu::Gpu;
 use crate::io::{write_pvtu, write_vtu, ProbeCsv, Series};
 use crate::particles::{HostParticles, ParticleSet};
+use crate::ranks::Comm;
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::SphState;
 

@@ -11,10 +11,10 @@ use super::outputs::Outputs;
 use super::summary::{Counts, RunSummary};
 use super::{device_bytes_per_particle, Run, RunOptions};
 use crate::case::{build_with_pistons, Case, Scheme as SchemeKind};
-use crate::dist::halo::Halo;
-use crate::dist::Comm;
 use crate::gpu::Gpu;
 use crate::particles::{HostParticles, Kind};
+use crate::ranks::halo::Halo;
+use crate::ranks::Comm;
 use crate::sph::isph::Isph;
 use crate::sph::vms::Vms;
 use crate::sph::wcsph::Wcsph;
@@ -96,7 +96,7 @@ fn state_on<'a>(
     if comm.size() == 1 {
         return SphState::new(gpu, case, host);
     }
-    let plan = crate::dist::plan::plan_for(case, host, comm.size())?;
+    let plan = crate::ranks::plan::plan_for(case, host, comm.size())?;
     let capacity = plan.capacity();
     let need = per * capacity as u64;
     anyhow::ensure!(

@@ -4,9 +4,9 @@ use anyhow::{Context as _, Result};
 use serde::Serialize;
 
 use super::Run;
-use crate::dist::report::{gather_reports, RankReport};
 use crate::gpu::DeviceReport;
 use crate::particles::{HostParticles, FLAG_OUT};
+use crate::ranks::report::{gather_reports, RankReport};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Counts {

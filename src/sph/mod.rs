@@ -20,11 +20,12 @@ pub use piston::{Goring, Pistons};
 pub use probes::Probes;
 
 use crate::case::Case;
-use crate::dist::halo::{Arrays, Domain, Halo};
-use crate::dist::{Comm, Solo};
 use crate::gpu::Gpu;
 use crate::grid::{CellSort, Grid, Neighbours};
 use crate::particles::{Field, HostParticles, ParticleSet};
+use crate::ranks::halo::{Arrays, Halo};
+use crate::ranks::slices::Domain;
+use crate::ranks::{Comm, Solo};
 use crate::Dim;
 
 /// A run's particles on the GPU, binned into background cells; on one of

@@ -6,10 +6,10 @@ use anyhow::Result;
 
 use super::host;
 
-use crate::dist::halo::SliceRanks;
 use crate::gpu::{Gpu, Kernel};
 use crate::grid::NeighbourList;
 use crate::linalg::{CellLayout, CellOperator, Operator, Ranks};
+use crate::ranks::halo::SliceRanks;
 use crate::sph::SphState;
 
 const WG: u32 = 64;

@@ -5,9 +5,9 @@
 //! field split.
 use anyhow::Result;
 
-use crate::dist::halo::SliceRanks;
 use crate::gpu::{Gpu, Kernel};
 use crate::linalg::{Operator, Ranks, ScalarBlock};
+use crate::ranks::halo::SliceRanks;
 use crate::sph::isph::{Ppe, PpeOperator};
 use crate::sph::SphState;
 

@@ -19,7 +19,7 @@ use std::time::Instant;
 use anyhow::{bail, ensure, Result};
 use serde::Serialize;
 
-use super::slices::{rebalanced, Slices};
+use super::slices::{rebalanced, Domain, Slices};
 use super::Comm;
 use crate::gpu::{Gpu, Staging};
 use crate::grid::{CellSort, Grid};
@@ -42,15 +42,6 @@ pub struct HaloStats {
     /// Particles this rank sent to a neighbour as theirs (not halo copies).
     pub migrated_out: u64,
     pub rebalances: u64,
-}
-
-/// The geometry the slices cut: the whole domain's grid.
-#[derive(Debug, Clone, Copy)]
-pub struct Domain {
-    pub dim: crate::Dim,
-    pub lo: [f64; 3],
-    pub hi: [f64; 3],
-    pub edge: f64,
 }
 
 pub struct Halo<'c> {

@@ -36,7 +36,7 @@ pub fn check(comm: &dyn Comm, adapter: &str) -> Result<(String, Option<String>)>
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dist::Solo;
+    use crate::ranks::Solo;
 
     #[test]
     fn one_rank_checks_out() {

@@ -6,6 +6,15 @@
 //! planes for as many levels as `align` allows.
 use anyhow::{ensure, Result};
 
+/// The geometry the slices cut: the whole domain's grid.
+#[derive(Debug, Clone, Copy)]
+pub struct Domain {
+    pub dim: crate::Dim,
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+    pub edge: f64,
+}
+
 /// Layer bounds per rank: rank r owns layers `bounds[r]..bounds[r + 1]`.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Slices {
