@@ -1,12 +1,13 @@
 //! The ISPH pressure Poisson equation on the GPU (row classes, right-hand
 //! side, diagonal, matrix-free operator, cell Galerkin product) against the
-//! f64 host twin `sph::isph::host`, on a jittered, moving tank of water.
+//! f64 host twin `sph::pressure::host`, on a jittered, moving tank of water.
 #![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::case::{build_particles, parse, Case};
 use wgsph::grid::Neighbours;
 use wgsph::linalg::{CellOperator, Operator};
 use wgsph::particles::HostParticles;
-use wgsph::sph::isph::{host, Isph};
+use wgsph::sph::isph::Isph;
+use wgsph::sph::pressure::host;
 use wgsph::sph::SphState;
 use wgsph::Dim;
 

@@ -3,7 +3,7 @@
 use wgsph::case::{build_particles, parse, Case};
 use wgsph::grid::Neighbours;
 use wgsph::linalg::Operator;
-use wgsph::sph::isph::host as ppe_host;
+use wgsph::sph::pressure::host as ppe_host;
 use wgsph::sph::vms::host::{HostVms, Inputs};
 use wgsph::sph::vms::{stride, Vms};
 use wgsph::sph::SphState;
@@ -225,7 +225,7 @@ fn unstabilised(
     twin: &HostVms,
     p: &wgsph::particles::HostParticles,
     dim: Dim,
-    prm: &wgsph::sph::isph::Params,
+    prm: &wgsph::sph::pressure::Params,
     class: &[u32],
     x: &[f64],
 ) -> Vec<f64> {

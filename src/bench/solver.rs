@@ -14,7 +14,8 @@ use super::dam_break_case;
 use crate::case::build_particles;
 use crate::gpu::Gpu;
 use crate::linalg::{Cycle, MgOptions, SolveOptions};
-use crate::sph::isph::{preconditioner, Isph, Krylov};
+use crate::sph::isph::Isph;
+use crate::sph::pressure::{preconditioner, Krylov};
 use crate::sph::{Scheme, SphState};
 use crate::Dim;
 

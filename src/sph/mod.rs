@@ -6,6 +6,7 @@ mod density;
 mod inundation;
 pub mod isph;
 pub mod piston;
+pub mod pressure;
 mod probes;
 pub mod vms;
 pub mod wcsph;

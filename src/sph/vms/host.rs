@@ -4,8 +4,8 @@
 //! coefficients, which the ISPH twin tests check on their own).
 use super::Params;
 use crate::particles::HostParticles;
-use crate::sph::isph::host::{coupling, ls_basis, ls_len, neighbours, ROW_FLUID, ROW_INACTIVE};
-use crate::sph::isph::Params as IsphParams;
+use crate::sph::pressure::host::{coupling, ls_basis, ls_len, neighbours, ROW_FLUID, ROW_INACTIVE};
+use crate::sph::pressure::Params as IsphParams;
 use crate::sph::{wendland, wendland_grad};
 use crate::Dim;
 
@@ -183,7 +183,7 @@ impl<'a> HostVms<'a> {
         let p = self.inp.parts;
         let dim = self.inp.dim;
         let h = prm.h as f64;
-        let stride = crate::sph::isph::ppe_ls_stride() as usize;
+        let stride = crate::sph::pressure::LS_STRIDE as usize;
         let flag = self.inp.ls[i * stride + stride - 1] > 0.5 && prm.corrected != 0;
         let row = self.nbrs[i]
             .iter()

@@ -72,7 +72,7 @@ use bytemuck::{Pod, Zeroable};
 
 pub use system::{stride, BlockOperator, BlockSystem, Uniforms};
 
-use super::isph::{self, mg_options, solve_reported, Krylov, SolverReport};
+use super::pressure::{self, mg_options, solve_reported, Krylov, SolverReport};
 use super::{Diverged, Scheme, SphState};
 use crate::case::{self, Case};
 use crate::gpu::Gpu;
@@ -118,7 +118,7 @@ fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) -> Res
         "none" => Box::new(Identity::new(rows)),
         "jacobi" => Box::new(Jacobi::new(gpu, rows)?),
         "mg" | "mg-additive" => {
-            let inner = isph::preconditioner(gpu, name, state, mg)?;
+            let inner = pressure::preconditioner(gpu, name, state, mg)?;
             let label = if name == "mg" { "mg" } else { "mg-additive" };
             Box::new(FieldSplit::new(gpu, label, rows, state.set.capacity, inner)?)
         }
@@ -133,7 +133,7 @@ const SURFACE_SHARE: f32 = 0.7;
 pub struct Vms {
     pub system: BlockSystem,
     drift: Drift,
-    isph: isph::Params,
+    isph: pressure::Params,
     params: Params,
     pub isph_uniform: wgpu::Buffer,
     pub uniform: wgpu::Buffer,
@@ -157,7 +157,7 @@ impl Vms {
             bail!("the VMS scheme needs `scheme.type = \"vms\"`");
         };
         let dim = case.dimension();
-        let mut isph = isph::Params::for_case(case, 0.5, cfg.max_speed);
+        let mut isph = pressure::Params::for_case(case, 0.5, cfg.max_speed);
         // The free surface is Dirichlet on its particles (the top row of a
         // flat one), with no vacuum coupling below it. A fluid row needs
         // SURFACE_SHARE of the way from the top row's summation density to
@@ -222,7 +222,7 @@ impl Vms {
         // vectors, the field split's diagonal; beta, B^-1, the PPE's
         // arrays, the displacement, the bound, the stabilisation form, the
         // multigrid's vectors.
-        (s * 14 + 1 + 9 + 4 + isph::ppe_ls_stride() + dim.vec_words() as u64 + 1 + 1 + 8) * 4
+        (s * 14 + 1 + 9 + 4 + pressure::LS_STRIDE + dim.vec_words() as u64 + 1 + 1 + 8) * 4
     }
 
     pub fn uniforms(&self) -> Uniforms<'_> {
@@ -235,7 +235,7 @@ impl Vms {
         gpu.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&self.params));
     }
 
-    pub fn params(&self) -> (&isph::Params, &Params) {
+    pub fn params(&self) -> (&pressure::Params, &Params) {
         (&self.isph, &self.params)
     }
 
@@ -293,7 +293,7 @@ impl Vms {
         let s = stride(state.set.dim) as usize;
         let parts = state.set.download(gpu)?;
         let class: Vec<u32> = gpu.read(&self.system.ppe.row_class, n)?;
-        let ls: Vec<f32> = gpu.read(&self.system.ppe.ls, n * isph::ppe_ls_stride() as usize)?;
+        let ls: Vec<f32> = gpu.read(&self.system.ppe.ls, n * pressure::LS_STRIDE as usize)?;
         let twin = host::HostVms::new(host::Inputs {
             parts: &parts,
             dim: state.set.dim,
@@ -342,7 +342,7 @@ impl Vms {
         write_vector(&stem.with_extension("class.mtx"), &classes, "row classes")?;
         let pos: Vec<f64> = (0..n).flat_map(|i| [parts.pos[i][0], parts.pos[i][1]]).collect();
         write_vector(&stem.with_extension("pos.mtx"), &pos, "positions x0 y0 x1 y1 ... (first two axes)")?;
-        let stride = isph::ppe_ls_stride() as usize;
+        let stride = pressure::LS_STRIDE as usize;
         let flags: Vec<f64> = (0..n).map(|i| ls[i * stride + stride - 1] as f64).collect();
         write_vector(&stem.with_extension("corrected.mtx"), &flags, "1: the row's corrected Laplacian was built")?;
         let kinds: Vec<f64> = parts.kind.iter().map(|&k| k as f64).collect();

@@ -1,5 +1,5 @@
 //! The VMS block system on the GPU: the PPE's row classes and pressure
-//! Laplacian K (`isph::Ppe`, wall rows included), the stabilisation, the
+//! Laplacian K (`pressure::Ppe`, wall rows included), the stabilisation, the
 //! gradient correction and the right-hand side (`vms_prepare`), and the
 //! matrix-free block operator (`vms_apply`) with its pressure block for the
 //! field split.
@@ -8,7 +8,7 @@ use anyhow::Result;
 use crate::gpu::{Gpu, Kernel};
 use crate::linalg::{Operator, Ranks, ScalarBlock};
 use crate::ranks::halo::SliceRanks;
-use crate::sph::isph::{Ppe, PpeOperator};
+use crate::sph::pressure::{Ppe, PpeOperator};
 use crate::sph::SphState;
 
 const WG: u32 = 64;
@@ -21,7 +21,7 @@ pub fn stride(dim: crate::Dim) -> u32 {
 /// The uniforms every VMS kernel binds.
 #[derive(Clone, Copy)]
 pub struct Uniforms<'a> {
-    /// `isph::Params`: kernel, free surface, dt, nu.
+    /// `pressure::Params`: kernel, free surface, dt, nu.
     pub isph: &'a wgpu::Buffer,
     /// `vms::Params`: the stabilisation.
     pub vms: &'a wgpu::Buffer,
