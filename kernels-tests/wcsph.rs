@@ -272,3 +272,48 @@ fn wall_function_matches_the_twin() {
         }
     }
 }
+
+/// The symplectic update (`wcsph_update.wgsl`: predict, then correct, both
+/// with the same rates here) against its formulas in f64: fluid
+/// v = vⁿ + dt a, x = xⁿ + dt/2 vⁿ + dt/2 v, ρ = ρⁿ + dt dρ/dt, p from the
+/// Tait EOS; walls untouched.
+#[test]
+fn update_matches_the_twin() {
+    let mut rng = Rng::fresh("wcsph update");
+    for dim in [Dim::Two, Dim::Three] {
+        let c = case(dim, 0.001, None);
+        let host = particles(&mut rng, dim, &c);
+        let mut state = SphState::new(gpu(), &c, &host).unwrap();
+        let scheme = Wcsph::new(gpu(), &c, &state).unwrap();
+        let rates = scheme.rates_now(gpu(), &mut state).unwrap();
+        let before = state.set.download(gpu()).unwrap();
+        let dt = 2.0e-4f32;
+        state.clock.write_dt(gpu(), dt);
+        let mut enc = gpu().encoder("update twin");
+        scheme.update_marked(gpu(), &mut enc, &state, &mut |_, _| {});
+        gpu().submit(enc);
+        let after = state.set.download(gpu()).unwrap();
+        let (d, w, dt) = (dim.n(), dim.vec_words() as usize, dt as f64);
+        let b_tait = c.c0().powi(2) * 1000.0 / GAMMA;
+        for i in 0..before.len() {
+            if before.kind[i] != Kind::Fluid as u32 {
+                assert_eq!(
+                    (after.pos[i], after.vel[i], after.density[i]),
+                    (before.pos[i], before.vel[i], before.density[i])
+                );
+                continue;
+            }
+            for a in 0..d {
+                let (v0, acc) = (before.vel[i][a] as f64, rates.acc[i * w + a] as f64);
+                let v = v0 + dt * acc;
+                let x = before.pos[i][a] + 0.5 * dt * (v0 + v);
+                assert!((after.vel[i][a] as f64 - v).abs() <= 1e-6 * (1.0 + v.abs()), "{dim:?} {i} v[{a}]");
+                assert!((after.pos[i][a] - x).abs() <= 1e-9, "{dim:?} {i} x[{a}]: {} vs {x}", after.pos[i][a]);
+            }
+            let rho = before.density[i] as f64 + dt * rates.drho[i] as f64;
+            let p = b_tait * ((rho / 1000.0).powi(7) - 1.0);
+            assert!((after.density[i] as f64 - rho).abs() <= 1e-6 * rho, "{dim:?} {i} rho");
+            assert!((after.pressure[i] as f64 - p).abs() <= 1e-4 * b_tait * 1e-2 + 1e-4 * p.abs(), "{dim:?} {i} p");
+        }
+    }
+}
