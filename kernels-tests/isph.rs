@@ -370,3 +370,51 @@ fn a_pressure_system_without_free_surface_is_refused() {
     let err = isph.step(gpu, &mut state, 1.0).unwrap_err().to_string();
     assert!(err.contains("no free surface") && err.contains("open_top"), "{err}");
 }
+
+/// The ISPH predictor (`isph_viscous.wgsl` rates, `isph_advance.wgsl`
+/// v* = vⁿ + dt a) against its formula in f64 with neighbours by brute
+/// force: a_i = Σ_j 2ν m_j/ρ0 F_ij r²/(r² + η²)(v_i − v_j) + g, walls no-slip
+/// at rest.
+#[test]
+fn predictor_matches_the_twin() {
+    let mut rng = Rng::fresh("isph predictor");
+    for dim in [Dim::Two, Dim::Three] {
+        let mut c = tank(dim, 0.02, "");
+        c.physics.nu = 5e-3;
+        let host = disturbed(&mut rng, &c);
+        let mut state = SphState::new(gpu(), &c, &host).unwrap();
+        let mut isph = Isph::new(gpu(), &c, &state).unwrap();
+        isph.time_step(gpu(), &mut state, f64::INFINITY).unwrap();
+        let before = state.set.download(gpu()).unwrap();
+        let dt = 1e-3;
+        isph.predict_and_assemble(gpu(), &mut state, dt).unwrap();
+        let after = state.set.download(gpu()).unwrap();
+        let (d, h, nu) = (dim.n(), c.h(), c.physics.nu);
+        let eta2 = 0.01 * h * h;
+        let fluid = |j: usize| before.kind[j] == 0;
+        let mut moved = 0;
+        for i in (0..before.len()).filter(|&i| fluid(i)) {
+            let mut a: Vec<f64> = (0..d).map(|k| c.physics.gravity[k]).collect();
+            for j in 0..before.len() {
+                let r: Vec<f64> = (0..d).map(|k| before.pos[i][k] - before.pos[j][k]).collect();
+                let r2: f64 = r.iter().map(|x| x * x).sum();
+                if j == i || r2 >= 4.0 * h * h {
+                    continue;
+                }
+                let f = wgsph::sph::wendland_grad(dim, r2.sqrt(), h);
+                let w = 2.0 * nu * before.mass[j] as f64 / 1000.0 * f * r2 / (r2 + eta2);
+                for k in 0..d {
+                    let v_j = if fluid(j) { before.vel[j][k] as f64 } else { 0.0 };
+                    a[k] += w * (before.vel[i][k] as f64 - v_j);
+                }
+            }
+            for k in 0..d {
+                let want = before.vel[i][k] as f64 + dt * a[k];
+                let got = after.vel[i][k] as f64;
+                assert!((got - want).abs() <= 2e-6 * (1.0 + want.abs()), "{dim:?} {i} v*[{k}]: {got} vs {want}");
+            }
+            moved += usize::from((a[d - 1] - c.physics.gravity[d - 1]).abs() > 0.1);
+        }
+        assert!(moved > 10, "{dim:?}: viscosity changed only {moved} particles' rates");
+    }
+}
