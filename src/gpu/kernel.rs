@@ -79,16 +79,17 @@ impl Kernel {
     /// groups are reused.
     #[track_caller]
     pub fn bind(&self, gpu: &Gpu, named: &[(&str, &wgpu::Buffer)]) -> wgpu::BindGroup {
-        self.check(named);
-        let buffers: Vec<&wgpu::Buffer> = named.iter().map(|(_, b)| *b).collect();
         let mut cache = self.bind_groups.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some((_, group)) = cache.iter().find(|(key, _)| key.iter().eq(buffers.iter().copied())) {
+        if let Some((_, group)) = cache.iter().find(|(key, _)| key.iter().eq(named.iter().map(|(_, b)| *b))) {
             return group.clone();
         }
-        let entries: Vec<_> = buffers
+        // Checked when a group is made: a cached one was checked with these
+        // buffers in this order, which fixes their names.
+        self.check(named);
+        let entries: Vec<_> = named
             .iter()
             .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .map(|(i, (_, b))| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
             .collect();
         let group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(&self.label),
@@ -98,7 +99,7 @@ impl Kernel {
         if cache.len() == CACHED_BIND_GROUPS {
             cache.remove(0);
         }
-        cache.push((buffers.iter().map(|b| (*b).clone()).collect(), group.clone()));
+        cache.push((named.iter().map(|(_, b)| (*b).clone()).collect(), group.clone()));
         group
     }
 
