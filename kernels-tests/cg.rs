@@ -1,7 +1,8 @@
 //! GPU CG, BiCGStab and the CSR operator against plain-Rust twins (f64
 //! matrix-vector product, CG, BiCGStab) on a badly scaled 2D Poisson matrix
 //! and a non-symmetric convection-diffusion matrix.
-use wgsph::linalg::{Cg, CsrMatrix, Identity, Jacobi, Operator, Preconditioner, SolveOptions};
+use wgsph::gpu::Gpu;
+use wgsph::linalg::{Cg, CsrMatrix, FieldSplit, Identity, Jacobi, Operator, Preconditioner, ScalarBlock, SolveOptions};
 
 use crate::common::{gpu, Rng};
 
@@ -332,5 +333,84 @@ fn solvers_report_the_true_residual_below_the_f32_floor() {
         assert!(s.iterations < 5000 && s.true_residual.is_finite() && s.true_residual < 1e-3, "{s:?}");
         assert!(!s.converged || s.true_residual < s.floor.max(1e-9), "{s:?}");
         assert!(s.true_residual > 1e-7, "a true residual below the f32 floor is not believable: {s:?}");
+    }
+}
+
+/// A block operator of `stride` unknowns per particle whose unknown
+/// `component` is the field the scalar `block` couples, rows scaled.
+struct Blocks {
+    whole: CsrMatrix,
+    block: CsrMatrix,
+    scale: wgpu::Buffer,
+    stride: u32,
+    component: u32,
+}
+
+impl Operator for Blocks {
+    fn rows(&self) -> u32 {
+        self.whole.rows()
+    }
+    fn apply(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) -> anyhow::Result<()> {
+        self.whole.apply(gpu, enc, x, y)
+    }
+    fn inverse_diagonal(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {
+        self.whole.inverse_diagonal(gpu, enc, out)
+    }
+    fn scalar_block(&self) -> Option<ScalarBlock<'_>> {
+        Some(ScalarBlock { op: &self.block, stride: self.stride, component: self.component, scale: &self.scale })
+    }
+}
+
+/// The field split's z = D^-1 r, with the block's field replaced by
+/// M^-1 (r's field / scale), against the twin (M: Jacobi on the block).
+#[test]
+fn field_split_matches_the_twin() {
+    let gpu = gpu();
+    let mut rng = Rng::fresh("field split");
+    for (m, stride, component) in [(7, 3, 2), (5, 4, 0), (1, 3, 1)] {
+        let block = poisson(m, &mut rng);
+        let particles = m * m;
+        let n = particles * stride;
+        let diag: Vec<f64> = (0..n).map(|_| rng.range(0.5, 4.0)).collect();
+        let whole = Csr { row_start: (0..=n as u32).collect(), col: (0..n as u32).collect(), val: diag.clone() };
+        let scale: Vec<f32> = (0..particles).map(|_| rng.range(0.5, 2.0) as f32).collect();
+        let r: Vec<f32> = (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let gpu_csr = |a: &Csr| {
+            CsrMatrix::new(gpu, &a.row_start, &a.col, &a.val.iter().map(|&v| v as f32).collect::<Vec<_>>()).unwrap()
+        };
+        let op = Blocks {
+            whole: gpu_csr(&whole),
+            block: gpu_csr(&block),
+            scale: gpu.storage_init("scale", &scale).unwrap(),
+            stride: stride as u32,
+            component: component as u32,
+        };
+        let inner = Box::new(Jacobi::new(gpu, particles as u32).unwrap());
+        let split = FieldSplit::new(gpu, "field split", n as u32, particles as u32, inner).unwrap();
+        split.setup(gpu, &op).unwrap();
+        let (rb, z) = (gpu.storage_init("r", &r).unwrap(), gpu.storage("z", 4 * n as u64).unwrap());
+        let mut enc = gpu.encoder("field split");
+        split.apply(gpu, &mut enc, &op, &rb, &z).unwrap();
+        gpu.submit(enc);
+        let got: Vec<f32> = gpu.read(&z, n).unwrap();
+        let block_diag = |k: usize| {
+            (block.row_start[k]..block.row_start[k + 1])
+                .map(|e| e as usize)
+                .find(|&e| block.col[e] as usize == k)
+                .map(|e| block.val[e])
+                .unwrap()
+        };
+        for i in 0..n {
+            let (k, c) = (i / stride, i % stride);
+            let want =
+                if c == component { r[i] as f64 / scale[k] as f64 / block_diag(k) } else { r[i] as f64 / diag[i] };
+            assert!((got[i] as f64 - want).abs() <= 1e-6 * want.abs().max(1e-3), "m {m} row {i}: {} vs {want}", got[i]);
+        }
     }
 }

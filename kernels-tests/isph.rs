@@ -418,3 +418,130 @@ fn predictor_matches_the_twin() {
         assert!(moved > 10, "{dim:?}: viscosity changed only {moved} particles' rates");
     }
 }
+
+/// The corrector's v^{n+1} = no_penetration(v* - dt/rho0 B^-1 grad p) and
+/// drift dt v^{n+1} + Lind's shift against an f64 twin, on a disturbed
+/// tank under a hydrostatic pressure with noise.
+#[test]
+fn corrector_matches_the_twin() {
+    let mut rng = Rng::fresh("isph corrector");
+    for dim in [Dim::Two, Dim::Three] {
+        let c = tank(dim, 0.02, "shifting = 0.5");
+        let host_parts = disturbed(&mut rng, &c);
+        let mut state = SphState::new(gpu(), &c, &host_parts).unwrap();
+        let mut isph = Isph::new(gpu(), &c, &state).unwrap();
+        isph.time_step(gpu(), &mut state, f64::INFINITY).unwrap();
+        isph.predict_and_assemble(gpu(), &mut state, 1e-3).unwrap();
+        let n = state.set.n as usize;
+        let mut before = state.set.download(gpu()).unwrap();
+        let top = c.fluid[0].hi[c.dim - 1];
+        before.pressure = (0..n)
+            .map(|i| (1000.0 * 9.81 * (top - before.pos[i][c.dim - 1]) + rng.range(-50.0, 50.0)) as f32)
+            .collect();
+        gpu().queue.write_buffer(&state.set.bufs.pressure, 0, bytemuck::cast_slice(&before.pressure));
+        let class: Vec<u32> = gpu().read(&isph.ppe.row_class, n).unwrap();
+        isph.correct(gpu(), &state);
+        let after = state.set.download(gpu()).unwrap();
+        let prm = *isph.params();
+        let (mut shifted, mut checked) = (0, 0);
+        for i in (0..n).filter(|&i| class[i] == host::ROW_FLUID || class[i] == host::ROW_SURFACE) {
+            let (v, disp, shift) = corrector_twin(dim, &prm, &before, &class, i);
+            for k in 0..dim.n() {
+                let got_v = after.vel[i][k] as f64;
+                assert!((got_v - v[k]).abs() <= 1e-5 * (1.0 + v[k].abs()), "{dim:?} {i} v[{k}]: {got_v} vs {}", v[k]);
+                let got_d = after.pos[i][k] - before.pos[i][k];
+                assert!(
+                    (got_d - disp[k]).abs() <= 1e-8 + 1e-4 * disp[k].abs(),
+                    "{dim:?} {i} dx[{k}]: {got_d} vs {}",
+                    disp[k]
+                );
+            }
+            shifted += usize::from(shift > 1e-9);
+            checked += 1;
+        }
+        assert!(checked > 100 && shifted > 10, "{dim:?}: {checked} rows checked, {shifted} shifted");
+    }
+}
+
+/// Particle i's (v^{n+1}, x^{n+1} - x^n, |shift|) as `isph_correct.wgsl`
+/// computes them, in f64.
+fn corrector_twin(
+    dim: Dim,
+    prm: &wgsph::sph::pressure::Params,
+    p: &HostParticles,
+    class: &[u32],
+    i: usize,
+) -> ([f64; 3], [f64; 3], f64) {
+    let (d, h, dx, rho0) = (dim.n(), prm.h as f64, prm.dx as f64, prm.rho0 as f64);
+    let p_i = (p.pressure[i] as f64).max(0.0);
+    let mut b = [[0.0f64; 3]; 3];
+    if d == 2 {
+        b[2][2] = 1.0;
+    }
+    let (mut g, mut grad_c, mut normal) = ([0.0f64; 3], [0.0f64; 3], [0.0f64; 3]);
+    for j in 0..p.len() {
+        let r: Vec<f64> = (0..d).map(|k| p.pos[i][k] - p.pos[j][k]).collect();
+        let r2: f64 = r.iter().map(|x| x * x).sum();
+        if j == i || r2 >= 4.0 * h * h {
+            continue;
+        }
+        let f = wgsph::sph::wendland_grad(dim, r2.sqrt(), h);
+        let vj = p.mass[j] as f64 / rho0;
+        for k in 0..d {
+            grad_c[k] += vj * f * r[k];
+            if p.kind[j] != 0 {
+                normal[k] += (1.0 - r2.sqrt() / dx).max(0.0) / r2.sqrt() * r[k];
+            }
+        }
+        if class[j] == host::ROW_INACTIVE {
+            continue;
+        }
+        let p_j = if p.kind[j] == 0 { (p.pressure[j] as f64).max(0.0) } else { p.pressure[j] as f64 };
+        for a in 0..d {
+            for k in 0..d {
+                b[a][k] -= vj * f * r[a] * r[k];
+            }
+            g[a] += vj * (p_j - p_i) * f * r[a];
+        }
+    }
+    let grad_p = solve3(b, g);
+    let mut v = [0.0f64; 3];
+    for k in 0..d {
+        v[k] = p.vel[i][k] as f64 - prm.dt as f64 / rho0 * grad_p[k];
+    }
+    let len = normal.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if len > 0.0 {
+        let into = (0..3).map(|k| v[k] * normal[k] / len).sum::<f64>().min(0.0);
+        (0..3).for_each(|k| v[k] -= into * normal[k] / len);
+    }
+    let mut shift = [0.0f64; 3];
+    if class[i] == host::ROW_FLUID && p.density[i] / prm.rho_ref >= prm.band {
+        let speed = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        shift = grad_c.map(|x| -prm.shift as f64 * h * speed * prm.dt as f64 * x);
+        let s = shift.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if s > 0.2 * dx {
+            shift = shift.map(|x| x * 0.2 * dx / s);
+        }
+    }
+    let disp = std::array::from_fn(|k| prm.dt as f64 * v[k] + shift[k]);
+    (v, disp, shift.iter().map(|x| x * x).sum::<f64>().sqrt())
+}
+
+/// x with m x = g (Cramer's rule), or g where m is near singular (an
+/// isolated particle), as `correction_inverse` falls back.
+fn solve3(m: [[f64; 3]; 3], g: [f64; 3]) -> [f64; 3] {
+    let det3 = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let det = det3(m);
+    let tr = (m[0][0] + m[1][1] + m[2][2]) / 3.0;
+    if det.abs() <= 1e-3 * tr.powi(3) {
+        return g;
+    }
+    std::array::from_fn(|c| {
+        let mut a = m;
+        (0..3).for_each(|r| a[r][c] = g[r]);
+        det3(a) / det
+    })
+}

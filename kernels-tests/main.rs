@@ -17,5 +17,6 @@ mod reduce;
 mod render;
 mod scan;
 mod sort;
+mod twin_table;
 mod vms;
 mod wcsph;

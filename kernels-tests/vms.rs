@@ -442,3 +442,45 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
     assert!(collided > 0, "the close pair did not collide");
     assert!(lifted > 0, "no particle kept off the walls");
 }
+
+/// The time-step bound h / |v| per fluid particle, -1 for a non-finite
+/// velocity, -2 past `scheme.max_speed`, none for walls.
+#[test]
+fn time_step_bound_matches_the_twin() {
+    let gpu = gpu();
+    let case = line_tank(0.02, "max_speed = 5.0");
+    let parts = build_particles(&case, u64::MAX, 0).unwrap();
+    let state = SphState::new(gpu, &case, &parts).unwrap();
+    let vms = Vms::new(gpu, &case, &state).unwrap();
+    let n = state.set.n as usize;
+    let down = state.set.download(gpu).unwrap();
+    let mut rng = Rng::fresh("vms bound");
+    let mut vel: Vec<[f32; 2]> = (0..n).map(|_| [rng.range(-3.0, 3.0) as f32, rng.range(-3.0, 3.0) as f32]).collect();
+    let fluid: Vec<usize> = (0..n).filter(|&i| down.kind[i] == 0).collect();
+    vel[fluid[3]] = [f32::NAN, 0.0];
+    vel[fluid[7]] = [0.0, f32::INFINITY];
+    vel[fluid[11]] = [4.0, -3.5];
+    vel[fluid[13]] = [0.0, 0.0];
+    gpu.queue.write_buffer(&state.set.bufs.vel, 0, bytemuck::cast_slice(&vel));
+    let mut enc = gpu.encoder("bound");
+    vms.system.bound(gpu, &mut enc, &state, vms.uniforms());
+    gpu.submit(enc);
+    let got: Vec<f32> = gpu.read(&vms.system.dt_bound, n).unwrap();
+    let (isph, prm) = vms.params();
+    assert_eq!(prm.max_speed, 5.0);
+    for i in 0..n {
+        let speed = (vel[i][0] as f64).hypot(vel[i][1] as f64);
+        let want = match () {
+            _ if down.kind[i] != 0 => 3.0e38,
+            _ if !speed.is_finite() => -1.0,
+            _ if speed > 5.0 => -2.0,
+            _ => isph.h as f64 / speed.max(1e-30),
+        };
+        assert!(
+            (got[i] as f64 - want).abs() <= 1e-6 * want.abs(),
+            "particle {i} at {vel:?}: {} vs {want}",
+            got[i],
+            vel = vel[i]
+        );
+    }
+}

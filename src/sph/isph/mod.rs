@@ -241,7 +241,9 @@ impl Isph {
         Ok(())
     }
 
-    fn correct_positions(&self, gpu: &Gpu, state: &SphState) {
+    /// The corrector with the solved pressures: v^{n+1} and the drift to
+    /// x^{n+1} (what a step records after the solve).
+    pub fn correct(&self, gpu: &Gpu, state: &SphState) {
         let s = &state.set;
         let b = &s.bufs;
         let g = &state.grid;
@@ -289,7 +291,7 @@ impl Scheme for Isph {
             self.write_system(gpu, state, step, &dir)?;
         }
         state.refresh(gpu, &[Field::Pressure])?;
-        self.correct_positions(gpu, state);
+        self.correct(gpu, state);
         Ok(self.params.dt as f64)
     }
 
