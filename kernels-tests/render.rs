@@ -2,7 +2,7 @@
 //! particles' projected centres, the background elsewhere, the legend, the
 //! image size, occlusion in 3D, and identical bytes on a second render.
 use wgsph::particles::{HostParticles, Kind, ParticleSet};
-use wgsph::render::{Camera, Colormap, Field, Frame, Renderer};
+use wgsph::render::{Camera, Colormap, Frame, RenderField, Renderer};
 use wgsph::Dim;
 
 use crate::common::gpu;
@@ -39,7 +39,7 @@ fn disks_in_2d_land_where_projected_in_their_colours() {
     let frame = Frame {
         width: 400,
         height: 300,
-        field: Field::Pressure,
+        field: RenderField::Pressure,
         colormap: Colormap::Viridis,
         range: Some([0.0, 1.0]),
         camera: Camera::Fit { lo: [0.0, 0.0], hi: [1.0, 1.0] },
@@ -78,7 +78,7 @@ fn spheres_in_3d_hide_what_is_behind_them() {
     let frame = Frame {
         width: 330,
         height: 200,
-        field: Field::Pressure,
+        field: RenderField::Pressure,
         colormap: Colormap::Magma,
         range: Some([0.0, 1.0]),
         camera: Camera::Perspective { position: [6.0, 0.0, 0.0], target: [0.0, 0.0, 0.0], fov_deg: 40.0 },

@@ -84,7 +84,7 @@ enum Command {
         #[arg(long, default_value = "frame.png")]
         out: PathBuf,
         #[arg(long, value_enum, default_value = "speed")]
-        field: wgsph::render::Field,
+        field: wgsph::render::RenderField,
         #[arg(long, value_enum, default_value = "viridis")]
         colormap: wgsph::render::Colormap,
         /// Fixed colour range MIN,MAX (default: the fluid's range).
@@ -298,7 +298,7 @@ fn run(command: Command) -> Result<()> {
 fn render(
     snapshot: &std::path::Path,
     out: &std::path::Path,
-    field: wgsph::render::Field,
+    field: wgsph::render::RenderField,
     colormap: wgsph::render::Colormap,
     range: Option<Vec<f32>>,
     size: &str,

@@ -26,7 +26,7 @@ use crate::gpu::{DeviceReport, Gpu, Profiler};
 use crate::grid::{CellSort, Grid};
 use crate::linalg::{Reducer, Reduction};
 use crate::particles::{bytes_per_particle, Drift, ParticleSet};
-use crate::render::{Camera, Colormap, Field, Frame, Renderer};
+use crate::render::{Camera, Colormap, Frame, RenderField, Renderer};
 use crate::sph::SummationDensity;
 use crate::Dim;
 
@@ -289,7 +289,7 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
             let frame = Frame {
                 width: 1280,
                 height: 720,
-                field: Field::Density,
+                field: RenderField::Density,
                 colormap: Colormap::Viridis,
                 range: None,
                 camera,

@@ -255,10 +255,10 @@ fn check_drive(
             ensure!(height / d <= 0.78, "`{field}`: H/d = {:.3} is past the highest solitary wave (0.78)", height / d);
         }
         (None, Some(path), None) => {
-            crate::sph::piston::Series::load(path).with_context(|| format!("`{field}.series`"))?;
+            super::drive::Series::load(path).with_context(|| format!("`{field}.series`"))?;
         }
         (None, None, Some(path)) => {
-            crate::sph::piston::Offshore::load(path).with_context(|| format!("`{field}.inflow`"))?;
+            super::drive::Offshore::load(path).with_context(|| format!("`{field}.inflow`"))?;
         }
         _ => bail!(
             "`{field}`: give the piston one of `height` (Goring's solitary wave), `series` (a file \

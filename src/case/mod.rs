@@ -1,8 +1,10 @@
 //! Case files: the TOML schema (`schema`), validation with messages that
 //! name the field and the fix, the particles a case builds (`geometry`),
 //! terrain surfaces from profiles, GIS grids and point files (`terrain`),
-//! STL solids (`stl`) and the numeric tables cases name (`table`).
+//! STL solids (`stl`), the numeric tables cases name (`table`) and the
+//! series that drive pistons (`drive`).
 mod checks;
+pub mod drive;
 mod geometry;
 mod schema;
 pub mod stl;

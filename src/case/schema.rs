@@ -3,7 +3,6 @@
 use anyhow::{Context as _, Result};
 use serde::Deserialize;
 
-use crate::render::{Colormap, Field};
 use crate::Dim;
 
 #[derive(Debug, Clone, Deserialize)]
@@ -555,9 +554,9 @@ impl Default for Output {
 pub struct RenderOutput {
     /// Seconds between frames.
     pub interval: f64,
-    #[serde(default = "default_render_field")]
-    pub field: Field,
-    #[serde(default = "default_colormap")]
+    #[serde(default)]
+    pub field: RenderField,
+    #[serde(default)]
     pub colormap: Colormap,
     /// Fixed colour range; automatic per frame when absent.
     pub range: Option<[f32; 2]>,
@@ -579,12 +578,25 @@ pub struct CameraSpec {
     pub fov: f64,
 }
 
-fn default_render_field() -> Field {
-    Field::Speed
+/// What a rendered frame colours the particles by.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum RenderField {
+    #[default]
+    Speed,
+    Pressure,
+    Density,
+    Kind,
 }
 
-fn default_colormap() -> Colormap {
-    Colormap::Viridis
+/// A rendered frame's colormap (the tables are `render::colormap`'s).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Colormap {
+    #[default]
+    Viridis,
+    Magma,
+    Coolwarm,
 }
 
 fn default_width() -> u32 {

@@ -1,13 +1,7 @@
 //! Perceptual colormaps as 256-entry tables: viridis and magma from their
 //! published polynomial fits, and a blue-white-red diverging map.
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Colormap {
-    Viridis,
-    Magma,
-    Coolwarm,
-}
+use crate::case::Colormap;
 
 fn poly(c: &[[f64; 3]; 7], t: f64) -> [f64; 3] {
     let mut out = [0.0; 3];

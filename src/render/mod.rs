@@ -8,9 +8,8 @@ mod colormap;
 use anyhow::{anyhow, Result};
 use bytemuck::{Pod, Zeroable};
 use glam::{DMat4, DVec3};
-use serde::Deserialize;
 
-pub use colormap::Colormap;
+pub use crate::case::{Colormap, RenderField};
 
 use crate::gpu::{shaders, Gpu, Kernel};
 use crate::io::{text_width, Image};
@@ -18,31 +17,22 @@ use crate::linalg::{Reducer, Reduction};
 use crate::particles::{CountUniform, ParticleSet};
 use crate::Dim;
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum Field {
-    Speed,
-    Pressure,
-    Density,
-    Kind,
-}
-
-impl Field {
+impl RenderField {
     fn id(self) -> u32 {
         match self {
-            Field::Speed => 0,
-            Field::Pressure => 1,
-            Field::Density => 2,
-            Field::Kind => 3,
+            RenderField::Speed => 0,
+            RenderField::Pressure => 1,
+            RenderField::Density => 2,
+            RenderField::Kind => 3,
         }
     }
 
     fn label(self) -> &'static str {
         match self {
-            Field::Speed => "SPEED M/S",
-            Field::Pressure => "PRESSURE PA",
-            Field::Density => "DENSITY KG/M3",
-            Field::Kind => "KIND",
+            RenderField::Speed => "SPEED M/S",
+            RenderField::Pressure => "PRESSURE PA",
+            RenderField::Density => "DENSITY KG/M3",
+            RenderField::Kind => "KIND",
         }
     }
 }
@@ -59,7 +49,7 @@ pub enum Camera {
 pub struct Frame {
     pub width: u32,
     pub height: u32,
-    pub field: Field,
+    pub field: RenderField,
     pub colormap: Colormap,
     /// Fixed colour range; automatic (fluid min..max) when None.
     pub range: Option<[f32; 2]>,
@@ -160,8 +150,8 @@ impl Renderer {
     }
 
     /// The colour range of the fluid for `field` (two floats read back).
-    fn auto_range(&self, gpu: &Gpu, set: &ParticleSet, field: Field) -> Result<[f32; 2]> {
-        if field == Field::Kind {
+    fn auto_range(&self, gpu: &Gpu, set: &ParticleSet, field: RenderField) -> Result<[f32; 2]> {
+        if field == RenderField::Kind {
             return Ok([0.0, 1.0]);
         }
         let prm = gpu.params("render range params", &RangeParams { field: field.id(), _pad: [0; 3] });

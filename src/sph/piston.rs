@@ -3,20 +3,19 @@
 //! with the water under the wave it makes, dX/dt = c η(X, t) / (d + η(X, t)),
 //! η(x, t) = H sech²(k (c t − x − x₀)), k = √(3H / 4d³), c = √(g (d + H)),
 //! x₀ = 3.8 / k so it starts at rest (η/H < 1e-3 at the paddle); or from a
-//! time series of X (`Series`); or as an inflow boundary fed by offshore
-//! series of η and u (`Inflow`), absorbing what comes back. The host
+//! time series of X (`case::drive::Series`); or as an inflow boundary fed
+//! by offshore series of η and u (`Inflow`), absorbing what comes back. The host
 //! integrates X (RK4, substeps of at most 1 ms), interpolates it, or steps
 //! it from the inflow's velocity, and the GPU moves the paddle's particles
 //! (`shaders/piston.wgsl`) after every step.
 use std::ops::Range;
-use std::path::Path;
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::{Probes, SphState};
-use crate::case::table::interpolate;
-use crate::case::{table, Case, Probe, Wall};
+use crate::case::drive::{Offshore, Series};
+use crate::case::{Case, Probe, Wall};
 use crate::gpu::{Gpu, Kernel};
 
 /// Goring's solitary-wave paddle path.
@@ -61,82 +60,6 @@ impl Goring {
             x += h / 6.0 * (a + 2.0 * b + 2.0 * c + d);
         }
         x
-    }
-}
-
-/// A paddle displacement series X(t): linear between its rows, at rest
-/// before the first and after the last. X is measured from where the
-/// case places the paddle at the first time.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Series {
-    pub t: Vec<f64>,
-    pub x: Vec<f64>,
-}
-
-impl Series {
-    pub fn load(path: &Path) -> Result<Self> {
-        Self::from_columns(table::series(path, "t X", "a paddle series")?)
-    }
-
-    /// Rows of `t X` (spaces, tabs or commas; `#` comments and a header
-    /// line of words skipped), t strictly increasing.
-    pub fn parse(path: &Path, text: &str) -> Result<Self> {
-        Self::from_columns(table::series_text(path, text, "t X", "a paddle series")?)
-    }
-
-    fn from_columns(mut c: Vec<Vec<f64>>) -> Result<Self> {
-        let x = c.pop().context("no X column")?;
-        Ok(Self { t: c.pop().context("no t column")?, x })
-    }
-
-    fn segment(&self, t: f64) -> Option<usize> {
-        (t >= self.t[0] && t < self.t[self.t.len() - 1]).then(|| self.t.partition_point(|&s| s <= t) - 1)
-    }
-
-    /// X(t) − X(first time).
-    pub fn displacement(&self, t: f64) -> f64 {
-        let x = match self.segment(t) {
-            Some(k) => self.x[k] + (self.x[k + 1] - self.x[k]) * (t - self.t[k]) / (self.t[k + 1] - self.t[k]),
-            None if t < self.t[0] => self.x[0],
-            None => self.x[self.x.len() - 1],
-        };
-        x - self.x[0]
-    }
-
-    /// dX/dt at `t` (the segment's slope; 0 outside the series).
-    pub fn speed(&self, t: f64) -> f64 {
-        self.segment(t).map_or(0.0, |k| (self.x[k + 1] - self.x[k]) / (self.t[k + 1] - self.t[k]))
-    }
-}
-
-/// Offshore conditions: surface elevation η above the still water and
-/// depth-averaged velocity u along +x, linear between rows, held at the
-/// last row after it and at the first before it.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Offshore {
-    pub t: Vec<f64>,
-    pub eta: Vec<f64>,
-    pub u: Vec<f64>,
-}
-
-impl Offshore {
-    pub fn load(path: &Path) -> Result<Self> {
-        Self::from_columns(table::series(path, "t eta u", "an inflow series")?)
-    }
-
-    /// Rows of `t eta u` (as for `Series`), t strictly increasing.
-    pub fn parse(path: &Path, text: &str) -> Result<Self> {
-        Self::from_columns(table::series_text(path, text, "t eta u", "an inflow series")?)
-    }
-
-    fn from_columns(mut c: Vec<Vec<f64>>) -> Result<Self> {
-        let (u, eta) = (c.pop().context("no u column")?, c.pop().context("no eta column")?);
-        Ok(Self { t: c.pop().context("no t column")?, eta, u })
-    }
-
-    /// (η, u) at `t`.
-    pub fn at(&self, t: f64) -> (f64, f64) {
-        (interpolate(&self.t, &self.eta, t), interpolate(&self.t, &self.u, t))
     }
 }
 
@@ -357,6 +280,8 @@ impl Pistons {
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use super::*;
 
     /// The Rust mirrors have the layout naga gives the WGSL structs.
