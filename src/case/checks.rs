@@ -1,7 +1,7 @@
 //! What a case must satisfy beyond what serde checks: each part of the case
 //! checks itself; messages name the field (with its index in a list) and
 //! the fix.
-use anyhow::{bail, ensure, Context as _, Result};
+use anyhow::{bail, ensure, Result};
 
 use super::schema::*;
 
@@ -93,7 +93,7 @@ impl Case {
         Ok(())
     }
 
-    fn inside_domain(&self, field: &str, lo: &[f64], hi: &[f64]) -> Result<()> {
+    pub(super) fn inside_domain(&self, field: &str, lo: &[f64], hi: &[f64]) -> Result<()> {
         for a in 0..self.dim {
             if lo[a] < self.domain.lo[a] || hi[a] > self.domain.hi[a] {
                 bail!(
@@ -142,130 +142,6 @@ impl Fluid {
         }
         Ok(())
     }
-}
-
-impl Wall {
-    fn check(&self, case: &Case, field: &str) -> Result<()> {
-        let n = case.dim;
-        let vms = matches!(case.scheme, Scheme::Vms(_));
-        match self {
-            Wall::Line { .. } if !vms => bail!(
-                "`{field}` is a line wall (one particle layer), which only the VMS scheme's Dirichlet walls \
-                 support: use `scheme.type = \"vms\"`, or a polygon or tank wall"
-            ),
-            Wall::Piston { .. } if vms => bail!(
-                "`{field}`: the VMS scheme holds walls at rest (Dirichlet v = 0); moving pistons need \
-                 `scheme.type = \"wcsph\"` or `\"isph\"`"
-            ),
-            _ => {}
-        }
-        match self {
-            Wall::Box { lo, hi } => {
-                check_box(field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
-                case.inside_domain(field, lo, hi)?;
-            }
-            Wall::Piston { lo, hi, height, depth, series, inflow } => {
-                check_box(field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
-                case.inside_domain(field, lo, hi)?;
-                if let Some(d) = depth {
-                    positive(&format!("{field}.depth"), *d)?;
-                }
-                check_drive(case, field, *height, *depth, series.as_deref(), inflow.as_deref())?;
-            }
-            Wall::Tank { lo, hi, layers, open_top } => {
-                check_box(field, &Aabb { lo: lo.clone(), hi: hi.clone() }, n)?;
-                ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
-                let band = case.tank_layers(*layers) as f64 * case.dx;
-                let mut olo = lo.clone();
-                let mut ohi = hi.clone();
-                for a in 0..n {
-                    olo[a] -= band;
-                    if a + 1 < n || !open_top {
-                        ohi[a] += band;
-                    }
-                }
-                case.inside_domain(&format!("{field} (with its {band} m of wall layers)"), &olo, &ohi)?;
-            }
-            Wall::Stl { path, layers } => {
-                ensure!(n == 3, "`{field}`: STL walls are 3D; use `polygon` or `line` walls in 2D");
-                ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
-                let mesh = super::stl::Mesh::load(path).with_context(|| format!("`{field}.path`"))?;
-                case.inside_domain(&format!("{field} ({})", path.display()), &mesh.lo, &mesh.hi)?;
-            }
-            Wall::Polygon { points } => {
-                ensure!(n == 2, "`{field}`: polygons are 2D only; use boxes in 3D");
-                ensure!(points.len() >= 3, "`{field}.points` needs at least 3 vertices");
-                let xs: Vec<f64> = points.iter().map(|p| p[0]).collect();
-                let ys: Vec<f64> = points.iter().map(|p| p[1]).collect();
-                let lo = vec![xs.iter().copied().fold(f64::MAX, f64::min), ys.iter().copied().fold(f64::MAX, f64::min)];
-                let hi = vec![xs.iter().copied().fold(f64::MIN, f64::max), ys.iter().copied().fold(f64::MIN, f64::max)];
-                case.inside_domain(field, &lo, &hi)?;
-            }
-            Wall::Line { points, closed } => {
-                ensure!(n == 2, "`{field}`: line walls are 2D only");
-                ensure!(
-                    points.len() >= if *closed { 3 } else { 2 },
-                    "`{field}.points` needs at least {} points",
-                    if *closed { 3 } else { 2 }
-                );
-                for (k, w) in points.windows(2).enumerate() {
-                    ensure!(w[0] != w[1], "`{field}.points`: points {k} and {} coincide", k + 1);
-                }
-                for p in points {
-                    case.inside_domain(field, &p[..], &p[..])?;
-                }
-            }
-            Wall::Terrain { profile, grid, layers } => {
-                ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
-                match (profile, grid) {
-                    (Some(points), None) => {
-                        ensure!(n == 2, "`{field}.profile` is a 2D ground line; in 3D give a `grid` (.asc)");
-                        ensure!(points.len() >= 2, "`{field}.profile` needs at least 2 points");
-                        if let Some(k) = points.windows(2).position(|w| w[1][0] <= w[0][0] || w[1][0].is_nan()) {
-                            bail!("`{field}.profile`: x must increase from point to point (points {k} and {})", k + 1);
-                        }
-                    }
-                    (None, Some(path)) => {
-                        ensure!(n == 3, "`{field}.grid` is a 3D terrain; in 2D give a `profile`");
-                        super::terrain::Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
-                    }
-                    _ => bail!("`{field}` needs exactly one of `profile` (2D) or `grid` (3D, an .asc file)"),
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-/// A piston's drive: exactly one of Goring's wave (`height`), a displacement
-/// `series` or an `inflow` boundary's offshore series.
-fn check_drive(
-    case: &Case,
-    field: &str,
-    height: Option<f64>,
-    depth: Option<f64>,
-    series: Option<&std::path::Path>,
-    inflow: Option<&std::path::Path>,
-) -> Result<()> {
-    match (height, series, inflow) {
-        (Some(height), None, None) => {
-            positive(&format!("{field}.height"), height)?;
-            let d = depth.unwrap_or_else(|| case.fluid_height());
-            positive(&format!("{field}.depth"), d)?;
-            ensure!(height / d <= 0.78, "`{field}`: H/d = {:.3} is past the highest solitary wave (0.78)", height / d);
-        }
-        (None, Some(path), None) => {
-            super::drive::Series::load(path).with_context(|| format!("`{field}.series`"))?;
-        }
-        (None, None, Some(path)) => {
-            super::drive::Offshore::load(path).with_context(|| format!("`{field}.inflow`"))?;
-        }
-        _ => bail!(
-            "`{field}`: give the piston one of `height` (Goring's solitary wave), `series` (a file \
-             of t X rows) or `inflow` (a file of t eta u rows)"
-        ),
-    }
-    Ok(())
 }
 
 impl Output {
@@ -369,7 +245,7 @@ fn check_vec(field: &str, v: &[f64], n: usize) -> Result<()> {
     Ok(())
 }
 
-fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
+pub(super) fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
     check_vec(&format!("{field}.lo"), &b.lo, n)?;
     check_vec(&format!("{field}.hi"), &b.hi, n)?;
     for a in 0..n {
@@ -383,7 +259,7 @@ fn surface_fraction(v: f64) -> Result<()> {
     Ok(())
 }
 
-fn positive(field: &str, v: f64) -> Result<()> {
+pub(super) fn positive(field: &str, v: f64) -> Result<()> {
     ensure!(v.is_finite() && v > 0.0, "`{field}` must be positive, got {v}");
     Ok(())
 }

@@ -4,111 +4,13 @@
 //! big for the device is refused before anything is allocated.
 use anyhow::{bail, Result};
 
-use super::terrain::{profile_height, Dem};
-use super::{Case, Wall};
+use super::shapes::{lattice, volume};
+use super::walls::WallParticles;
+use super::Case;
 use crate::particles::{HostParticles, Kind};
 
 /// Tait exponent.
 pub const GAMMA: f64 = 7.0;
-
-/// Lattice points lo + (i + 1/2) dx filling lo..hi.
-fn lattice(n: usize, lo: &[f64], hi: &[f64], dx: f64, mut f: impl FnMut([f64; 3])) {
-    let mut counts = [1usize; 3];
-    // Half-way counts round down: a block of 502.5 spacings holds 502, so
-    // no particle lands on (or past) its face, next to a wall behind it.
-    for a in 0..n {
-        counts[a] = ((hi[a] - lo[a]) / dx + 0.5 - 1e-6).floor().max(1.0) as usize;
-    }
-    for i in 0..counts[0] {
-        for j in 0..counts[1] {
-            for k in 0..counts[2] {
-                let mut p = [0.0; 3];
-                for (a, idx) in [i, j, k].into_iter().enumerate().take(n) {
-                    p[a] = lo[a] + (idx as f64 + 0.5) * dx;
-                }
-                f(p);
-            }
-        }
-    }
-}
-
-fn in_box(n: usize, p: &[f64; 3], lo: &[f64], hi: &[f64]) -> bool {
-    (0..n).all(|a| p[a] > lo[a] && p[a] < hi[a])
-}
-
-/// Even-odd rule.
-fn in_polygon(p: &[f64; 3], poly: &[[f64; 2]]) -> bool {
-    let mut inside = false;
-    let mut j = poly.len() - 1;
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[j]);
-        if (a[1] > p[1]) != (b[1] > p[1]) && p[0] < (b[0] - a[0]) * (p[1] - a[1]) / (b[1] - a[1]) + a[0] {
-            inside = !inside;
-        }
-        j = i;
-    }
-    inside
-}
-
-/// Inside or on the outline: the wall's and the fluid's lattices may hold
-/// the same point on an edge in coordinates a rounding apart, and it must be
-/// one or the other.
-fn on_or_in_polygon(p: &[f64; 3], poly: &[[f64; 2]], dx: f64) -> bool {
-    in_polygon(p, poly) || segments(poly, true).any(|(a, b)| segment_distance(p, a, b) < 1e-6 * dx)
-}
-
-/// The segments of a polyline (closed: back to its first point).
-fn segments(points: &[[f64; 2]], closed: bool) -> impl Iterator<Item = ([f64; 2], [f64; 2])> + '_ {
-    let n = points.len();
-    let count = if closed { n } else { n - 1 };
-    (0..count).map(move |k| (points[k], points[(k + 1) % n]))
-}
-
-fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
-    ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
-}
-
-/// Distance from p to the segment a..b.
-fn segment_distance(p: &[f64; 3], a: [f64; 2], b: [f64; 2]) -> f64 {
-    let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
-    let t = (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / (ex * ex + ey * ey)).clamp(0.0, 1.0);
-    dist([p[0], p[1]], [a[0] + t * ex, a[1] + t * ey])
-}
-
-/// One layer of points along a polyline, at most dx apart, vertices
-/// included.
-fn line_points(points: &[[f64; 2]], closed: bool, dx: f64, mut push: impl FnMut([f64; 3])) {
-    for (a, b) in segments(points, closed) {
-        let k = (dist(a, b) / dx * (1.0 - 1e-9)).ceil().max(1.0) as usize;
-        for m in 0..k {
-            let t = m as f64 / k as f64;
-            push([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), 0.0]);
-        }
-    }
-    if !closed {
-        let last = points[points.len() - 1];
-        push([last[0], last[1], 0.0]);
-    }
-}
-
-/// The outer box of a tank's wall band.
-fn tank_outer(case: &Case, lo: &[f64], hi: &[f64], layers: Option<u32>, open_top: bool) -> (Vec<f64>, Vec<f64>) {
-    let n = case.dim;
-    let band = case.tank_layers(layers) as f64 * case.dx;
-    let mut olo = lo.to_vec();
-    let mut ohi = hi.to_vec();
-    for a in 0..n {
-        olo[a] -= band;
-        if a + 1 < n || !open_top {
-            ohi[a] += band;
-        }
-    }
-    (olo, ohi)
-}
-
-fn volume(n: usize, lo: &[f64], hi: &[f64]) -> f64 {
-    (0..n).map(|a| hi[a] - lo[a]).product()
-}
 
 impl Case {
     /// Upper estimate of the particle count, before building anything.
@@ -124,51 +26,10 @@ impl Case {
                 volume(n, &b.lo, &hi)
             })
             .sum();
-        for w in &self.wall {
-            v += match w {
-                Wall::Box { lo, hi } | Wall::Piston { lo, hi, .. } => volume(n, lo, hi),
-                Wall::Tank { lo, hi, layers, open_top } => {
-                    let (olo, ohi) = tank_outer(self, lo, hi, *layers, *open_top);
-                    volume(n, &olo, &ohi) - volume(n, lo, hi)
-                }
-                Wall::Terrain { layers, .. } => {
-                    // Up to 3x deeper on steep slopes (see build_particles).
-                    let d = &self.domain;
-                    let mut v = 3.0 * self.tank_layers(*layers) as f64 * self.dx;
-                    for a in 0..n - 1 {
-                        v *= d.hi[a] - d.lo[a];
-                    }
-                    v
-                }
-                Wall::Line { points, closed } => {
-                    let length: f64 = segments(points, *closed).map(|(a, b)| dist(a, b)).sum();
-                    (length / self.dx + points.len() as f64) * cell
-                }
-                Wall::Stl { path, .. } => match super::stl::Mesh::load(path) {
-                    Ok(m) => volume(3, &m.lo, &m.hi),
-                    Err(_) => 0.0,
-                },
-                Wall::Polygon { points } => {
-                    let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
-                    for p in points {
-                        for a in 0..2 {
-                            lo[a] = lo[a].min(p[a]);
-                            hi[a] = hi[a].max(p[a]);
-                        }
-                    }
-                    volume(2, &lo, &hi)
-                }
-            };
-        }
+        v += self.wall.iter().map(|w| w.estimate(self)).sum::<f64>();
         v / cell * 1.05 + 16.0
     }
 }
-
-/// Membership test of one wall's region.
-type Region<'a> = Box<dyn Fn(&[f64; 3]) -> bool + 'a>;
-
-/// Ground height under a point.
-type Height<'a> = Box<dyn Fn(&[f64; 3]) -> f64 + 'a>;
 
 /// Builds the case's particles, refusing more than `max_particles` with the
 /// estimate in bytes (`bytes_per_particle` on the device) and the fix.
@@ -203,124 +64,7 @@ pub fn build_with_pistons(
     let tait = case.wcsph().map(|_| case.c0().powi(2) * rho0 / GAMMA);
     let v = n - 1;
     let gv = -case.physics.gravity[v];
-    let mut host = HostParticles::default();
-    let mut pistons = Vec::new();
-    let mut inside_wall: Vec<Region> = Vec::new();
-    // Ground heights at a point's (x[, y]) (NaN: no data), one per terrain.
-    let mut ground: Vec<(usize, Height)> = Vec::new();
-    // Line and polygon walls clip the fluid instead: true where a fluid
-    // point is kept.
-    let mut clear_of_lines: Vec<Region> = Vec::new();
-    for (wi, w) in case.wall.iter().enumerate() {
-        match w {
-            Wall::Box { lo, hi } => {
-                lattice(n, lo, hi, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
-                inside_wall.push(Box::new(move |p| in_box(n, p, lo, hi)));
-            }
-            Wall::Piston { lo, hi, .. } => {
-                let first = host.len() as u32;
-                lattice(n, lo, hi, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
-                pistons.push(first..host.len() as u32);
-                inside_wall.push(Box::new(move |p| in_box(n, p, lo, hi)));
-            }
-            Wall::Tank { lo, hi, layers, open_top } => {
-                let (olo, ohi) = tank_outer(case, lo, hi, *layers, *open_top);
-                lattice(n, &olo, &ohi, dx, |p| {
-                    if !in_box(n, &p, lo, hi) {
-                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
-                    }
-                });
-                inside_wall.push(Box::new(move |p| in_box(n, p, &olo, &ohi) && !in_box(n, p, lo, hi)));
-            }
-            Wall::Line { points, closed } => {
-                line_points(points, *closed, dx, |p| host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall));
-                let closed = *closed;
-                clear_of_lines.push(Box::new(move |p| {
-                    segments(points, closed).all(|(a, b)| segment_distance(p, a, b) >= 0.5 * dx * (1.0 - 1e-9))
-                        && (!closed || in_polygon(p, points))
-                }));
-            }
-            Wall::Stl { path, layers } => {
-                let mesh = super::stl::Mesh::load(path)?;
-                let depth = case.tank_layers(*layers) as f64 * dx;
-                lattice(n, &mesh.lo, &mesh.hi, dx, |p| {
-                    if mesh.contains(p) && mesh.distance(p) < depth {
-                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
-                    }
-                });
-                clear_of_lines
-                    .push(Box::new(move |p| !mesh.contains(*p) && mesh.distance(*p) >= 0.5 * dx * (1.0 - 1e-9)));
-            }
-            Wall::Polygon { points } => {
-                let lo = &case.domain.lo;
-                lattice(n, lo, &case.domain.hi, dx, |p| {
-                    if on_or_in_polygon(&p, points, dx) {
-                        host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
-                    }
-                });
-                // Fluid blocks fill around polygons (a vessel's outline).
-                clear_of_lines.push(Box::new(move |p| !on_or_in_polygon(p, points, dx)));
-            }
-            Wall::Terrain { profile, grid, layers } => {
-                let height: Height = match (profile, grid) {
-                    (Some(points), _) => Box::new(move |p| profile_height(points, p[0])),
-                    (_, Some(path)) => {
-                        let dem = Dem::load(path)?;
-                        Box::new(move |p| dem.height(p[0], p[1]))
-                    }
-                    _ => bail!("a terrain wall needs a `profile` or a `grid`"),
-                };
-                // The band is `layers` thick across the ground, not just
-                // downwards: on a slope s that is sqrt(1 + s^2) times deeper,
-                // or steep banks would be too thin for the kernel's support.
-                let depth = case.tank_layers(*layers) as f64 * dx;
-                // Columns follow the ground: dx apart straight down from dx/2
-                // under it, so the water above sits one spacing off every
-                // wall particle (a lattice cut by a slope leaves gaps the
-                // water settles into). The band is `layers` thick across the
-                // ground, not just downwards: on a slope s that is
-                // sqrt(1 + s^2) times deeper, or steep banks would be too thin
-                // for the kernel's support.
-                let (lo, hi) = (&case.domain.lo, &case.domain.hi);
-                let mut floor = hi.clone();
-                floor[v] = lo[v] + dx;
-                let mut cut = None;
-                lattice(n, lo, &floor, dx, |mut p| {
-                    let z = height(&p);
-                    if z.is_nan() {
-                        return;
-                    }
-                    let mut slope2 = 0.0;
-                    for a in 0..v {
-                        let (mut lo, mut hi) = (p, p);
-                        lo[a] -= 0.5 * dx;
-                        hi[a] += 0.5 * dx;
-                        slope2 += ((height(&hi) - height(&lo)) / dx).powi(2);
-                    }
-                    let count = (depth * (1.0 + slope2).sqrt() / dx - 1e-9).ceil() as usize;
-                    for k in 0..count {
-                        p[v] = z - (k as f64 + 0.5) * dx;
-                        // The domain's lattice may end on its upper faces.
-                        if in_box(n, &p, lo, hi) {
-                            host.push(p, [0.0; 3], rho0 as f32, mass, Kind::Wall)
-                        } else if p[v] <= lo[v] {
-                            cut.get_or_insert(p[v]);
-                        }
-                    }
-                });
-                // Water leaks through a band thinner than the kernel support.
-                if let Some(z) = cut {
-                    bail!(
-                        "the domain's lower face (domain.lo[{v}] = {}) cuts the wall layers under `wall[{wi}]`'s \
-                         terrain (a layer at {z:.4} m): lower domain.lo[{v}] below {:.4}",
-                        lo[v],
-                        z - 0.5 * dx
-                    );
-                }
-                ground.push((wi, height));
-            }
-        }
-    }
+    let WallParticles { mut host, pistons, solid, ground, clear, .. } = case.build_walls()?;
     let g = case.g();
     for (k, block) in case.fluid.iter().enumerate() {
         let mut overlap = None;
@@ -329,11 +73,11 @@ pub fn build_with_pistons(
         let surface = |p: &[f64; 3]| block.hi[v] + block.solitary.as_ref().map_or(0.0, |s| s.eta(p[0], depth));
         // One fluid particle at p standing for `volume` lattice cells.
         let mut place = |p: [f64; 3], volume: f64| {
-            if !clear_of_lines.iter().all(|clear| clear(&p)) {
+            if !clear.iter().all(|keep| keep(&p)) {
                 return;
             }
-            if let Some(w) = inside_wall.iter().position(|inside| inside(&p)) {
-                overlap.get_or_insert((w, p));
+            if let Some((w, _)) = solid.iter().find(|(_, inside)| inside(&p)) {
+                overlap.get_or_insert((*w, p));
             }
             // Hydrostatic start under the surface: p = rho0 g (surface - z),
             // rho from the Tait EOS.
@@ -396,6 +140,7 @@ pub fn build_with_pistons(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::case::Wall;
 
     /// Every shipped case (`demo_*` are the demo's own format) loads and
     /// builds, at its spacing and at twice it (the coarse runs of the tests
@@ -514,15 +259,5 @@ mod tests {
         let err = format!("{:#}", build(-0.04).unwrap_err());
         assert!(err.contains("cuts the wall layers") && err.contains("below -0.0600"), "{err}");
         build(-0.08).unwrap();
-    }
-
-    #[test]
-    fn polygon_even_odd() {
-        let sq = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
-        assert!(in_polygon(&[0.5, 0.5, 0.0], &sq));
-        assert!(!in_polygon(&[1.5, 0.5, 0.0], &sq));
-        let tri = [[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]];
-        assert!(in_polygon(&[0.4, 0.4, 0.0], &tri));
-        assert!(!in_polygon(&[1.5, 1.5, 0.0], &tri));
     }
 }

@@ -7,10 +7,12 @@ mod checks;
 pub mod drive;
 mod geometry;
 mod schema;
+mod shapes;
 pub mod stl;
 pub mod table;
 pub mod terrain;
 mod toml_file;
+mod walls;
 
 pub use geometry::{build_particles, build_with_pistons, GAMMA};
 pub use schema::*;

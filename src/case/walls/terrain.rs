@@ -1,0 +1,111 @@
+//! `type = "terrain"`: ground `layers` thick below a surface, a 2D
+//! `profile` or a 3D ESRI ASCII `grid` (the surfaces are `case::terrain`'s).
+//! Fluid blocks fill down to it.
+use std::path::Path;
+
+use anyhow::{bail, ensure, Context as _, Result};
+
+use super::{Height, WallParticles};
+use crate::case::shapes::{in_box, lattice};
+use crate::case::terrain::{profile_height, Dem};
+use crate::case::Case;
+
+pub(super) fn check(
+    case: &Case,
+    field: &str,
+    profile: Option<&[[f64; 2]]>,
+    grid: Option<&Path>,
+    layers: Option<u32>,
+) -> Result<()> {
+    ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+    match (profile, grid) {
+        (Some(points), None) => {
+            ensure!(case.dim == 2, "`{field}.profile` is a 2D ground line; in 3D give a `grid` (.asc)");
+            ensure!(points.len() >= 2, "`{field}.profile` needs at least 2 points");
+            if let Some(k) = points.windows(2).position(|w| w[1][0] <= w[0][0] || w[1][0].is_nan()) {
+                bail!("`{field}.profile`: x must increase from point to point (points {k} and {})", k + 1);
+            }
+        }
+        (None, Some(path)) => {
+            ensure!(case.dim == 3, "`{field}.grid` is a 3D terrain; in 2D give a `profile`");
+            Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
+        }
+        _ => bail!("`{field}` needs exactly one of `profile` (2D) or `grid` (3D, an .asc file)"),
+    }
+    Ok(())
+}
+
+/// The band under the whole domain, up to 3x deeper on steep slopes.
+pub(super) fn estimate(case: &Case, layers: Option<u32>) -> f64 {
+    let d = &case.domain;
+    let mut v = 3.0 * case.tank_layers(layers) as f64 * case.dx;
+    for a in 0..case.dim - 1 {
+        v *= d.hi[a] - d.lo[a];
+    }
+    v
+}
+
+/// Columns follow the ground: dx apart straight down from dx/2 under it, so
+/// the water above sits one spacing off every wall particle (a lattice cut
+/// by a slope leaves gaps the water settles into). The band is `layers`
+/// thick across the ground, not just downwards: on a slope s that is
+/// sqrt(1 + s^2) times deeper, or steep banks would be too thin for the
+/// kernel's support.
+pub(super) fn build<'a>(
+    case: &Case,
+    profile: Option<&'a [[f64; 2]]>,
+    grid: Option<&Path>,
+    layers: Option<u32>,
+    index: usize,
+    out: &mut WallParticles<'a>,
+) -> Result<()> {
+    let height: Height = match (profile, grid) {
+        (Some(points), _) => Box::new(move |p| profile_height(points, p[0])),
+        (_, Some(path)) => {
+            let dem = Dem::load(path)?;
+            Box::new(move |p| dem.height(p[0], p[1]))
+        }
+        _ => bail!("a terrain wall needs a `profile` or a `grid`"),
+    };
+    let (n, dx) = (case.dim, case.dx);
+    let v = n - 1;
+    let depth = case.tank_layers(layers) as f64 * dx;
+    let (lo, hi) = (&case.domain.lo, &case.domain.hi);
+    let mut floor = hi.clone();
+    floor[v] = lo[v] + dx;
+    let mut cut = None;
+    lattice(n, lo, &floor, dx, |mut p| {
+        let z = height(&p);
+        if z.is_nan() {
+            return;
+        }
+        let mut slope2 = 0.0;
+        for a in 0..v {
+            let (mut lo, mut hi) = (p, p);
+            lo[a] -= 0.5 * dx;
+            hi[a] += 0.5 * dx;
+            slope2 += ((height(&hi) - height(&lo)) / dx).powi(2);
+        }
+        let count = (depth * (1.0 + slope2).sqrt() / dx - 1e-9).ceil() as usize;
+        for k in 0..count {
+            p[v] = z - (k as f64 + 0.5) * dx;
+            // The domain's lattice may end on its upper faces.
+            if in_box(n, &p, lo, hi) {
+                out.push(p)
+            } else if p[v] <= lo[v] {
+                cut.get_or_insert(p[v]);
+            }
+        }
+    });
+    // Water leaks through a band thinner than the kernel support.
+    if let Some(z) = cut {
+        bail!(
+            "the domain's lower face (domain.lo[{v}] = {}) cuts the wall layers under `wall[{index}]`'s \
+             terrain (a layer at {z:.4} m): lower domain.lo[{v}] below {:.4}",
+            lo[v],
+            z - 0.5 * dx
+        );
+    }
+    out.ground.push((index, height));
+    Ok(())
+}
