@@ -8,12 +8,9 @@ fn every_shader_is_in_the_twin_table_and_every_test_named_exists() {
     let doc = std::fs::read_to_string(root.join("docs/testing.md")).unwrap();
     let table: Vec<(&str, &str)> =
         doc.lines().filter(|l| l.starts_with("| `")).filter_map(|l| l.trim_matches('|').split_once(" | ")).collect();
-    for entry in std::fs::read_dir(root.join("shaders")).unwrap() {
-        let name = entry.unwrap().file_name().into_string().unwrap();
-        if let Some(stem) = name.strip_suffix(".wgsl") {
-            let quoted = format!("`{stem}`");
-            assert!(table.iter().any(|(s, _)| s.contains(&quoted)), "shaders/{name} has no twin in docs/testing.md");
-        }
+    for stem in wgsph::gpu::shaders::kernel_names() {
+        let quoted = format!("`{stem}`");
+        assert!(table.iter().any(|(s, _)| s.contains(&quoted)), "kernel {stem}.wgsl has no twin in docs/testing.md");
     }
     for (_, tests) in &table {
         for named in tests.split('`').skip(1).step_by(2) {

@@ -1,4 +1,4 @@
-//! The compute-kernel copy (`shaders/copy.wgsl`), the second bandwidth
+//! The compute-kernel copy (`shaders/bench/copy.wgsl`), the second bandwidth
 //! baseline beside the driver's buffer copy.
 use anyhow::Result;
 

@@ -1,6 +1,7 @@
 //! The WGSL sources under `shaders/` (embedded at build time), composed into
 //! modules: a generated preamble for the dimension and workgroup size, then
 //! the kernel with its `#import`s of `shaders/shared/` resolved once each.
+//! Kernels sit in folders that mirror `src/` and are named by file name.
 use std::collections::HashSet;
 
 use anyhow::{anyhow, bail, Result};
@@ -14,15 +15,17 @@ pub fn files() -> &'static [(&'static str, &'static str)] {
     SHADER_FILES
 }
 
-/// Kernel files: the top level of `shaders/`; `shared/` holds imported modules.
+/// Kernels by file name: every file outside `shared/` (which holds the
+/// imported modules), in folders that mirror `src/`; the names are unique.
 pub fn kernel_names() -> impl Iterator<Item = &'static str> {
-    SHADER_FILES.iter().map(|(n, _)| *n).filter(|n| !n.starts_with("shared/"))
+    SHADER_FILES.iter().map(|(n, _)| *n).filter(|n| !n.starts_with("shared/")).map(|n| n.rsplit('/').next().unwrap())
 }
 
+/// A kernel by its file name, or a module by `shared/name`.
 fn source(name: &str) -> Result<&'static str> {
     SHADER_FILES
         .iter()
-        .find(|(n, _)| *n == name)
+        .find(|(n, _)| *n == name || !n.starts_with("shared/") && n.rsplit('/').next() == Some(name))
         .map(|(_, s)| *s)
         .ok_or_else(|| anyhow!("no shader `{name}.wgsl` under shaders/"))
 }
@@ -138,6 +141,16 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Kernels are found by file name, so no two may share one.
+    #[test]
+    fn kernel_names_are_unique() {
+        let mut names: Vec<_> = kernel_names().collect();
+        let n = names.len();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), n, "two kernel files under shaders/ share a name");
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! Preconditioned BiCGStab on the GPU for non-symmetric operators (the
 //! corrected SPH Laplacians, the VMS block system). The scalars are computed
-//! on the GPU (`shaders/bicgstab_scalars.wgsl`); convergence is judged by
+//! on the GPU (`shaders/linalg/bicgstab_scalars.wgsl`); convergence is judged by
 //! the shared Krylov loop.
 use anyhow::Result;
 

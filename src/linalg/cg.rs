@@ -1,6 +1,6 @@
 //! Preconditioned conjugate gradients on the GPU for any symmetric positive
 //! definite `Operator`. α and β are computed on the GPU from the dot
-//! products (`shaders/cg_scalars.wgsl`), so an iteration has no host round
+//! products (`shaders/linalg/cg_scalars.wgsl`), so an iteration has no host round
 //! trip; convergence is judged by the shared Krylov loop.
 use anyhow::Result;
 

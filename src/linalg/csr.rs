@@ -1,5 +1,5 @@
 //! A sparse matrix in compressed sparse rows as an `Operator`
-//! (`shaders/csr_spmv.wgsl`): the general matrix of solver tests and
+//! (`shaders/linalg/csr_spmv.wgsl`): the general matrix of solver tests and
 //! exported systems.
 use anyhow::{ensure, Result};
 use bytemuck::{Pod, Zeroable};

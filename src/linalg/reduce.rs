@@ -1,4 +1,4 @@
-//! Deterministic reductions of f32 arrays on the GPU (`shaders/reduce.wgsl`):
+//! Deterministic reductions of f32 arrays on the GPU (`shaders/linalg/reduce.wgsl`):
 //! fixed blocks, a fixed tree, no atomics, so reruns give the same bits.
 use std::cell::RefCell;
 

@@ -1,4 +1,4 @@
-//! The element-wise vector kernels of the solvers (`shaders/vec_ops.wgsl`):
+//! The element-wise vector kernels of the solvers (`shaders/linalg/vec_ops.wgsl`):
 //! scaled updates whose scalar is read from a GPU buffer slot, and
 //! element-wise products with a coefficient vector.
 use anyhow::Result;
@@ -9,7 +9,7 @@ use crate::Dim;
 
 const WG: u32 = 256;
 
-/// Matches `Op` in `shaders/vec_ops.wgsl`.
+/// Matches `Op` in `shaders/linalg/vec_ops.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct OpUniform {

@@ -1,4 +1,4 @@
-//! x += v dt on the GPU in double-single form (`shaders/drift.wgsl`).
+//! x += v dt on the GPU in double-single form (`shaders/particles/drift.wgsl`).
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 

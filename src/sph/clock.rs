@@ -176,7 +176,7 @@ fn schedule(every: f64, eps: f64) -> Schedule {
     Schedule { every_hi, every_lo, eps: eps as f32, log_len: LOG, ring_len: LOG, one: 1.0, _pad: [0; 2] }
 }
 
-/// Matches `Rule` in `shaders/clock_dt.wgsl`.
+/// Matches `Rule` in `shaders/sph/clock_dt.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct Rule {

@@ -1,5 +1,5 @@
 //! Absorbing layers (`[[damping]]`): after each step the fluid velocity in
-//! each zone relaxes towards rest (`shaders/damping.wgsl`), so long runs do
+//! each zone relaxes towards rest (`shaders/sph/damping.wgsl`), so long runs do
 //! not fill with the waves their far walls would reflect.
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
@@ -8,7 +8,7 @@ use super::SphState;
 use crate::case::Case;
 use crate::gpu::{Gpu, Kernel};
 
-/// Matches `Zones` in `shaders/damping.wgsl`.
+/// Matches `Zones` in `shaders/sph/damping.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct ZonesUniform {

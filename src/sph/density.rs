@@ -1,5 +1,5 @@
 //! Summation density over the background-cell neighbour loop
-//! (`shaders/density.wgsl`).
+//! (`shaders/sph/density.wgsl`).
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 

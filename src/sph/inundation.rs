@@ -1,7 +1,7 @@
 //! Inundation maps as tsunami engineers read them: the highest water
 //! surface and the highest flow speed reached over each cell of a
 //! horizontal map, accumulated on the GPU every step
-//! (`shaders/inundation.wgsl`), and at the end the maximum flow depth
+//! (`shaders/sph/inundation.wgsl`), and at the end the maximum flow depth
 //! (surface less ground) and speed per cell, maxima over the ranks.
 use anyhow::{Context as _, Result};
 use bytemuck::{Pod, Zeroable};
@@ -10,7 +10,7 @@ use super::SphState;
 use crate::case::{terrain::Ground, Case};
 use crate::gpu::{Gpu, Kernel};
 
-/// Matches `Map` in `shaders/inundation.wgsl`.
+/// Matches `Map` in `shaders/sph/inundation.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct MapUniform {

@@ -7,7 +7,7 @@
 //! by offshore series of η and u (`Inflow`), absorbing what comes back. The host
 //! integrates X (RK4, substeps of at most 1 ms), interpolates it, or steps
 //! it from the inflow's velocity, and the GPU moves the paddle's particles
-//! (`shaders/piston.wgsl`) after every step.
+//! (`shaders/sph/piston.wgsl`) after every step.
 use std::ops::Range;
 
 use anyhow::{bail, Result};
@@ -117,7 +117,7 @@ impl PaddlePath {
     }
 }
 
-/// Matches `Piston` in `shaders/piston.wgsl`.
+/// Matches `Piston` in `shaders/sph/piston.wgsl`.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct PistonUniform {

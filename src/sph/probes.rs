@@ -1,5 +1,5 @@
 //! Pressure points, water-level gauges and runup sampled on the GPU
-//! (`shaders/probes.wgsl`); only the probe values come back to the host.
+//! (`shaders/sph/probes.wgsl`); only the probe values come back to the host.
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 

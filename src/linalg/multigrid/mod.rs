@@ -113,7 +113,7 @@ impl Default for MgOptions {
     }
 }
 
-/// Matches `Transfer` in `shaders/mg_particles.wgsl`.
+/// Matches `Transfer` in `shaders/linalg/multigrid/mg_particles.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct TransferUniform {
