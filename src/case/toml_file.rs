@@ -12,12 +12,60 @@ pub fn load<T: DeserializeOwned>(path: &Path, sets: &[String]) -> Result<T> {
     parse(&text, sets).with_context(|| format!("case file {}", path.display()))
 }
 
+/// Parses `text` with `sets` applied. Errors name the line, column and key
+/// of what the file says (a value a `--set` replaced is named as such).
 pub fn parse<T: DeserializeOwned>(text: &str, sets: &[String]) -> Result<T> {
-    let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| anyhow!("{}", e.message()))?;
+    let mut doc: toml::Table = text.parse().map_err(|e: toml::de::Error| anyhow!("{}", located(text, &e, None)))?;
     for set in sets {
         apply(&mut doc, set)?;
     }
-    T::deserialize(doc).map_err(|e| anyhow!("{}", e.message()))
+    let merged = match serde_path_to_error::deserialize::<_, T>(doc) {
+        Ok(value) => return Ok(value),
+        Err(e) => e,
+    };
+    let key = merged.path().to_string();
+    let from_set = sets.iter().find(|s| s.split_once('=').is_some_and(|(k, _)| key_matches(&key, k.trim())));
+    if let Some(set) = from_set {
+        bail!("`{key}` (from --set `{set}`): {}", nonempty(merged.inner().message()));
+    }
+    // The same failure in the file alone carries its position.
+    if let Err(e) = serde_path_to_error::deserialize::<_, T>(toml::Deserializer::new(text)) {
+        if e.path().to_string() == key {
+            bail!("{}", located(text, e.inner(), Some(&key)));
+        }
+    }
+    let at = if key == "." { String::new() } else { format!("`{key}`: ") };
+    bail!("{at}{}", nonempty(merged.inner().message()))
+}
+
+/// Whether the serde path `key` (`fluid[0].lo`) is the `--set` key `set`
+/// (`fluid.0.lo`) or lies under it.
+fn key_matches(key: &str, set: &str) -> bool {
+    let key = key.replace('[', ".").replace(']', "");
+    key == set || key.starts_with(&format!("{set}."))
+}
+
+fn nonempty(message: &str) -> &str {
+    if message.trim().is_empty() {
+        "the file ends in the middle of a value or table header"
+    } else {
+        message
+    }
+}
+
+/// `line L, column C` (and the key) of a parser error, with the line's text.
+fn located(text: &str, e: &toml::de::Error, key: Option<&str>) -> String {
+    let message = nonempty(e.message());
+    let Some(span) = e.span() else {
+        return key.map_or(message.to_string(), |k| format!("`{k}`: {message}"));
+    };
+    let start = span.start.min(text.len());
+    let line = text[..start].matches('\n').count() + 1;
+    let line_start = text[..start].rfind('\n').map_or(0, |i| i + 1);
+    let column = text[line_start..start].chars().count() + 1;
+    let shown = text[line_start..].lines().next().unwrap_or("").trim_end();
+    let key = key.map_or(String::new(), |k| format!(" (`{k}`)"));
+    format!("line {line}, column {column}{key}: {message}\n    {line} | {shown}")
 }
 
 fn apply(doc: &mut toml::Table, set: &str) -> Result<()> {
@@ -107,5 +155,22 @@ mod tests {
         assert!(e.contains("missing field `block`"), "{e}");
         let e = parse::<Case>(TEXT, &["dx".into()]).unwrap_err().to_string();
         assert!(e.contains("key=value"), "{e}");
+    }
+
+    #[test]
+    fn errors_name_the_line_column_and_key() {
+        let err = |text: &str, sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            parse::<Case>(text, &sets).unwrap_err().to_string()
+        };
+        let e = err("dx = 0.01\nname = \"a\"\n[block]\nhi = [1.0, \"x\"]\n", &[]);
+        assert!(e.starts_with("line 4, column 12 (`block.hi[1]`): invalid type"), "{e}");
+        assert!(e.contains("4 | hi = [1.0, \"x\"]"), "{e}");
+        let e = err("dx = 0.01\nname = \"a\"\n[block]\nhj = [1.0]\n", &[]);
+        assert!(e.starts_with("line 4, column 1 (`block.hj`): unknown field `hj`"), "{e}");
+        let e = err("dx = 0.01\nname =", &[]);
+        assert!(e.starts_with("line 2, column 7: the file ends in the middle of a value"), "{e}");
+        let e = err(TEXT, &["block.hi=3"]);
+        assert!(e.starts_with("`block.hi` (from --set `block.hi=3`): invalid type"), "{e}");
     }
 }
