@@ -1,7 +1,15 @@
 //! This process's resident host memory, as Linux reports it: what a run
 //! records in its summary so that growth over a long run shows (a leak
 //! kills a day-long run long before its end). `None` where there is no
-//! `/proc`.
+//! `/proc`. Also what is available, for refusing a case up front.
+
+/// Host memory available to allocate now (`MemAvailable`).
+pub fn available() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line["MemAvailable:".len()..].trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kib * 1024)
+}
 
 /// Resident and peak resident bytes now (`VmRSS`, `VmHWM`).
 pub fn resident() -> Option<(u64, u64)> {

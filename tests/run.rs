@@ -649,6 +649,40 @@ fn inconsistent_terrain_is_refused() {
     assert!(e.contains("bad.asc:7") && e.contains("1 values in this row, ncols = 2"), "{e}");
 }
 
+/// Numbers that once hung or aborted a run are refused up front: output
+/// intervals that would write a million outputs, spacings whose estimate
+/// overflowed to NaN (the host then ran out of memory), ground heights of
+/// inf, 1e300 or NaN in a profile and inf in a grid.
+#[test]
+fn hostile_numbers_are_refused_not_hung() {
+    for key in ["output.vtk_interval", "output.probe_interval"] {
+        rule(&[&format!("{key}=1e-300")], &[key, "more than a million outputs", "use at least"]);
+    }
+    for dx in ["1e-308", "1e-300"] {
+        let c = config("hydrostatic_constriction_2d.toml", &[&format!("dx={dx}")]);
+        let e = format!("{:#}", wgsph::case::build_particles(&c, 1 << 24, 416).unwrap_err());
+        assert!(
+            e.contains("use a larger spacing (e.g. --set dx=8.") && !e.contains("inf") && !e.contains("NaN"),
+            "{e}"
+        );
+    }
+    let valley =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_valley_2d.toml")).unwrap();
+    for z in ["inf", "1e300", "nan"] {
+        let text = valley.replace("profile = [[0.0, 0.3]", &format!("profile = [[0.0, {z}]"));
+        let e = format!("{:#}", case(&text, &[]).unwrap_err());
+        assert!(e.contains("profile` point 0: height") && e.contains("far outside the domain"), "{z}: {e}");
+    }
+    let dir = out_dir("terrain_inf");
+    std::fs::create_dir_all(&dir).unwrap();
+    let grid = dir.join("inf.asc");
+    std::fs::write(&grid, "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\n0 0\n0 inf\n").unwrap();
+    let bowl = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_bowl_3d.toml")).unwrap();
+    let text = bowl.replace("grid = \"terrain/bowl.asc\"", &format!("grid = {:?}", grid.display().to_string()));
+    let e = format!("{:#}", case(&text, &[]).unwrap_err());
+    assert!(e.contains("inf.asc) row 0 from the south, column 1: height inf m"), "{e}");
+}
+
 /// The bowl's ground as an `x y z` point file builds the same particles as
 /// the ESRI grid it was written from.
 #[test]

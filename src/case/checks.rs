@@ -148,9 +148,9 @@ impl Output {
     fn check(&self, case: &Case) -> Result<()> {
         let n = case.dim;
         if let Some(v) = self.vtk_interval {
-            positive("output.vtk_interval", v)?;
+            interval("output.vtk_interval", v, case.time.end)?;
         }
-        positive("output.probe_interval", self.probe_interval)?;
+        interval("output.probe_interval", self.probe_interval, case.time.end)?;
         if let Some(m) = &self.inundation {
             if let Some(c) = m.cell {
                 positive("output.inundation.cell", c)?;
@@ -161,7 +161,7 @@ impl Output {
             );
         }
         if let Some(r) = &self.render {
-            positive("output.render.interval", r.interval)?;
+            interval("output.render.interval", r.interval, case.time.end)?;
             ensure!(r.width >= 160 && r.height >= 64, "`output.render`: width and height must be at least 160 x 64");
             if let Some(range) = r.range {
                 ensure!(range[1] > range[0], "`output.render.range` must be [min, max] with max > min");
@@ -256,6 +256,17 @@ pub(super) fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
 
 fn surface_fraction(v: f64) -> Result<()> {
     ensure!(v > 0.0 && v < 1.0, "`scheme.surface` must lie between 0 and 1 (a fraction of the rest density), got {v}");
+    Ok(())
+}
+
+/// An output interval: positive, and at most a million outputs to `end`.
+fn interval(field: &str, v: f64, end: f64) -> Result<()> {
+    positive(field, v)?;
+    let least = end * 1e-6;
+    ensure!(
+        v >= least,
+        "`{field}` = {v:e} s writes more than a million outputs up to time.end = {end} s: use at least {least:e} s"
+    );
     Ok(())
 }
 

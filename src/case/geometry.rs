@@ -4,7 +4,7 @@
 //! big for the device is refused before anything is allocated.
 use anyhow::{bail, Result};
 
-use super::shapes::{lattice, volume};
+use super::shapes::{cells, lattice};
 use super::walls::WallParticles;
 use super::Case;
 use crate::particles::{HostParticles, Kind};
@@ -15,20 +15,79 @@ pub const GAMMA: f64 = 7.0;
 impl Case {
     /// Upper estimate of the particle count, before building anything.
     pub fn estimate_particles(&self) -> f64 {
+        self.estimate_at(self.dx)
+    }
+
+    /// The estimate at spacing dx (the smoothing length scaling with it).
+    fn estimate_at(&self, dx: f64) -> f64 {
         let n = self.dim;
-        let cell = self.dx.powi(n as i32);
-        let mut v: f64 = self
+        let fluid: f64 = self
             .fluid
             .iter()
             .map(|b| {
                 let mut hi = b.hi.clone();
                 hi[n - 1] += b.solitary.as_ref().map_or(0.0, |s| s.height);
-                volume(n, &b.lo, &hi)
+                cells(n, &b.lo, &hi, dx)
             })
             .sum();
-        v += self.wall.iter().map(|w| w.estimate(self)).sum::<f64>();
-        v / cell * 1.05 + 16.0
+        let walls: f64 = self.wall.iter().map(|w| w.estimate(self, dx)).sum();
+        (fluid + walls) * 1.05 + 16.0
     }
+
+    /// The smallest spacing (within 1 %) whose estimate is at most `max`
+    /// particles: doubling from the case's, then bisecting in log dx.
+    fn spacing_within(&self, max: f64) -> f64 {
+        let fits = |dx: f64| self.estimate_at(dx) <= max;
+        let (mut lo, mut hi) = (self.dx, self.dx);
+        while !fits(hi) && hi < f64::MAX / 4.0 {
+            (lo, hi) = (hi, hi * 2.0);
+        }
+        while hi > 1.01 * lo {
+            let mid = ((lo.ln() + hi.ln()) / 2.0).exp();
+            if fits(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        hi
+    }
+}
+
+/// Refuses a case whose estimate passes what the device (`max_particles`
+/// at `bytes_per_particle` each) or the host can hold, with a spacing that
+/// fits.
+fn refuse_too_large(case: &Case, max_particles: u64, bytes_per_particle: u64) -> Result<()> {
+    let estimate = case.estimate_particles();
+    if estimate.is_nan() || estimate > max_particles as f64 {
+        let bytes = estimate * bytes_per_particle as f64;
+        let needs = if estimate.is_finite() {
+            format!(
+                "about {estimate:.3e} particles ({bytes:.3e} bytes on the device at {bytes_per_particle} bytes each)"
+            )
+        } else {
+            "more particles than a f64 counts".into()
+        };
+        bail!(
+            "the case needs {needs}, but this device holds at most {max_particles}: use a larger spacing \
+             (e.g. --set dx={:.3e}), a smaller domain, or more ranks",
+            case.spacing_within(max_particles as f64),
+        );
+    }
+    // Building grows the arrays by doubling: up to twice their size.
+    let per = 2 * HostParticles::BYTES_PER_PARTICLE;
+    if let Some(available) = crate::host_memory::available() {
+        let max = (available / per) as f64;
+        if estimate > max {
+            bail!(
+                "the case needs about {estimate:.3e} particles, {:.3e} bytes of host memory to build, but {available:.3e} \
+                 bytes are available: use a larger spacing (e.g. --set dx={:.3e}), a smaller domain, or more ranks",
+                estimate * per as f64,
+                case.spacing_within(max),
+            );
+        }
+    }
+    Ok(())
 }
 
 /// Builds the case's particles, refusing more than `max_particles` with the
@@ -44,17 +103,7 @@ pub fn build_with_pistons(
     max_particles: u64,
     bytes_per_particle: u64,
 ) -> Result<(HostParticles, Vec<std::ops::Range<u32>>)> {
-    let estimate = case.estimate_particles();
-    if estimate > max_particles as f64 {
-        let dx = case.dx * (estimate / max_particles as f64).powf(1.0 / case.dim as f64) * 1.05;
-        bail!(
-            "the case needs about {:.3e} particles ({:.3e} bytes on the device at {bytes_per_particle} bytes each), \
-             but this device holds at most {max_particles}: use a larger spacing (e.g. --set dx={dx:.3e}), \
-             a smaller domain, or more ranks",
-            estimate,
-            estimate * bytes_per_particle as f64,
-        );
-    }
+    refuse_too_large(case, max_particles, bytes_per_particle)?;
     let n = case.dim;
     let dx = case.dx;
     let rho0 = case.physics.rho0;

@@ -81,8 +81,10 @@ pub(super) fn line_points(points: &[[f64; 2]], closed: bool, dx: f64, mut push: 
     }
 }
 
-pub(super) fn volume(n: usize, lo: &[f64], hi: &[f64]) -> f64 {
-    (0..n).map(|a| hi[a] - lo[a]).product()
+/// Lattice cells of spacing dx in lo..hi, axis by axis (no underflow of
+/// dx^n for a tiny dx: the count overflows to infinity instead).
+pub(super) fn cells(n: usize, lo: &[f64], hi: &[f64], dx: f64) -> f64 {
+    (0..n).map(|a| (hi[a] - lo[a]) / dx).product()
 }
 
 #[cfg(test)]

@@ -67,6 +67,9 @@ pub struct HostParticles {
 }
 
 impl HostParticles {
+    /// Host bytes a particle takes in a `HostParticles`.
+    pub const BYTES_PER_PARTICLE: u64 = 24 + 12 + 5 * 4;
+
     pub fn len(&self) -> usize {
         self.pos.len()
     }

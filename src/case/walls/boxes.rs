@@ -3,7 +3,7 @@ use anyhow::Result;
 
 use super::WallParticles;
 use crate::case::checks::check_box;
-use crate::case::shapes::{in_box, lattice, volume};
+use crate::case::shapes::{cells, in_box, lattice};
 use crate::case::{Aabb, Case};
 
 pub(super) fn check(case: &Case, field: &str, lo: &[f64], hi: &[f64]) -> Result<()> {
@@ -11,8 +11,8 @@ pub(super) fn check(case: &Case, field: &str, lo: &[f64], hi: &[f64]) -> Result<
     case.inside_domain(field, lo, hi)
 }
 
-pub(super) fn estimate(case: &Case, lo: &[f64], hi: &[f64]) -> f64 {
-    volume(case.dim, lo, hi)
+pub(super) fn estimate(case: &Case, lo: &[f64], hi: &[f64], dx: f64) -> f64 {
+    cells(case.dim, lo, hi, dx)
 }
 
 pub(super) fn build<'a>(case: &Case, lo: &'a [f64], hi: &'a [f64], index: usize, out: &mut WallParticles<'a>) {

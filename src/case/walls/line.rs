@@ -20,9 +20,9 @@ pub(super) fn check(case: &Case, field: &str, points: &[[f64; 2]], closed: bool)
     Ok(())
 }
 
-pub(super) fn estimate(case: &Case, points: &[[f64; 2]], closed: bool) -> f64 {
+pub(super) fn estimate(points: &[[f64; 2]], closed: bool, dx: f64) -> f64 {
     let length: f64 = segments(points, closed).map(|(a, b)| dist(a, b)).sum();
-    (length / case.dx + points.len() as f64) * case.dx.powi(case.dim as i32)
+    length / dx + points.len() as f64
 }
 
 pub(super) fn build<'a>(case: &Case, points: &'a [[f64; 2]], closed: bool, out: &mut WallParticles<'a>) {

@@ -96,15 +96,16 @@ impl Wall {
         }
     }
 
-    /// Upper estimate of the wall's volume [m^dim], before building it.
-    pub(super) fn estimate(&self, case: &Case) -> f64 {
+    /// Upper estimate of the wall's particles at spacing dx, before
+    /// building it.
+    pub(super) fn estimate(&self, case: &Case, dx: f64) -> f64 {
         match self {
-            Wall::Box { lo, hi } | Wall::Piston { lo, hi, .. } => boxes::estimate(case, lo, hi),
-            Wall::Tank { lo, hi, layers, open_top } => tank::estimate(case, lo, hi, *layers, *open_top),
-            Wall::Terrain { layers, .. } => terrain::estimate(case, *layers),
-            Wall::Line { points, closed } => line::estimate(case, points, *closed),
-            Wall::Stl { path, .. } => stl::estimate(path),
-            Wall::Polygon { points } => polygon::estimate(points),
+            Wall::Box { lo, hi } | Wall::Piston { lo, hi, .. } => boxes::estimate(case, lo, hi, dx),
+            Wall::Tank { lo, hi, layers, open_top } => tank::estimate(case, lo, hi, *layers, *open_top, dx),
+            Wall::Terrain { layers, .. } => terrain::estimate(case, *layers, dx),
+            Wall::Line { points, closed } => line::estimate(points, *closed, dx),
+            Wall::Stl { path, .. } => stl::estimate(path, dx),
+            Wall::Polygon { points } => polygon::estimate(points, dx),
         }
     }
 

@@ -3,7 +3,7 @@
 use anyhow::{ensure, Result};
 
 use super::WallParticles;
-use crate::case::shapes::{lattice, on_or_in_polygon, volume};
+use crate::case::shapes::{cells, lattice, on_or_in_polygon};
 use crate::case::Case;
 
 /// The polygon's bounding box.
@@ -25,9 +25,9 @@ pub(super) fn check(case: &Case, field: &str, points: &[[f64; 2]]) -> Result<()>
     case.inside_domain(field, &lo, &hi)
 }
 
-pub(super) fn estimate(points: &[[f64; 2]]) -> f64 {
+pub(super) fn estimate(points: &[[f64; 2]], dx: f64) -> f64 {
     let (lo, hi) = bounds(points);
-    volume(2, &lo, &hi)
+    cells(2, &lo, &hi, dx)
 }
 
 pub(super) fn build<'a>(case: &Case, points: &'a [[f64; 2]], out: &mut WallParticles<'a>) {

@@ -5,7 +5,7 @@ use std::path::Path;
 use anyhow::{ensure, Context as _, Result};
 
 use super::WallParticles;
-use crate::case::shapes::{lattice, volume};
+use crate::case::shapes::{cells, lattice};
 use crate::case::stl::Mesh;
 use crate::case::Case;
 
@@ -16,8 +16,8 @@ pub(super) fn check(case: &Case, field: &str, path: &Path, layers: Option<u32>) 
     case.inside_domain(&format!("{field} ({})", path.display()), &mesh.lo, &mesh.hi)
 }
 
-pub(super) fn estimate(path: &Path) -> f64 {
-    Mesh::load(path).map_or(0.0, |m| volume(3, &m.lo, &m.hi))
+pub(super) fn estimate(path: &Path, dx: f64) -> f64 {
+    Mesh::load(path).map_or(0.0, |m| cells(3, &m.lo, &m.hi, dx))
 }
 
 pub(super) fn build(case: &Case, path: &Path, layers: Option<u32>, out: &mut WallParticles) -> Result<()> {

@@ -6,7 +6,7 @@ use std::path::Path;
 use anyhow::{bail, ensure, Context as _, Result};
 
 use super::{Height, WallParticles};
-use crate::case::shapes::{in_box, lattice};
+use crate::case::shapes::{cells, in_box, lattice};
 use crate::case::terrain::{profile_height, Dem};
 use crate::case::Case;
 
@@ -25,24 +25,47 @@ pub(super) fn check(
             if let Some(k) = points.windows(2).position(|w| w[1][0] <= w[0][0] || w[1][0].is_nan()) {
                 bail!("`{field}.profile`: x must increase from point to point (points {k} and {})", k + 1);
             }
+            for (k, p) in points.iter().enumerate() {
+                ensure!(p[0].is_finite(), "`{field}.profile`: point {k} has x = {}", p[0]);
+                check_height(case, &format!("`{field}.profile` point {k}"), p[1])?;
+            }
         }
         (None, Some(path)) => {
             ensure!(case.dim == 3, "`{field}.grid` is a 3D terrain; in 2D give a `profile`");
-            Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
+            let dem = Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
+            for (k, z) in dem.z.iter().enumerate().filter(|(_, z)| !z.is_nan()) {
+                let (row, col) = (k / dem.ncols, k % dem.ncols);
+                check_height(
+                    case,
+                    &format!("`{field}.grid` ({}) row {row} from the south, column {col}", path.display()),
+                    *z,
+                )?;
+            }
         }
         _ => bail!("`{field}` needs exactly one of `profile` (2D) or `grid` (3D, an .asc file)"),
     }
     Ok(())
 }
 
+/// A ground height finite and within one domain height of the domain's
+/// vertical extent (what a wrong unit or NODATA value is not).
+fn check_height(case: &Case, what: &str, z: f64) -> Result<()> {
+    let v = case.dim - 1;
+    let (lo, hi) = (case.domain.lo[v], case.domain.hi[v]);
+    let span = hi - lo;
+    let shown = if z.abs() < 1e6 { format!("{z}") } else { format!("{z:e}") };
+    ensure!(
+        z.is_finite() && z >= lo - span && z <= hi + span,
+        "{what}: height {shown} m lies far outside the domain's vertical extent {lo}..{hi} m: check its units \
+         and the NODATA value"
+    );
+    Ok(())
+}
+
 /// The band under the whole domain, up to 3x deeper on steep slopes.
-pub(super) fn estimate(case: &Case, layers: Option<u32>) -> f64 {
+pub(super) fn estimate(case: &Case, layers: Option<u32>, dx: f64) -> f64 {
     let d = &case.domain;
-    let mut v = 3.0 * case.tank_layers(layers) as f64 * case.dx;
-    for a in 0..case.dim - 1 {
-        v *= d.hi[a] - d.lo[a];
-    }
-    v
+    3.0 * case.tank_layers(layers) as f64 * cells(case.dim - 1, &d.lo, &d.hi, dx)
 }
 
 /// Columns follow the ground: dx apart straight down from dx/2 under it, so
