@@ -652,7 +652,8 @@ fn inconsistent_terrain_is_refused() {
 /// Numbers that once hung or aborted a run are refused up front: output
 /// intervals that would write a million outputs, spacings whose estimate
 /// overflowed to NaN (the host then ran out of memory), ground heights of
-/// inf, 1e300 or NaN in a profile and inf in a grid.
+/// inf, 1e300 or NaN in a profile and inf in a grid; overlapping fluid
+/// blocks; a frame larger than the GPU's textures (it was "a wgsph bug").
 #[test]
 fn hostile_numbers_are_refused_not_hung() {
     for key in ["output.vtk_interval", "output.probe_interval"] {
@@ -681,6 +682,15 @@ fn hostile_numbers_are_refused_not_hung() {
     let text = bowl.replace("grid = \"terrain/bowl.asc\"", &format!("grid = {:?}", grid.display().to_string()));
     let e = format!("{:#}", case(&text, &[]).unwrap_err());
     assert!(e.contains("inf.asc) row 0 from the south, column 1: height inf m"), "{e}");
+    let twice = format!("{TANK_2D}\n[[fluid]]\nlo = [0.1, 0.1]\nhi = [0.2, 0.2]\n");
+    let e = format!("{:#}", case(&twice, &[]).unwrap_err());
+    assert!(e.contains("`fluid[0]` and `fluid[1]` overlap"), "{e}");
+    let side = format!("{TANK_2D}\n[[fluid]]\nlo = [0.0, 0.3]\nhi = [0.4, 0.35]\n");
+    case(&side, &[]).unwrap();
+    rule(
+        &["output.render.interval=0.1", "output.render.width=100000"],
+        &["output.render.width", "larger than this GPU's textures"],
+    );
 }
 
 /// The bowl's ground as an `x y z` point file builds the same particles as

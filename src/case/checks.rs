@@ -17,6 +17,12 @@ impl Case {
         ensure!(!self.fluid.is_empty(), "no `[[fluid]]` block: add at least one box of fluid");
         for (k, b) in self.fluid.iter().enumerate() {
             b.check(self, &format!("fluid[{k}]"))?;
+            if let Some(j) = (0..k).find(|&j| self.fluid[j].overlaps(b, self.dim)) {
+                bail!(
+                    "`fluid[{j}]` and `fluid[{k}]` overlap: their particles would sit on top of each other; \
+                     make the boxes meet face to face"
+                );
+            }
         }
         for (k, wall) in self.wall.iter().enumerate() {
             wall.check(self, &format!("wall[{k}]"))?;
@@ -111,6 +117,10 @@ impl Case {
 }
 
 impl Fluid {
+    fn overlaps(&self, other: &Fluid, n: usize) -> bool {
+        (0..n).all(|a| self.lo[a] < other.hi[a] && other.lo[a] < self.hi[a])
+    }
+
     fn check(&self, case: &Case, field: &str) -> Result<()> {
         let n = case.dim;
         check_box(field, &self.aabb(), n)?;

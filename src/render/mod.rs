@@ -17,6 +17,25 @@ use crate::linalg::{Reducer, Reduction};
 use crate::particles::{CountUniform, ParticleSet};
 use crate::Dim;
 
+/// An image of `width` x `height` fits this GPU's textures and read-back
+/// buffer.
+pub fn check_size(gpu: &Gpu, width: u32, height: u32) -> Result<()> {
+    let most = gpu.limits.max_texture_dimension_2d;
+    anyhow::ensure!(
+        width <= most && height <= most,
+        "a {width}x{height} image is larger than this GPU's textures ({most} pixels a side, \
+         max_texture_dimension_2d): render at most {most}x{most}"
+    );
+    let bytes = 4 * width.next_multiple_of(64) as u64 * height as u64;
+    anyhow::ensure!(
+        bytes <= gpu.limits.max_buffer_size,
+        "a {width}x{height} image needs {bytes} bytes to read back, more than this GPU's largest buffer ({}): \
+         render a smaller image",
+        gpu.limits.max_buffer_size
+    );
+    Ok(())
+}
+
 impl RenderField {
     fn id(self) -> u32 {
         match self {
@@ -212,6 +231,7 @@ impl Renderer {
     pub fn render(&self, gpu: &Gpu, set: &ParticleSet, frame: &Frame) -> Result<Image> {
         anyhow::ensure!(set.n <= self.n && set.dim == self.dim, "renderer built for another particle set");
         anyhow::ensure!(frame.width > LEGEND + 16 && frame.height >= 64, "image must be at least {}x64", LEGEND + 17);
+        check_size(gpu, frame.width, frame.height)?;
         let range = match frame.range {
             Some(r) => r,
             None => self.auto_range(gpu, set, frame.field)?,

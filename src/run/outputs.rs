@@ -69,7 +69,9 @@ impl<'a> Outputs<'a> {
         let root = comm.rank() == 0;
         let csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), probes)?) } else { None };
         let renderer = match &case.output.render {
-            Some(_) if root => {
+            Some(spec) if root => {
+                crate::render::check_size(gpu, spec.width, spec.height)
+                    .context("`output.render.width` and `height`")?;
                 let frames = out.join("frames");
                 std::fs::create_dir_all(&frames).with_context(|| format!("cannot create {}", frames.display()))?;
                 Some(Renderer::new(gpu, case.dimension(), particles)?)
