@@ -34,9 +34,18 @@ fn dt_rule_folds_the_bound_and_advances_the_clock() {
         assert_eq!((now.dt, now.steps), (1e-5, 2), "n={n}: limited");
         assert_eq!(clock.read(gpu).unwrap().dts, [0.25 * min, 1e-5], "n={n}: dt log");
 
+        // A limit within 1 % above the free step is taken whole (no sliver of
+        // a step is left at the end); 2 % above it is not.
+        let free = 0.25 * min;
+        for (limit, want) in [(free * 1.005, free * 1.005), (free * 1.02, free)] {
+            rule.set_limit(gpu, limit as f64);
+            assert_eq!(step(&bound, &clock, &rule).dt, want, "n={n}: limit {limit} over {free}");
+            assert_eq!(wgsph::sph::step_within(free as f64, limit as f64) as f32, want, "the host's rule");
+        }
+
         // A non-finite particle anywhere stops the run: dt 0, no step counted.
         bound[rng.below(n)] = -1.0;
         let now = step(&bound, &clock, &rule);
-        assert_eq!((Stop::of(&now), now.dt, now.steps), (Some(Stop::NonFinite), 0.0, 2), "n={n}: stop");
+        assert_eq!((Stop::of(&now), now.dt, now.steps), (Some(Stop::NonFinite), 0.0, 4), "n={n}: stop");
     }
 }

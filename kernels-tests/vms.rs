@@ -443,7 +443,7 @@ fn displacement_stops_at_the_walls_and_shifts_off_the_surface() {
     assert!(lifted > 0, "no particle kept off the walls");
 }
 
-/// The time-step bound h / |v| per fluid particle, -1 for a non-finite
+/// The time-step bound min(h / |v|, sqrt(h / |g|)) per fluid particle, -1 for a non-finite
 /// velocity, -2 past `scheme.max_speed`, none for walls.
 #[test]
 fn time_step_bound_matches_the_twin() {
@@ -474,7 +474,7 @@ fn time_step_bound_matches_the_twin() {
             _ if down.kind[i] != 0 => 3.0e38,
             _ if !speed.is_finite() => -1.0,
             _ if speed > 5.0 => -2.0,
-            _ => isph.h as f64 / speed.max(1e-30),
+            _ => (isph.h as f64 / speed.max(1e-30)).min((isph.h as f64 / 9.81).sqrt()),
         };
         assert!(
             (got[i] as f64 - want).abs() <= 1e-6 * want.abs(),

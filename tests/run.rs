@@ -693,6 +693,29 @@ fn hostile_numbers_are_refused_not_hung() {
     );
 }
 
+/// Runs that once "completed" on garbage say what went wrong: a Courant
+/// number past 1 is refused (ISPH took one 0.5 s step through the floor),
+/// water that falls out of the domain fails the run, and the last step is
+/// not a sliver (an ISPH tank's pressure error was 1e14 % after a 2e-11 s
+/// final step).
+#[test]
+fn a_run_that_goes_wrong_says_so() {
+    rule(&["scheme.cfl=10"], &["`scheme.cfl` = 10", "(0, 1]"]);
+    let start = TANK_2D.find("[[wall]]").unwrap();
+    let end = TANK_2D.find("[output]").unwrap();
+    let no_walls = format!("{}{}", &TANK_2D[..start], &TANK_2D[end..]);
+    let c = case(&no_walls, &["time.end=0.3"]).unwrap();
+    let out = out_dir("no_walls");
+    let e = format!("{:#}", wgsph::run::run(gpu(), &c, "no walls", &out, false).unwrap_err());
+    assert!(e.contains("fluid particles left the domain by t = 0.3"), "{e}");
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"status\": \"failed\""), "{summary}");
+    let c = config("hydrostatic_constriction_isph_2d.toml", &["time.end=0.002"]);
+    let s = wgsph::run::run(gpu(), &c, "sliver", &out_dir("sliver"), false).unwrap();
+    assert_eq!(s.steps, 2, "{s:?}");
+    assert!(s.dt_min > 0.99e-3, "{s:?}");
+}
+
 /// The bowl's ground as an `x y z` point file builds the same particles as
 /// the ESRI grid it was written from.
 #[test]

@@ -1,10 +1,10 @@
 // The end of a step whose dt the GPU picks (one workgroup): the time-step
 // bound is the minimum of the bound reduction's last block (`a`, at most
 // ITEMS * WG partials, folded here rather than in a pass of its own), then
-// dt = min(cfl bound, cap, limit) and the clock advances (`advanced`). A
-// bound of -1 (a non-finite particle) or -2 (a particle over max_speed)
-// stops the run, as does a dt that is not positive; a stopped run takes
-// dt = 0.
+// dt = min(cfl bound, cap), or the limit when it is at most 1 % above
+// that, and the clock advances (`advanced`). A bound of -1 (a non-finite
+// particle) or -2 (a particle over max_speed) stops the run, as does a dt
+// that is not positive; a stopped run takes dt = 0.
 
 #import advance
 #import reduce_block
@@ -27,7 +27,10 @@ struct Rule {
 fn with_dt(now: Clock, b: f32) -> Clock {
     var c = now;
     var status = c.status;
-    let dt = min(min(rule.cfl * b, rule.cap), rule.limit);
+    // The limit (what is left to the end) within 1 % above the free step
+    // is taken whole: no sliver of a step is left (`sph::step_within`).
+    let free = min(rule.cfl * b, rule.cap);
+    let dt = select(free, rule.limit, rule.limit <= 1.01 * free);
     if status == 0u {
         if b == -1.0 {
             status = STOP_NON_FINITE;

@@ -240,7 +240,7 @@ impl Wcsph {
         if let Some(c0) = self.c0 {
             positive("scheme.c0", c0)?;
         }
-        positive("scheme.cfl", self.cfl)?;
+        courant(self.cfl)?;
         ensure!(self.delta >= 0.0 && self.alpha >= 0.0, "`scheme.delta` and `scheme.alpha` must not be negative");
         if let Some(v) = self.max_speed {
             positive("scheme.max_speed", v)?;
@@ -266,6 +266,17 @@ pub(super) fn check_box(field: &str, b: &Aabb, n: usize) -> Result<()> {
 
 fn surface_fraction(v: f64) -> Result<()> {
     ensure!(v > 0.0 && v < 1.0, "`scheme.surface` must lie between 0 and 1 (a fraction of the rest density), got {v}");
+    Ok(())
+}
+
+/// The Courant number: a step moves a particle (or a sound wave) at most
+/// this fraction of h; past 1 it crosses its neighbours in one step.
+fn courant(v: f64) -> Result<()> {
+    ensure!(
+        v.is_finite() && v > 0.0 && v <= 1.0,
+        "`scheme.cfl` = {v}: a step would carry a particle further than its smoothing length; use a value in \
+         (0, 1] (0.1 to 0.4 is usual)"
+    );
     Ok(())
 }
 
@@ -311,7 +322,7 @@ impl Solver {
 
 impl Vms {
     fn validate(&self) -> Result<()> {
-        positive("scheme.cfl", self.cfl)?;
+        courant(self.cfl)?;
         positive("scheme.c1", self.c1)?;
         positive("scheme.c2", self.c2)?;
         positive("scheme.tau_dyn", self.tau_dyn)?;
@@ -334,7 +345,7 @@ impl Vms {
 
 impl Isph {
     fn validate(&self) -> Result<()> {
-        positive("scheme.cfl", self.cfl)?;
+        courant(self.cfl)?;
         ensure!(self.alpha >= 0.0 && self.shifting >= 0.0, "`scheme.alpha` and `scheme.shifting` must not be negative");
         surface_fraction(self.surface)?;
         if let Some(v) = self.max_speed {

@@ -178,7 +178,7 @@ pub struct Wcsph {
     /// Monaghan artificial viscosity α (0: laminar viscosity only).
     #[serde(default)]
     pub alpha: f64,
-    /// Courant number of the variable time step.
+    /// Courant number of the variable time step, in (0, 1].
     #[serde(default = "default_cfl")]
     pub cfl: f64,
     /// A particle faster than this [m/s] stops the run as diverged; default c0.
@@ -189,7 +189,7 @@ pub struct Wcsph {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Isph {
-    /// dt = cfl min(h / |v|, sqrt(h / |a|)).
+    /// dt = cfl min(h / |v|, sqrt(h / |a|)), cfl in (0, 1].
     #[serde(default = "default_cfl")]
     pub cfl: f64,
     /// Weight of the density-invariance source α (ρ_ref − ρ*)/dt² (0: divergence only).
@@ -216,7 +216,7 @@ pub struct Isph {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Vms {
-    /// dt = min(cfl h / |v|max, time.dt_max).
+    /// dt = min(cfl min(h / |v|max, sqrt(h / |g|)), time.dt_max).
     #[serde(default = "default_cfl")]
     pub cfl: f64,
     /// tau = (1/rho) (tau_dyn/dt + c2 |v|/h# + c1 nu/h#^2)^-1.

@@ -15,10 +15,11 @@ const OUTPUT_FIELDS: [Field; 6] =
     [Field::PosHi, Field::PosLo, Field::Vel, Field::Density, Field::Pressure, Field::Kind];
 
 impl Run<'_> {
-    /// Times within this of an output or the end count as reached (t
-    /// accumulates rounding).
+    /// Times within this of an output or the end count as reached: t
+    /// accumulates rounding, and a step that lands on the end is an f32
+    /// (a few 1e-8 of it short).
     fn eps(&self) -> f64 {
-        1e-9 * self.case.time.end
+        (1e-9 * self.case.time.end).max(1e-6 * self.summary.dt_max)
     }
 
     /// Steps to the case's end time.

@@ -145,6 +145,7 @@ impl Run<'_> {
             .map(|(first, (end, peak))| HostMemory { after_first_step: first, end, peak });
         s.hydrostatic = hydrostatic;
         s.inundation = inundation;
+        let result = result.and_then(|()| kept_in_the_domain(out_of_domain, s.particles.fluid, self.t));
         match &result {
             Ok(()) => s.status = "completed".into(),
             Err(e) => {
@@ -176,6 +177,17 @@ impl Run<'_> {
             max_speed: top(&maps.speed),
         }))
     }
+}
+
+/// A run that lost more than 1 % of its fluid through the domain's faces
+/// went wrong (a stray splash may leave; garbage leaves in bulk).
+fn kept_in_the_domain(out: u32, fluid: usize, t: f64) -> Result<()> {
+    anyhow::ensure!(
+        out as f64 <= 0.01 * fluid as f64,
+        "{out} of {fluid} fluid particles left the domain by t = {t:.6} s: the flow went wrong (lower scheme.cfl \
+         or time.dt_max) or the domain is too small for it (enlarge it); the outputs are kept"
+    );
+    Ok(())
 }
 
 /// The hydrostatic figures over every rank's fluid (collective).

@@ -156,6 +156,18 @@ pub fn domain(case: &Case) -> Domain {
     Domain { dim: case.dimension(), lo, hi, edge: 2.0 * case.h() }
 }
 
+/// The step to take: the one the flow allows, or `limit` (what is left to
+/// the end) when that lies within 1 % above it, so no sliver of a step is
+/// left at the end (a pressure scheme's source scales with 1/dt).
+/// `shaders/sph/clock_dt.wgsl` applies the same rule on the GPU.
+pub fn step_within(free: f64, limit: f64) -> f64 {
+    if limit <= 1.01 * free {
+        limit
+    } else {
+        free
+    }
+}
+
 /// A run stopped because the state is no longer physical.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]

@@ -1,6 +1,6 @@
-// The VMS time-step bound per fluid particle at v^n: h / |v|, or -1 (a
-// non-finite velocity) / -2 (faster than max_speed) to flag divergence
-// through the minimum. Others: no bound.
+// The VMS time-step bound per fluid particle at v^n: min(h / |v|,
+// sqrt(h / |g|)), or -1 (a non-finite velocity) / -2 (faster than
+// max_speed) to flag divergence through the minimum. Others: no bound.
 
 #import dispatch
 #import particle
@@ -30,7 +30,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var bound = 3.0e38;
     if kind[i] == KIND_FLUID && !is_halo(count, i) {
         let speed = length(vel[i]);
-        bound = prm.h / max(speed, 1e-30);
+        // From rest, the free fall over h bounds the first step too.
+        let fall = sqrt(prm.h / max(length(prm.gravity.xyz), 1e-30));
+        bound = min(prm.h / max(speed, 1e-30), fall);
         if !finite(speed) {
             bound = -1.0;
         } else if speed > vms.max_speed {

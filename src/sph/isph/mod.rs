@@ -155,7 +155,7 @@ impl Isph {
             return Err(Diverged(format!("time step collapsed to {flow:e} s")).into());
         }
         self.params.dt_flow = flow as f32;
-        Ok(flow.min(dt_limit))
+        Ok(super::step_within(flow, dt_limit))
     }
 
     /// The predictor v* with step dt and the PPE at x^n (what the solver

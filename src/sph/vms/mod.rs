@@ -259,7 +259,7 @@ impl Vms {
             ))
             .into());
         }
-        let dt = (self.cfl * bound).min(self.dt_max).min(dt_limit);
+        let dt = super::step_within((self.cfl * bound).min(self.dt_max), dt_limit);
         if dt.is_nan() || dt <= 0.0 {
             return Err(Diverged(format!("time step collapsed to {dt:e} s")).into());
         }

@@ -101,8 +101,11 @@ impl Wcsph {
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
         let kw = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &walking);
         let viscous = if case.physics.nu > 0.0 { 0.125 * h * h / case.physics.nu } else { f64::INFINITY };
-        // The viscous limit 0.125 h²/ν and the case's dt_max.
-        let cap = viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY));
+        // The viscous limit 0.125 h²/ν, the case's dt_max, and the sound's
+        // cfl h / c0 (plus rounding): every fluid particle bounds dt below
+        // it, so it binds only when no fluid is left (then no step may leap
+        // past the end of a batch).
+        let cap = viscous.min(case.time.dt_max.unwrap_or(f64::INFINITY)).min(1.001 * w.cfl * h / c0);
         Ok(Self {
             walls: kw("wcsph_walls")?,
             forces: kw("wcsph_forces")?,
@@ -118,7 +121,7 @@ impl Wcsph {
             rho_n: gpu.storage("density at n", n * 4)?,
             reducer: Reducer::new(gpu, state.set.capacity)?,
             dt_rule: DtRule::new(gpu, w.cfl, cap)?,
-            dt_ceiling: (w.cfl * h / c0).min(cap),
+            dt_ceiling: cap,
         })
     }
 
