@@ -244,8 +244,7 @@ pub fn run(gpu: &Gpu, path: &Path, sets: &[String], out: &Path) -> Result<DemoSu
     };
 
     std::fs::create_dir_all(out).with_context(|| format!("cannot create output folder {}", out.display()))?;
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("writing {}", out.join("summary.json").display()))?;
+    crate::io::atomic::write(&out.join("summary.json"), serde_json::to_string_pretty(&summary)?.as_bytes())?;
     write_csv(&out.join("particles.csv"), d, &sorted, &fluid, &neighbours)?;
     Ok(summary)
 }

@@ -62,6 +62,10 @@ enum Command {
         /// host always take one.
         #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=254))]
         steps_per_submit: Option<u32>,
+        /// Replace the run already in the output folder (else a used
+        /// folder is refused).
+        #[arg(long)]
+        overwrite: bool,
     },
     /// Build a water block in a tank, sort it into cells, compute density and
     /// print neighbour statistics.
@@ -195,41 +199,43 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }),
-        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit } => wgsph::ranks::on_world(|comm| {
-            let parsed = wgsph::case::load_case(&case, &sets)?;
-            let gpu = Gpu::new()?;
-            let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe, steps_per_submit };
-            let s = wgsph::run::run_on(&gpu, comm, &parsed, &name, &out, opts)?;
-            if comm.rank() != 0 {
-                return Ok(());
-            }
-            println!(
+        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit, overwrite } => {
+            wgsph::ranks::on_world(|comm| {
+                let parsed = wgsph::case::load_case(&case, &sets)?;
+                let gpu = Gpu::new()?;
+                let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+                let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe, steps_per_submit, overwrite };
+                let s = wgsph::run::run_on(&gpu, comm, &parsed, &name, &out, opts)?;
+                if comm.rank() != 0 {
+                    return Ok(());
+                }
+                println!(
                 "{}: {} steps to t = {:.4} s in {:.1} s ({:.3e} particle-steps/s), dt {:.2e}..{:.2e} s, {} particles ({} fluid){}",
                 s.case, s.steps, s.sim_time, s.wall_time_s, s.particle_steps_per_s, s.dt_min, s.dt_max, s.particles.total, s.particles.fluid,
                 if comm.size() > 1 { format!(" on {} ranks", comm.size()) } else { String::new() }
             );
-            println!(
-                "wrote {}/summary.json, {}/probes.csv, {} snapshots in {}/vtk/series.pvd",
-                out.display(),
-                out.display(),
-                s.snapshots,
-                out.display()
-            );
-            if let Some(h) = &s.hydrostatic {
-                print!("{}", h.report());
-            }
-            if let Some(experiment) = wgsph::validate::Experiment::of_case(&parsed) {
-                match wgsph::validate::compare(experiment, &out, None, Some((&parsed, &case))) {
-                    Ok(r) => {
-                        print!("{r}");
-                        println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
-                    }
-                    Err(e) => tracing::warn!("validation skipped: {e:#}"),
+                println!(
+                    "wrote {}/summary.json, {}/probes.csv, {} snapshots in {}/vtk/series.pvd",
+                    out.display(),
+                    out.display(),
+                    s.snapshots,
+                    out.display()
+                );
+                if let Some(h) = &s.hydrostatic {
+                    print!("{}", h.report());
                 }
-            }
-            Ok(())
-        }),
+                if let Some(experiment) = wgsph::validate::Experiment::of_case(&parsed) {
+                    match wgsph::validate::compare(experiment, &out, None, Some((&parsed, &case))) {
+                        Ok(r) => {
+                            print!("{r}");
+                            println!("wrote {}/validation.json and plots in {}/plots/", out.display(), out.display());
+                        }
+                        Err(e) => tracing::warn!("validation skipped: {e:#}"),
+                    }
+                }
+                Ok(())
+            })
+        }
         Command::Render { snapshot, out, field, colormap, range, size, radius, camera } => {
             render(&snapshot, &out, field, colormap, range, &size, radius, camera)
         }

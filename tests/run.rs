@@ -716,6 +716,95 @@ fn a_run_that_goes_wrong_says_so() {
     assert!(s.dt_min > 0.99e-3, "{s:?}");
 }
 
+/// A used output folder is refused, and `--overwrite` replaces the run in it.
+#[test]
+fn a_used_output_folder_is_refused_unless_overwritten() {
+    let c = case(TANK_2D, &["time.end=0.02"]).unwrap();
+    let out = out_dir("used");
+    wgsph::run::run(gpu(), &c, "first", &out, false).unwrap();
+    let e = format!("{:#}", wgsph::run::run(gpu(), &c, "second", &out, false).unwrap_err());
+    assert!(e.contains("holds another run (summary.json, probes.csv, vtk)") && e.contains("--overwrite"), "{e}");
+    let opts = wgsph::run::RunOptions { overwrite: true, ..Default::default() };
+    wgsph::run::run_with(gpu(), &c, "second", &out, opts).unwrap();
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"case\": \"second\""), "{summary}");
+}
+
+/// Runs killed (SIGKILL) at 50 random moments leave every file whole:
+/// summary.json parses and says how far the run got, probes.csv holds
+/// whole rows, each snapshot and the series parse (naming files that
+/// exist), each frame decodes.
+#[test]
+fn runs_killed_at_any_moment_leave_whole_files() {
+    let dir = out_dir("killed");
+    std::fs::create_dir_all(&dir).unwrap();
+    let case = dir.join("tank.toml");
+    std::fs::write(&case, format!("{TANK_2D}[output.render]\ninterval = 0.05\nwidth = 320\nheight = 200\n")).unwrap();
+    let mut rng = common::Rng::fresh("kills");
+    let mut stages = std::collections::BTreeMap::new();
+    for k in 0..50 {
+        let out = dir.join(format!("k{k}"));
+        let sets = ["--set", "output.vtk_interval=0.02", "--set", "time.end=0.3"];
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_wgsph"))
+            .args(["run", case.to_str().unwrap(), "--quiet", "--out", out.to_str().unwrap()])
+            .args(sets)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_secs_f64(rng.range(0.05, 2.5)));
+        let _ = child.kill();
+        child.wait().unwrap();
+        *stages.entry(whole_files(&out)).or_insert(0) += 1;
+    }
+    assert!(stages.len() >= 3, "the kills should land at several stages: {stages:?}");
+}
+
+/// Checks every file of a run folder (hidden temporary files aside) and
+/// returns how far the run got: its status and snapshot count.
+fn whole_files(out: &Path) -> (String, usize) {
+    let Ok(text) = std::fs::read_to_string(out.join("summary.json")) else { return ("none".into(), 0) };
+    let summary: serde_json::Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", out.display()));
+    let status = summary["status"].as_str().unwrap().to_string();
+    assert!(["running", "completed"].contains(&status.as_str()), "{status}");
+    if let Ok(csv) = std::fs::read_to_string(out.join("probes.csv")) {
+        assert!(csv.ends_with('\n'), "a torn row in {}", out.display());
+        let mut lines = csv.lines();
+        let columns = lines.next().unwrap().split(',').count();
+        for l in lines {
+            assert_eq!(l.split(',').count(), columns, "a torn row `{l}` in {}", out.display());
+            l.split(',').for_each(|v| drop(v.parse::<f64>().unwrap()));
+        }
+    }
+    let visible = |d: &Path| -> Vec<PathBuf> {
+        let Ok(entries) = std::fs::read_dir(d) else { return Vec::new() };
+        entries
+            .map(|e| e.unwrap().path())
+            .filter(|p| !p.file_name().unwrap().to_str().unwrap().starts_with('.'))
+            .collect()
+    };
+    let mut snapshots = 0;
+    for f in visible(&out.join("vtk")) {
+        if f.extension().is_some_and(|e| e == "vtu") {
+            read_vtu(&f);
+            snapshots += 1;
+        } else {
+            let text = std::fs::read_to_string(&f).unwrap();
+            let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            for d in doc.descendants().filter(|n| n.has_tag_name("DataSet")) {
+                assert!(out.join("vtk").join(d.attribute("file").unwrap()).exists(), "{}", f.display());
+            }
+        }
+    }
+    for f in visible(&out.join("frames")) {
+        let mut reader =
+            png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&f).unwrap())).read_info().unwrap();
+        let mut buf = vec![0; reader.output_buffer_size()];
+        reader.next_frame(&mut buf).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+    }
+    (status, snapshots)
+}
+
 /// The bowl's ground as an `x y z` point file builds the same particles as
 /// the ESRI grid it was written from.
 #[test]

@@ -2,7 +2,7 @@
 //! rendered frames are drawn into.
 use std::path::Path;
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 
 use super::font::draw_text;
 
@@ -47,14 +47,17 @@ impl Image {
     }
 
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        let file = std::fs::File::create(path).with_context(|| format!("writing {}", path.display()))?;
-        let mut enc = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        // Frames are written during the run: fast deflate, about 3x quicker than the default level.
-        enc.set_compression(png::Compression::Fast);
-        let mut w = enc.write_header()?;
-        w.write_image_data(&self.rgb)?;
-        Ok(())
+        super::atomic::write_with(path, |out| {
+            let mut enc = png::Encoder::new(out, self.width, self.height);
+            enc.set_color(png::ColorType::Rgb);
+            enc.set_depth(png::BitDepth::Eight);
+            // Frames are written during the run: fast deflate, about 3x quicker than the default level.
+            enc.set_compression(png::Compression::Fast);
+            let mut w = enc.write_header()?;
+            w.write_image_data(&self.rgb)?;
+            // finish() reports what a drop would swallow (a full disk).
+            w.finish()?;
+            Ok(())
+        })
     }
 }

@@ -30,7 +30,7 @@ pub fn write_maps(dir: &Path, maps: &Maps) -> Result<()> {
         writeln!(csv, "{x:.6},{:.6},{:.6},{:.6}", maps.ground[i], maps.depth[i], maps.speed[i])?;
     }
     let path = dir.join("max_depth.csv");
-    std::fs::write(&path, csv).with_context(|| format!("writing {}", path.display()))?;
+    super::atomic::write(&path, csv.as_bytes())?;
     let series = |name: &str, rgb, v: &[f64]| Series {
         name: name.into(),
         rgb,
@@ -59,7 +59,7 @@ pub fn write_asc(path: &Path, maps: &Maps, values: &[f64]) -> Result<()> {
         s.push_str(&row.join(" "));
         s.push('\n');
     }
-    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+    super::atomic::write(path, s.as_bytes())
 }
 
 /// North up, never-wet cells light grey, viridis from 0 to the largest

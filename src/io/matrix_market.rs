@@ -1,7 +1,7 @@
 //! Matrix Market files (NIST format): a sparse matrix in coordinate form
 //! and dense vectors in array form, so an exported linear system can be
 //! loaded by SciPy (`scipy.io.mmread`), Julia, MATLAB or PETSc.
-use std::io::{BufWriter, Write};
+use std::io::Write;
 use std::path::Path;
 
 use anyhow::{ensure, Context as _, Result};
@@ -10,34 +10,34 @@ use anyhow::{ensure, Context as _, Result};
 pub fn write_matrix(path: &Path, row_start: &[u32], col: &[u32], val: &[f64], comment: &str) -> Result<()> {
     let n = row_start.len().saturating_sub(1);
     ensure!(col.len() == val.len() && row_start.last().copied() == Some(val.len() as u32), "inconsistent CSR arrays");
-    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = BufWriter::new(file);
-    writeln!(w, "%%MatrixMarket matrix coordinate real general")?;
-    for line in comment.lines() {
-        writeln!(w, "% {line}")?;
-    }
-    writeln!(w, "{n} {n} {}", val.len())?;
-    for i in 0..n {
-        for k in row_start[i] as usize..row_start[i + 1] as usize {
-            writeln!(w, "{} {} {:.17e}", i + 1, col[k] + 1, val[k])?;
+    super::atomic::write_with(path, |w| {
+        writeln!(w, "%%MatrixMarket matrix coordinate real general")?;
+        for line in comment.lines() {
+            writeln!(w, "% {line}")?;
         }
-    }
-    w.flush().with_context(|| format!("writing {}", path.display()))
+        writeln!(w, "{n} {n} {}", val.len())?;
+        for i in 0..n {
+            for k in row_start[i] as usize..row_start[i + 1] as usize {
+                writeln!(w, "{} {} {:.17e}", i + 1, col[k] + 1, val[k])?;
+            }
+        }
+        Ok(())
+    })
 }
 
 /// Writes a column vector.
 pub fn write_vector(path: &Path, v: &[f64], comment: &str) -> Result<()> {
-    let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    let mut w = BufWriter::new(file);
-    writeln!(w, "%%MatrixMarket matrix array real general")?;
-    for line in comment.lines() {
-        writeln!(w, "% {line}")?;
-    }
-    writeln!(w, "{} 1", v.len())?;
-    for x in v {
-        writeln!(w, "{x:.9e}")?;
-    }
-    w.flush().with_context(|| format!("writing {}", path.display()))
+    super::atomic::write_with(path, |w| {
+        writeln!(w, "%%MatrixMarket matrix array real general")?;
+        for line in comment.lines() {
+            writeln!(w, "% {line}")?;
+        }
+        writeln!(w, "{} 1", v.len())?;
+        for x in v {
+            writeln!(w, "{x:.9e}")?;
+        }
+        Ok(())
+    })
 }
 
 /// A matrix entry (row, column, value), 0-based.

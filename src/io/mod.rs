@@ -1,6 +1,9 @@
 //! What a run writes: VTK snapshots with their ParaView series, the probe
-//! CSV, exported linear systems (Matrix Market), and the summary. Each file is complete on disk as soon as it is
-//! written, so a run that stops early keeps everything written so far.
+//! CSV, exported linear systems (Matrix Market), and the summary. Each file
+//! is written whole under a temporary name and renamed (`atomic`), and the
+//! probe CSV grows a whole row at a time, so a run that stops at any moment
+//! keeps everything written so far, readable.
+pub mod atomic;
 mod font;
 mod image;
 pub mod inundation;

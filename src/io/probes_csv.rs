@@ -1,32 +1,37 @@
-//! `probes.csv`: a header `time,<probe names>`, one row per sample, flushed
-//! as it is written.
+//! `probes.csv`: a header `time,<probe names>`, one row per sample. Each
+//! row goes to the file in one write, so a run killed at any moment leaves
+//! whole rows; a failed write names the file.
+use std::fmt::Write as _;
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result};
 
 pub struct ProbeCsv {
-    out: std::io::BufWriter<std::fs::File>,
+    path: PathBuf,
+    file: std::fs::File,
 }
 
 impl ProbeCsv {
     pub fn create(path: &Path, names: &[String]) -> Result<Self> {
-        let file = std::fs::File::create(path).with_context(|| format!("writing {}", path.display()))?;
-        let mut out = std::io::BufWriter::new(file);
+        let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut csv = Self { path: path.to_path_buf(), file };
         let mut header = vec!["time".to_string()];
         header.extend(names.iter().cloned());
-        writeln!(out, "{}", header.join(","))?;
-        out.flush()?;
-        Ok(Self { out })
+        csv.append(format!("{}\n", header.join(",")))?;
+        Ok(csv)
     }
 
     pub fn row(&mut self, t: f64, values: &[f32]) -> Result<()> {
-        write!(self.out, "{t:.6}")?;
+        let mut line = format!("{t:.6}");
         for v in values {
-            write!(self.out, ",{v}")?;
+            write!(line, ",{v}")?;
         }
-        writeln!(self.out)?;
-        self.out.flush()?;
-        Ok(())
+        line.push('\n');
+        self.append(line)
+    }
+
+    fn append(&mut self, line: String) -> Result<()> {
+        self.file.write_all(line.as_bytes()).with_context(|| format!("appending a row to {}", self.path.display()))
     }
 }

@@ -68,7 +68,7 @@ pub fn write_vtu(path: &Path, p: &HostParticles, fields: &[String], time: f64) -
     array(&mut s, "Int64", "offsets", 1, bytemuck::cast_slice(&offsets));
     array(&mut s, "UInt8", "types", 1, &vec![1u8; n]);
     s.push_str("</Cells>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
-    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+    super::atomic::write(path, s.as_bytes())
 }
 
 /// The parallel file (`.pvtu`) over the ranks' pieces, what a `.pvd`
@@ -97,7 +97,7 @@ pub fn write_pvtu(path: &Path, pieces: &[String], fields: &[String]) -> Result<(
         s.push_str(&format!("<Piece Source=\"{p}\"/>\n"));
     }
     s.push_str("</PUnstructuredGrid>\n</VTKFile>\n");
-    std::fs::write(path, s).with_context(|| format!("writing {}", path.display()))
+    super::atomic::write(path, s.as_bytes())
 }
 
 /// A snapshot read back: the particles, the time, and whether it is 2D (all
@@ -184,17 +184,15 @@ impl Series {
     /// Records `file` (relative to the `.pvd`) at time `t`.
     pub fn push(&mut self, t: f64, file: String) -> Result<()> {
         self.entries.push((t, file));
-        let mut f = std::io::BufWriter::new(
-            std::fs::File::create(&self.path).with_context(|| format!("writing {}", self.path.display()))?,
-        );
-        writeln!(f, "<?xml version=\"1.0\"?>")?;
-        writeln!(f, "<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">")?;
-        writeln!(f, "<Collection>")?;
-        for (t, file) in &self.entries {
-            writeln!(f, "<DataSet timestep=\"{t:.9}\" part=\"0\" file=\"{file}\"/>")?;
-        }
-        writeln!(f, "</Collection>\n</VTKFile>")?;
-        f.flush()?;
-        Ok(())
+        super::atomic::write_with(&self.path, |f| {
+            writeln!(f, "<?xml version=\"1.0\"?>")?;
+            writeln!(f, "<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">")?;
+            writeln!(f, "<Collection>")?;
+            for (t, file) in &self.entries {
+                writeln!(f, "<DataSet timestep=\"{t:.9}\" part=\"0\" file=\"{file}\"/>")?;
+            }
+            writeln!(f, "</Collection>\n</VTKFile>")?;
+            Ok(())
+        })
     }
 }

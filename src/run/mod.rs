@@ -1,8 +1,9 @@
 //! `wgsph run`: a case from its file to its outputs. `setup` builds the
 //! particles, the state and the scheme; `steps` advances them, sampling
 //! probes and writing snapshots and frames at their own cadences
-//! (`outputs`); `summary` writes `summary.json` at the end, also when the
-//! run diverges (then it stops with an error naming step, time and cause).
+//! (`outputs`); `summary` writes `summary.json` at the start and at each
+//! output (status `running`) and at the end, also when the run diverges
+//! (then it stops with an error naming step, time and cause).
 //! On several ranks each rank advances its slice; rank 0 writes the
 //! probes, the frames (from the gathered particles), the `.pvtu`/`.pvd`
 //! files over the ranks' `.vtu` pieces and the summary.
@@ -52,6 +53,9 @@ pub struct RunOptions {
     /// The most steps recorded per submission (default `clock::MAX_BATCH`;
     /// 1 reads the clock back after every step).
     pub steps_per_submit: Option<u32>,
+    /// Replace a finished or stopped run in the output folder (else it is
+    /// refused).
+    pub overwrite: bool,
 }
 
 pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {
@@ -72,7 +76,7 @@ pub fn run_on(
     opts: RunOptions,
 ) -> Result<RunSummary> {
     let mut run = Run::new(gpu, comm, case, case_name, out, opts)?;
-    let result = run.advance_to_end();
+    let result = run.write_summary().and_then(|()| run.advance_to_end());
     run.finish(result)
 }
 

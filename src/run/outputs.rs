@@ -13,6 +13,31 @@ use crate::ranks::Comm;
 use crate::render::{Camera, Frame, Renderer};
 use crate::sph::SphState;
 
+/// What a run writes into its folder.
+const RUN_FILES: [&str; 8] =
+    ["summary.json", "probes.csv", "validation.json", "vtk", "frames", "plots", "inundation", "ppe"];
+
+/// Makes `out` this run's: refused when it holds another run's outputs
+/// (they would mix with this one's), unless `overwrite` clears them.
+pub(super) fn claim(out: &Path, overwrite: bool) -> Result<()> {
+    let present: Vec<&str> = RUN_FILES.into_iter().filter(|f| out.join(f).exists()).collect();
+    if present.is_empty() {
+        return Ok(());
+    }
+    anyhow::ensure!(
+        overwrite,
+        "the output folder {} holds another run ({}): pass --overwrite to replace it, or choose another --out",
+        out.display(),
+        present.join(", ")
+    );
+    for f in present {
+        let path = out.join(f);
+        let removed = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        removed.with_context(|| format!("removing the old run's {}", path.display()))?;
+    }
+    Ok(())
+}
+
 /// Output times every `every` seconds from t = 0.
 pub(super) struct Cadence {
     next: f64,

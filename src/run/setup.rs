@@ -30,6 +30,10 @@ impl<'a> Run<'a> {
         opts: RunOptions,
     ) -> Result<Self> {
         let ranks = comm.size();
+        let claimed = if comm.rank() == 0 { super::outputs::claim(out, opts.overwrite) } else { Ok(()) };
+        if comm.all_sum_u64(&[claimed.is_err() as u64])[0] > 0 {
+            return Err(claimed.err().unwrap_or_else(|| anyhow::anyhow!("rank 0 could not claim {}", out.display())));
+        }
         let per = device_bytes_per_particle(case);
         // The largest single array is a vector array; it must fit one binding.
         let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);

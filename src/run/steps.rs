@@ -105,6 +105,9 @@ impl Run<'_> {
             self.summary.frames += 1;
             self.outputs.frames.as_mut().expect("due").advance(t, eps);
         }
+        if snapshot || frame {
+            self.write_summary()?;
+        }
         Ok(())
     }
 

@@ -1,6 +1,6 @@
 //! `summary.json`: what a run did, filled in at its end (also when it
 //! failed).
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use serde::Serialize;
 
 use super::Run;
@@ -132,10 +132,8 @@ impl Run<'_> {
         let hydrostatic =
             (self.case.validation.as_deref() == Some("hydrostatic")).then(|| hydrostatic(&self, owned.as_ref().ok()));
         let inundation = self.inundation_maps()?;
+        self.note_progress();
         let s = &mut self.summary;
-        s.sim_time = self.t;
-        s.wall_time_s = self.started.elapsed().as_secs_f64();
-        s.particle_steps_per_s = s.steps as f64 * s.particles.total as f64 / s.wall_time_s.max(1e-9);
         s.out_of_domain = out_of_domain;
         s.ranks = ranks;
         s.solver = self.scheme.solver_report();
@@ -153,12 +151,28 @@ impl Run<'_> {
                 s.error = Some(format!("{e:#}"));
             }
         }
-        if comm.rank() == 0 {
-            let path = self.out.join("summary.json");
-            std::fs::write(&path, serde_json::to_string_pretty(s)?)
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        self.write_summary()?;
         result.map(|()| self.summary)
+    }
+
+    /// How far the run got, into the summary.
+    fn note_progress(&mut self) {
+        let s = &mut self.summary;
+        s.sim_time = self.t;
+        s.wall_time_s = self.started.elapsed().as_secs_f64();
+        s.particle_steps_per_s = s.steps as f64 * s.particles.total as f64 / s.wall_time_s.max(1e-9);
+    }
+
+    /// Writes `summary.json` as it stands (rank 0): at the start and at
+    /// each output with status `running`, so a killed run still says how
+    /// far it got, and at the end.
+    pub(super) fn write_summary(&mut self) -> Result<()> {
+        self.note_progress();
+        if self.comm.rank() == 0 {
+            let path = self.out.join("summary.json");
+            crate::io::atomic::write(&path, serde_json::to_string_pretty(&self.summary)?.as_bytes())?;
+        }
+        Ok(())
     }
 
     /// With `[output.inundation]`: the maps (written by rank 0) and their

@@ -175,8 +175,7 @@ pub fn validate_bp4(run: &Path, data: &Path, h_over_d: f64, d: f64) -> Result<Bp
         within: r >= target[0] && r <= target[1],
         profiles: profile_figures(&probes, data, h_over_d, d, &plots)?,
     };
-    std::fs::write(run.join("validation.json"), serde_json::to_string_pretty(&figures)?)
-        .with_context(|| format!("writing {}", run.join("validation.json").display()))?;
+    crate::io::atomic::write(&run.join("validation.json"), serde_json::to_string_pretty(&figures)?.as_bytes())?;
     let law: Vec<(f64, f64)> = (1..=60).map(|k| k as f64 * 0.0008).map(|h| (h, runup_law(h))).collect();
     LinePlot {
         title: "NTHMP BP4 MAXIMUM RUNUP".into(),

@@ -187,8 +187,7 @@ pub fn validate_lobovsky(run: &Path, data: &Path) -> Result<LobovskyFigures> {
         gauge_rms: rms,
         sim_end,
     };
-    std::fs::write(run.join("validation.json"), serde_json::to_string_pretty(&figures)?)
-        .with_context(|| format!("writing {}", run.join("validation.json").display()))?;
+    crate::io::atomic::write(&run.join("validation.json"), serde_json::to_string_pretty(&figures)?.as_bytes())?;
     Ok(figures)
 }
 
