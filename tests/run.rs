@@ -773,7 +773,7 @@ fn whole_files(out: &Path) -> (String, usize) {
         let columns = lines.next().unwrap().split(',').count();
         for l in lines {
             assert_eq!(l.split(',').count(), columns, "a torn row `{l}` in {}", out.display());
-            l.split(',').for_each(|v| drop(v.parse::<f64>().unwrap()));
+            assert!(l.split(',').all(|v| v.parse::<f64>().is_ok()), "{l}");
         }
     }
     let visible = |d: &Path| -> Vec<PathBuf> {
