@@ -82,10 +82,10 @@ else
 fi
 
 step info 30 "$bin" info
-step lobovsky 90 "$bin" run configs/dam_break_lobovsky_2d.toml --out "$out/runs/lobovsky" --quiet "${main[@]}"
+step lobovsky 90 "$bin" run configs/dam_break_lobovsky_2d.toml --out "$out/runs/lobovsky" --quiet --overwrite "${main[@]}"
 step bench 200 "$bin" bench --json "$out/bench.json" "${bench[@]}"
-step vms_dam_break 150 "$bin" run configs/dam_break_lobovsky_vms_2d.toml --out "$out/runs/vms" --quiet "${vms[@]}"
-step bp4_non_breaking 120 "$bin" run configs/nthmp_bp4_runup_2d.toml --out "$out/runs/bp4" --quiet "${bp4[@]}"
+step vms_dam_break 150 "$bin" run configs/dam_break_lobovsky_vms_2d.toml --out "$out/runs/vms" --quiet --overwrite "${vms[@]}"
+step bp4_non_breaking 120 "$bin" run configs/nthmp_bp4_runup_2d.toml --out "$out/runs/bp4" --quiet --overwrite "${bp4[@]}"
 
 # Everything but the snapshots in one archive (the loan returns few files).
 tar -C "$out" --exclude='*.vtu' --exclude='*.pvtu' --exclude='*.pvd' -czf "$out/results.tar.gz" logs runs

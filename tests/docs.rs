@@ -61,7 +61,8 @@ fn wgsph_args(span: &str) -> Option<Vec<String>> {
         "cargo" if words.get(1).is_some_and(|w| w == "run") => words.iter().position(|w| w == "--")? + 1,
         _ => return None,
     };
-    Some(words.split_off(skip))
+    // A bare `wgsph` names the program, not a command.
+    Some(words.split_off(skip)).filter(|args| !args.is_empty())
 }
 
 /// Shell words, with double quotes.

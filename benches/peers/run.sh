@@ -26,7 +26,7 @@ here=$(pwd)/benches/peers
 field() { grep -o "$2=[^ ]*" "$1" | tail -1 | cut -d= -f2; }
 
 py "$here/lobovsky_pysph.py" --dx 0.01 --tf 1.0 -d "$out/pysph_lobovsky" >"$out/pysph_lobovsky.log" 2>&1
-target/release/wgsph run configs/dam_break_lobovsky_2d.toml --out "$out/wgsph_lobovsky" --quiet \
+target/release/wgsph run configs/dam_break_lobovsky_2d.toml --out "$out/wgsph_lobovsky" --quiet --overwrite \
   --set time.end=1.0 >"$out/wgsph_lobovsky.log" 2>&1
 py "$here/example_pysph.py" pysph.examples.dam_break_2d DamBreak2D --tf 0.2 -d "$out/pysph_2d" \
   >"$out/pysph_2d.log" 2>&1

@@ -55,7 +55,7 @@ pub fn ranks_table(ranks: &[usize], scratch: &Path) -> Result<Vec<RankRow>> {
                 c.env("OMPI_MCA_rmaps_base_oversubscribe", "1");
                 c
             };
-            cmd.arg("run").arg(configs.join(file)).arg("--out").arg(&out).arg("--quiet");
+            cmd.arg("run").arg(configs.join(file)).arg("--out").arg(&out).arg("--quiet").arg("--overwrite");
             for s in sets {
                 cmd.args(["--set", s]);
             }

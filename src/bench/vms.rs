@@ -42,7 +42,8 @@ pub fn vms_table(gpu: &Gpu, spacings: &[f64], steps: u32, scratch: &Path) -> Res
             let case = crate::case::load_case(&file, &sets)?;
             let out = scratch.join(format!("dx{dx}-{pre}"));
             tracing::info!(dx, preconditioner = pre, "vms bench run");
-            let s = match crate::run::run(gpu, &case, "vms bench", &out, false) {
+            let opts = crate::run::RunOptions { overwrite: true, ..Default::default() };
+            let s = match crate::run::run_with(gpu, &case, "vms bench", &out, opts) {
                 Ok(s) => s,
                 Err(e) => {
                     let text = std::fs::read_to_string(out.join("summary.json")).context("a failed run's summary")?;
