@@ -2,16 +2,34 @@
 //! the lattice, boxes, polygons, polylines and their distances.
 
 /// Lattice points lo + (i + 1/2) dx filling lo..hi.
-pub(super) fn lattice(n: usize, lo: &[f64], hi: &[f64], dx: f64, mut f: impl FnMut([f64; 3])) {
-    let mut counts = [1usize; 3];
+pub(super) fn lattice(n: usize, lo: &[f64], hi: &[f64], dx: f64, f: impl FnMut([f64; 3])) {
+    lattice_within(n, lo, hi, dx, (lo, hi), f)
+}
+
+/// The points of `lattice(n, lo, hi, dx)` whose cells reach into the box
+/// `near` (in the same order): a small shape in a large domain visits only
+/// its own part of the domain's lattice.
+pub(super) fn lattice_within(
+    n: usize,
+    lo: &[f64],
+    hi: &[f64],
+    dx: f64,
+    near: (&[f64], &[f64]),
+    mut f: impl FnMut([f64; 3]),
+) {
+    let (mut first, mut counts) = ([0usize; 3], [1usize; 3]);
     // Half-way counts round down: a block of 502.5 spacings holds 502, so
     // no particle lands on (or past) its face, next to a wall behind it.
     for a in 0..n {
         counts[a] = ((hi[a] - lo[a]) / dx + 0.5 - 1e-6).floor().max(1.0) as usize;
+        let below = ((near.0[a] - lo[a]) / dx - 1.0).floor().max(0.0);
+        let above = ((near.1[a] - lo[a]) / dx + 1.0).ceil().max(0.0);
+        first[a] = (below as usize).min(counts[a]);
+        counts[a] = counts[a].min(above as usize);
     }
-    for i in 0..counts[0] {
-        for j in 0..counts[1] {
-            for k in 0..counts[2] {
+    for i in first[0]..counts[0] {
+        for j in first[1]..counts[1] {
+            for k in first[2]..counts[2] {
                 let mut p = [0.0; 3];
                 for (a, idx) in [i, j, k].into_iter().enumerate().take(n) {
                     p[a] = lo[a] + (idx as f64 + 0.5) * dx;

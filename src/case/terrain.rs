@@ -157,6 +157,11 @@ impl Dem {
             Ok(v as usize)
         };
         let (ncols, nrows) = (count("ncols")?, count("nrows")?);
+        // Each value takes at least two characters (a digit and a space).
+        if ncols.checked_mul(nrows).is_none_or(|n| n > text.len() / 2 + 1) {
+            let no = need("ncols")?.0;
+            return fail(path, no, format!("ncols x nrows = {ncols} x {nrows} values, more than the file can hold"));
+        }
         let cellsize = match (get("cellsize"), get("dx"), get("dy")) {
             (Some((_, c)), None, None) => c,
             (None, Some((no, dx)), Some((_, dy))) => {

@@ -3,7 +3,7 @@
 use anyhow::{ensure, Result};
 
 use super::WallParticles;
-use crate::case::shapes::{cells, lattice, on_or_in_polygon};
+use crate::case::shapes::{cells, lattice_within, on_or_in_polygon};
 use crate::case::Case;
 
 /// The polygon's bounding box.
@@ -32,7 +32,8 @@ pub(super) fn estimate(points: &[[f64; 2]], dx: f64) -> f64 {
 
 pub(super) fn build<'a>(case: &Case, points: &'a [[f64; 2]], out: &mut WallParticles<'a>) {
     let dx = case.dx;
-    lattice(case.dim, &case.domain.lo, &case.domain.hi, dx, |p| {
+    let (lo, hi) = bounds(points);
+    lattice_within(case.dim, &case.domain.lo, &case.domain.hi, dx, (&lo, &hi), |p| {
         if on_or_in_polygon(&p, points, dx) {
             out.push(p)
         }
