@@ -35,3 +35,20 @@ impl ProbeCsv {
         self.file.write_all(line.as_bytes()).with_context(|| format!("appending a row to {}", self.path.display()))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A full disk (`/dev/full` refuses every write) names the file and the
+    /// operation.
+    #[test]
+    fn a_full_disk_names_the_file() {
+        let path = Path::new("/dev/full");
+        if !path.exists() {
+            return;
+        }
+        let e = format!("{:#}", ProbeCsv::create(path, &["p".into()]).err().expect("the header cannot be written"));
+        assert!(e.starts_with("appending a row to /dev/full: ") && e.contains("No space left"), "{e}");
+    }
+}
