@@ -41,6 +41,13 @@ fn two_ranks_plan_a_case() {
     assert!(stdout.contains("rank 0: layers 0..") && stdout.contains("rank 1: layers "), "{stdout}");
 }
 
+/// A fresh scratch folder for one test's runs (a used one is refused).
+fn scratch(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("wgsph-mpi-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
 fn wgsph(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_wgsph")).args(args).output().unwrap()
 }
@@ -105,7 +112,7 @@ fn snapshot(dir: &std::path::Path, stem: &str) -> std::collections::BTreeMap<u32
 #[test]
 fn wcsph_dam_break_on_two_ranks_is_bitwise_the_one_rank_run() {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
-    let tmp = std::env::temp_dir().join("wgsph-mpi-dam");
+    let tmp = scratch("dam");
     let (one, two) = (tmp.join("one"), tmp.join("two"));
     let sets = [
         "--set",
@@ -157,7 +164,7 @@ fn wcsph_dam_break_on_two_ranks_is_bitwise_the_one_rank_run() {
 /// give the one-rank series.
 #[test]
 fn a_slice_that_empties_keeps_running() {
-    let tmp = std::env::temp_dir().join("wgsph-mpi-fall");
+    let tmp = scratch("fall");
     std::fs::create_dir_all(&tmp).unwrap();
     let case = tmp.join("fall.toml");
     std::fs::write(
@@ -220,7 +227,7 @@ rebalance_threshold = 1000.0
 #[test]
 fn isph_tank_on_two_ranks_matches_one_rank() {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/hydrostatic_isph_2d.toml");
-    let tmp = std::env::temp_dir().join("wgsph-mpi-isph");
+    let tmp = scratch("isph");
     let (one, two) = (tmp.join("one"), tmp.join("two"));
     let sets = ["--set", "dx=0.02", "--set", "time.end=0.5", "--set", "output.probe_interval=0.02", "--quiet"];
     let args = |dir: &std::path::Path| {
@@ -261,7 +268,7 @@ fn isph_tank_on_two_ranks_matches_one_rank() {
 #[test]
 fn vms_constriction_on_two_ranks_matches_one_rank() {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/hydrostatic_constriction_2d.toml");
-    let tmp = std::env::temp_dir().join("wgsph-mpi-vms");
+    let tmp = scratch("vms");
     let (one, two) = (tmp.join("one"), tmp.join("two"));
     let args = |dir: &std::path::Path| {
         let d = dir.to_str().unwrap().to_string();
@@ -332,7 +339,7 @@ fn a_diverging_run_on_two_ranks_stops_all_of_them_with_the_cause() {
 #[test]
 fn inundation_maps_on_two_ranks_are_the_one_rank_maps() {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/terrain_bowl_3d.toml");
-    let tmp = std::env::temp_dir().join("wgsph-mpi-bowl");
+    let tmp = scratch("bowl");
     let (one, two) = (tmp.join("one"), tmp.join("two"));
     let sets = ["--set", "time.end=0.05", "--set", "output.inundation.cell=0.05", "--quiet"];
     let mut a1 = vec!["run", case, "--out", one.to_str().unwrap()];
