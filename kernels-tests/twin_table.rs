@@ -17,11 +17,14 @@ fn every_shader_is_in_the_twin_table_and_every_test_named_exists() {
             let Some((module, test)) = named.split_once("::") else { continue };
             let source = std::fs::read_to_string(root.join("kernels-tests").join(format!("{module}.rs")))
                 .unwrap_or_else(|_| panic!("docs/testing.md names {named}: no kernels-tests/{module}.rs"));
+            // `module::*part*` names the module's tests whose names hold `part`.
             let stem = test.trim_matches('*');
-            assert!(
-                source.contains(&format!("fn {}", stem)) || test.contains('*') && source.contains(stem),
-                "docs/testing.md names {named}: no such test"
-            );
+            let found = if test.contains('*') {
+                source.split("#[test]").skip(1).any(|t| t.split('(').next().is_some_and(|head| head.contains(stem)))
+            } else {
+                source.contains(&format!("fn {stem}("))
+            };
+            assert!(found, "docs/testing.md names {named}: no such test");
         }
     }
 }

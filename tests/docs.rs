@@ -210,10 +210,18 @@ impl Runs {
                 }
             }
             "bench" => {
-                for flag in ["--sizes", "--repeats", "--solver-sizes", "--solver-sizes-3d", "--ranks", "--vms-dx"] {
+                let set = [
+                    "--sizes",
+                    "--repeats",
+                    "--solver-sizes",
+                    "--solver-sizes-3d",
+                    "--ranks",
+                    "--vms-dx",
+                    "--vms-steps",
+                ];
+                for flag in set {
                     drop_flag(&mut args, flag);
                 }
-                drop_flag(&mut args, "--vms-steps");
                 if let Some(k) = args.iter().position(|a| a == "--json") {
                     args[k + 1] = self.scratch.join("bench.json").display().to_string();
                 }
