@@ -64,8 +64,13 @@ enum Command {
         steps_per_submit: Option<u32>,
         /// Replace the run already in the output folder (else a used
         /// folder is refused).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "restart")]
         overwrite: bool,
+        /// Resume the run in --out from its newest complete checkpoint, or
+        /// from FILE (any rank's file of one; see [output.checkpoint]):
+        /// probes.csv and the VTK series go on from there.
+        #[arg(long, value_name = "FILE", num_args = 0..=1)]
+        restart: Option<Option<PathBuf>>,
     },
     /// Build a water block in a tank, sort it into cells, compute density and
     /// print neighbour statistics.
@@ -176,10 +181,16 @@ fn main() -> ExitCode {
     }
     match run(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
+        Err(e) => match e.downcast_ref::<wgsph::run::Interrupted>() {
+            Some(stop) => {
+                eprintln!("{stop}");
+                ExitCode::from(stop.exit_code)
+            }
+            None => {
+                eprintln!("error: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
     }
 }
 
@@ -199,12 +210,13 @@ fn run(command: Command) -> Result<()> {
             }
             Ok(())
         }),
-        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit, overwrite } => {
+        Command::Run { case, out, sets, quiet, dump_ppe, steps_per_submit, overwrite, restart } => {
             wgsph::ranks::on_world(|comm| {
                 let parsed = wgsph::case::load_case(&case, &sets)?;
                 let gpu = Gpu::new()?;
                 let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-                let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe, steps_per_submit, overwrite };
+                let restart = restart.map(|f| f.map_or(wgsph::run::Restart::Newest, wgsph::run::Restart::File));
+                let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe, steps_per_submit, overwrite, restart };
                 let s = wgsph::run::run_on(&gpu, comm, &parsed, &name, &out, opts)?;
                 if comm.rank() != 0 {
                     return Ok(());

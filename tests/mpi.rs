@@ -357,3 +357,135 @@ fn inundation_maps_on_two_ranks_are_the_one_rank_maps() {
     }
     assert!(two.join("inundation/max_depth.png").exists());
 }
+
+/// The files of a run folder's `vtk/` and its probes.csv, by name.
+fn output_bytes(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut files: std::collections::BTreeMap<String, Vec<u8>> = std::fs::read_dir(dir.join("vtk"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| !p.file_name().unwrap().to_str().unwrap().starts_with('.'))
+        .map(|p| (format!("vtk/{}", p.file_name().unwrap().to_str().unwrap()), std::fs::read(&p).unwrap()))
+        .collect();
+    files.insert("probes.csv".into(), std::fs::read(dir.join("probes.csv")).unwrap());
+    files
+}
+
+fn assert_same_outputs(a: &std::path::Path, b: &std::path::Path) {
+    let (fa, fb) = (output_bytes(a), output_bytes(b));
+    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>(), "{} vs {}", a.display(), b.display());
+    for (name, bytes) in &fa {
+        assert!(bytes == &fb[name], "{name} differs between {} and {}", a.display(), b.display());
+    }
+    for key in ["steps", "sim_time", "snapshots", "probe_samples", "solver"] {
+        assert_eq!(summary(a)[key], summary(b)[key], "summary.json `{key}`");
+    }
+}
+
+/// On 2 ranks, a run restarted from an early checkpoint (each rank its own
+/// file, the slices as rebalancing left them) ends with the bytes of the
+/// run left alone: probes.csv, every .pvtu and every rank's piece.
+fn two_ranks_restart(name: &str, case: &str, sets: &[&str], every: u64) -> bool {
+    let case = format!("{}/configs/{case}", env!("CARGO_MANIFEST_DIR"));
+    let tmp = scratch(name);
+    let (whole, stopped) = (tmp.join("whole"), tmp.join("stopped"));
+    let args = |dir: &std::path::Path, extra: &[&str]| {
+        let mut a = vec!["run".to_string(), case.clone(), "--out".into(), dir.display().to_string(), "--quiet".into()];
+        for s in sets {
+            a.extend(["--set".to_string(), s.to_string()]);
+        }
+        a.extend(extra.iter().map(|s| s.to_string()));
+        a
+    };
+    let run = |a: Vec<String>| mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>());
+    ok(&run(args(&whole, &[])));
+    let rebalanced = summary(&whole)["ranks"].as_array().unwrap().iter().any(|r| r["halo"]["rebalances"] != 0);
+    let steps = format!("output.checkpoint.steps={every}");
+    let every = ["--set", &steps, "--set", "output.checkpoint.keep=1000"];
+    ok(&run(args(&stopped, &every)));
+    let mut files: Vec<_> =
+        std::fs::read_dir(stopped.join("checkpoints")).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    assert!(files.len() >= 6, "{files:?}");
+    // The third from last: on the dam break rebalancing has moved the
+    // slices by then.
+    let from = &files[files.len() - 6];
+    assert!(from.to_str().unwrap().ends_with("-rank-0-of-2.ckpt"), "{files:?}");
+    let from = from.display().to_string();
+    ok(&run(args(&stopped, &[&every[..], &["--restart", &from]].concat())));
+    assert_same_outputs(&whole, &stopped);
+    rebalanced
+}
+
+#[test]
+fn wcsph_restarts_on_two_ranks_bit_for_bit() {
+    let sets = [
+        "dx=0.03",
+        "time.end=0.4",
+        "output.vtk_interval=0.1",
+        "parallel.rebalance_every=5",
+        "parallel.rebalance_threshold=1.01",
+    ];
+    assert!(two_ranks_restart("restart-wcsph", "dam_break_lobovsky_2d.toml", &sets, 40), "never rebalanced");
+}
+
+#[test]
+fn isph_restarts_on_two_ranks_bit_for_bit() {
+    let sets = ["dx=0.03", "time.end=0.15", "output.vtk_interval=0.05"];
+    two_ranks_restart("restart-isph", "dam_break_lobovsky_isph_2d.toml", &sets, 4);
+}
+
+#[test]
+fn vms_restarts_on_two_ranks_bit_for_bit() {
+    let sets = ["time.end=0.012", "output.vtk_interval=0.004"];
+    two_ranks_restart("restart-vms", "hydrostatic_constriction_2d.toml", &sets, 4);
+}
+
+/// SIGTERM to one rank: both checkpoint at the same step and stop (143);
+/// `--restart` on 2 ranks ends with the uninterrupted run's bytes.
+#[test]
+fn sigterm_to_one_rank_stops_both_and_the_restart_ends_bit_for_bit() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
+    let tmp = scratch("restart-term");
+    let (whole, stopped) = (tmp.join("whole"), tmp.join("stopped"));
+    let args = |dir: &std::path::Path| {
+        let d = dir.display().to_string();
+        ["run", case, "--out", &d, "--quiet", "--set", "dx=0.03", "--set", "time.end=0.15"].map(String::from).to_vec()
+    };
+    let a = args(&whole);
+    ok(&mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let xdg = std::env::temp_dir().join("wgsph-mpi-xdg");
+    let a = args(&stopped);
+    let mut child = Command::new("mpirun")
+        .args(["-n", "2", env!("CARGO_BIN_EXE_wgsph")])
+        .args(&a)
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(stopped.join("probes.csv")).map_or(0, |t| t.lines().count()) < 40 {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before 40 probe rows");
+        assert!(started.elapsed().as_secs() < 200, "no 40 probe rows in 200 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let ranks = Command::new("pgrep")
+        .args(["-f", &format!("^{} run .*{}", env!("CARGO_BIN_EXE_wgsph"), stopped.display())])
+        .output()
+        .unwrap();
+    let pids = String::from_utf8_lossy(&ranks.stdout).into_owned();
+    let one = pids.split_whitespace().next().unwrap_or_else(|| panic!("no rank found: {pids:?}"));
+    Command::new("kill").args(["-TERM", one]).status().unwrap();
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && stderr.contains("stopped by SIGTERM at step"), "{stderr}");
+    assert_eq!(summary(&stopped)["status"], "interrupted");
+    let files = std::fs::read_dir(stopped.join("checkpoints")).unwrap().count();
+    assert_eq!(files, 2, "one checkpoint per rank");
+    let a = [args(&stopped), vec!["--restart".into()]].concat();
+    ok(&mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    assert_same_outputs(&whole, &stopped);
+}

@@ -183,6 +183,16 @@ impl Output {
                 ensure!(cam.fov > 1.0 && cam.fov < 170.0, "`output.render.camera.fov` must be in 1..170 degrees");
             }
         }
+        if let Some(c) = &self.checkpoint {
+            let every = c.every().map_err(anyhow::Error::msg)?;
+            ensure!(
+                c.steps.is_some() || every.is_some(),
+                "`[output.checkpoint]` needs `steps = N` or `every = \"30min\"` (or both)"
+            );
+            ensure!(c.steps != Some(0), "`output.checkpoint.steps` must be at least 1");
+            ensure!(every.is_none_or(|e| e.as_secs_f64() >= 1.0), "`output.checkpoint.every` must be at least 1 s");
+            ensure!(c.keep >= 1, "`output.checkpoint.keep` must be at least 1 (the checkpoints kept)");
+        }
         for f in &self.fields {
             ensure!(FIELDS.contains(&f.as_str()), "`output.fields`: unknown field `{f}`; known: {}", FIELDS.join(", "));
         }

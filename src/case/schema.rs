@@ -526,6 +526,38 @@ pub struct Output {
     /// Maximum flow depth and speed over the terrain, accumulated on the GPU
     /// every step.
     pub inundation: Option<InundationOutput>,
+    /// Checkpoints to restart from (`wgsph run --restart`).
+    pub checkpoint: Option<CheckpointOutput>,
+}
+
+/// `[output.checkpoint]`: the whole state every `steps` steps and/or every
+/// `every` of wall time ("30min", "2h", "90s"), the last `keep` kept. A run
+/// also writes one when it ends and when SIGTERM or SIGINT stops it.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointOutput {
+    pub steps: Option<u64>,
+    pub every: Option<String>,
+    #[serde(default = "default_keep")]
+    pub keep: usize,
+}
+
+fn default_keep() -> usize {
+    2
+}
+
+impl CheckpointOutput {
+    /// `every` as a duration (a bad one is refused by the case checks).
+    pub fn every(&self) -> Result<Option<std::time::Duration>, String> {
+        self.every
+            .as_deref()
+            .map(|e| {
+                humantime::parse_duration(e).map_err(|err| {
+                    format!("`output.checkpoint.every` = {e:?}: {err}; write a wall time such as \"30min\", \"2h\" or \"90s\"")
+                })
+            })
+            .transpose()
+    }
 }
 
 /// `[output.inundation]`: maps over the horizontal extent of the domain in
@@ -545,6 +577,7 @@ impl Default for Output {
             fields: default_fields(),
             render: None,
             inundation: None,
+            checkpoint: None,
         }
     }
 }

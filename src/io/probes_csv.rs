@@ -10,16 +10,41 @@ use anyhow::{Context as _, Result};
 pub struct ProbeCsv {
     path: PathBuf,
     file: std::fs::File,
+    bytes: u64,
 }
 
 impl ProbeCsv {
     pub fn create(path: &Path, names: &[String]) -> Result<Self> {
         let file = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut csv = Self { path: path.to_path_buf(), file };
+        let mut csv = Self { path: path.to_path_buf(), file, bytes: 0 };
         let mut header = vec!["time".to_string()];
         header.extend(names.iter().cloned());
         csv.append(format!("{}\n", header.join(",")))?;
         Ok(csv)
+    }
+
+    /// The file as a resumed run finds it: cut back to its first `bytes`
+    /// (the rows up to the checkpoint), then appended to.
+    pub fn resume(path: &Path, bytes: u64) -> Result<Self> {
+        let open = std::fs::OpenOptions::new().read(true).write(true).open(path);
+        let file = open.with_context(|| format!("opening {} to resume it", path.display()))?;
+        let len = file.metadata().with_context(|| format!("reading the size of {}", path.display()))?.len();
+        anyhow::ensure!(
+            len >= bytes,
+            "{} holds {len} bytes, fewer than the {bytes} the checkpoint counted: resume in the output folder the \
+             checkpoint was written in",
+            path.display()
+        );
+        file.set_len(bytes).with_context(|| format!("cutting {} back to the checkpoint", path.display()))?;
+        let mut file = file;
+        std::io::Seek::seek(&mut file, std::io::SeekFrom::End(0))
+            .with_context(|| format!("seeking {}", path.display()))?;
+        Ok(Self { path: path.to_path_buf(), file, bytes })
+    }
+
+    /// Bytes written so far (what a checkpoint records).
+    pub fn bytes(&self) -> u64 {
+        self.bytes
     }
 
     pub fn row(&mut self, t: f64, values: &[f32]) -> Result<()> {
@@ -32,7 +57,9 @@ impl ProbeCsv {
     }
 
     fn append(&mut self, line: String) -> Result<()> {
-        self.file.write_all(line.as_bytes()).with_context(|| format!("appending a row to {}", self.path.display()))
+        self.file.write_all(line.as_bytes()).with_context(|| format!("appending a row to {}", self.path.display()))?;
+        self.bytes += line.len() as u64;
+        Ok(())
     }
 }
 

@@ -181,9 +181,27 @@ impl Series {
         self.entries.push((t, file));
     }
 
+    /// The snapshots so far: (time, file).
+    pub fn entries(&self) -> &[(f64, String)] {
+        &self.entries
+    }
+
+    /// The series as it was (a resumed run), rewritten on disk when `write`.
+    pub fn resume(&mut self, entries: Vec<(f64, String)>, write: bool) -> Result<()> {
+        self.entries = entries;
+        if write {
+            self.write()?;
+        }
+        Ok(())
+    }
+
     /// Records `file` (relative to the `.pvd`) at time `t`.
     pub fn push(&mut self, t: f64, file: String) -> Result<()> {
         self.entries.push((t, file));
+        self.write()
+    }
+
+    fn write(&self) -> Result<()> {
         super::atomic::write_with(&self.path, |f| {
             writeln!(f, "<?xml version=\"1.0\"?>")?;
             writeln!(f, "<VTKFile type=\"Collection\" version=\"1.0\" byte_order=\"LittleEndian\">")?;

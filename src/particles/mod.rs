@@ -16,6 +16,7 @@ use bytemuck::{Pod, Zeroable};
 pub use drift::Drift;
 
 use crate::gpu::Gpu;
+use crate::io::checkpoint::Blobs;
 use crate::Dim;
 
 /// Particle kinds, as stored in the low bits of `kind` (see `particle.wgsl`).
@@ -347,6 +348,46 @@ impl ParticleSet {
         }
         let keep: Vec<usize> = (0..self.n).filter(|&i| self.is_owned(i)).map(|i| i as usize).collect();
         Ok(all.select(&keep))
+    }
+
+    /// Every array of the current bank, as far as `n`, and the count: what
+    /// a checkpoint keeps, in the order the arrays hold them now.
+    pub fn save(&self, gpu: &Gpu, blobs: &mut Blobs) -> Result<()> {
+        // Array by array: one staging buffer the size of the whole set
+        // could pass the device's buffer limit.
+        for (f, &(buf, words)) in Field::ALL.iter().zip(self.bufs.fields(self.dim).iter()) {
+            let bytes = gpu.read_ranges(&[(buf, 0, self.n as u64 * words as u64 * 4)])?;
+            blobs.insert(format!("particles.{f:?}"), bytes);
+        }
+        blobs.insert("particles.count".into(), bytemuck::bytes_of(&self.ranges).to_vec());
+        Ok(())
+    }
+
+    /// The arrays and count `save` kept, into the current bank.
+    pub fn restore(&mut self, gpu: &Gpu, blobs: &Blobs) -> Result<()> {
+        let blob = |name: String| blobs.get(&name).ok_or_else(|| anyhow::anyhow!("the checkpoint lacks `{name}`"));
+        let count = blob("particles.count".into())?;
+        ensure!(count.len() == std::mem::size_of::<CountUniform>(), "the checkpoint's `particles.count` is damaged");
+        let ranges: CountUniform = bytemuck::pod_read_unaligned(count);
+        ensure!(
+            ranges.n <= self.capacity,
+            "the checkpoint holds {} particles on this rank, more than the {} this run has room for",
+            ranges.n,
+            self.capacity
+        );
+        for (f, &(buf, words)) in Field::ALL.iter().zip(self.bufs.fields(self.dim).iter()) {
+            let data = blob(format!("particles.{f:?}"))?;
+            ensure!(
+                data.len() as u64 == ranges.n as u64 * words as u64 * 4,
+                "the checkpoint's `particles.{f:?}` does not hold {} particles",
+                ranges.n
+            );
+            if !data.is_empty() {
+                gpu.queue.write_buffer(buf, 0, data);
+            }
+        }
+        self.set_ranges(gpu, ranges);
+        Ok(())
     }
 
     pub fn swap_banks(&mut self) {

@@ -120,11 +120,12 @@ pub fn world() -> Result<Box<dyn Comm>> {
 
 /// Runs `f` on this process's communicator; an error on one of several
 /// ranks is printed and aborts them all (the others would wait forever in
-/// their next collective).
+/// their next collective), but for a stop by signal, which every rank
+/// agreed on.
 pub fn on_world(f: impl FnOnce(&dyn Comm) -> Result<()>) -> Result<()> {
     let comm = world()?;
     match f(comm.as_ref()) {
-        Err(e) if comm.size() > 1 => {
+        Err(e) if comm.size() > 1 && e.downcast_ref::<crate::run::Interrupted>().is_none() => {
             eprintln!("error on rank {} of {}: {e:#}", comm.rank(), comm.size());
             comm.abort(1)
         }

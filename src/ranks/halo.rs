@@ -64,6 +64,16 @@ pub struct Halo<'c> {
     staging: Staging,
 }
 
+/// What a checkpoint keeps of the exchange: the slices, the step count
+/// that paces rebalancing, the last exchange's ranges and the stats.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct HaloResume {
+    pub bounds: Vec<u32>,
+    steps: u64,
+    ranges: [Range<u32>; 4],
+    stats: HaloStats,
+}
+
 /// A run of particle arrays: (buffer, 32-bit words per particle).
 pub type Arrays<'a> = [(&'a wgpu::Buffer, u32)];
 
@@ -90,6 +100,24 @@ impl<'c> Halo<'c> {
             stats: RefCell::new(HaloStats::default()),
             staging: Staging::default(),
         }
+    }
+
+    pub fn save(&self) -> HaloResume {
+        HaloResume {
+            bounds: self.slices.bounds.clone(),
+            steps: self.steps,
+            ranges: [self.send_lo.clone(), self.send_hi.clone(), self.recv_lo.clone(), self.recv_hi.clone()],
+            stats: self.stats(),
+        }
+    }
+
+    /// What `save` kept, into a halo made on the same slices.
+    pub fn restore(&mut self, r: HaloResume) -> Result<()> {
+        ensure!(r.bounds == self.slices.bounds, "the checkpoint's slices {:?} are not this run's", r.bounds);
+        self.steps = r.steps;
+        [self.send_lo, self.send_hi, self.recv_lo, self.recv_hi] = r.ranges;
+        *self.stats.borrow_mut() = r.stats;
+        Ok(())
     }
 
     pub fn stats(&self) -> HaloStats {

@@ -7,6 +7,7 @@
 //! On several ranks each rank advances its slice; rank 0 writes the
 //! probes, the frames (from the gathered particles), the `.pvtu`/`.pvd`
 //! files over the ranks' `.vtu` pieces and the summary.
+mod checkpoint;
 pub mod hydrostatic;
 mod outputs;
 mod setup;
@@ -29,6 +30,7 @@ use crate::sph::wcsph::Wcsph;
 use crate::sph::{Damping, Inundation, Pistons, Probes, Scheme, SphState};
 
 pub use crate::ranks::report::RankReport;
+pub use checkpoint::{Interrupted, Restart};
 pub use outputs::frame_for;
 pub use summary::{Counts, HostMemory, InundationReport, RunSummary};
 
@@ -45,7 +47,7 @@ pub fn device_bytes_per_particle(case: &Case) -> u64 {
 }
 
 /// How `run_with` runs, beyond the case.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Default)]
 pub struct RunOptions {
     pub progress: bool,
     /// Write this step's pressure system to `out/ppe/` (implicit schemes).
@@ -56,6 +58,8 @@ pub struct RunOptions {
     /// Replace a finished or stopped run in the output folder (else it is
     /// refused).
     pub overwrite: bool,
+    /// Resume from a checkpoint in (or named for) the output folder.
+    pub restart: Option<Restart>,
 }
 
 pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {
@@ -75,6 +79,7 @@ pub fn run_on(
     out: &Path,
     opts: RunOptions,
 ) -> Result<RunSummary> {
+    checkpoint::watch_signals();
     let mut run = Run::new(gpu, comm, case, case_name, out, opts)?;
     let result = run.write_summary().and_then(|()| run.advance_to_end());
     run.finish(result)
@@ -95,11 +100,18 @@ struct Run<'a> {
     damping: Option<Damping>,
     pistons: Option<Pistons>,
     outputs: outputs::Outputs<'a>,
+    checkpoints: checkpoint::Schedule,
+    /// The built particles' count and hash (a checkpoint's case check).
+    built: (usize, String),
+    /// Resumed from a checkpoint: the first probe row is in probes.csv.
+    resumed: bool,
     summary: RunSummary,
     /// Resident host memory after the first step.
     first_step_rss: Option<u64>,
     /// The simulated time the host has read back.
     t: f64,
     started: Instant,
+    /// Wall time before the checkpoint this run resumed from.
+    wall_before: f64,
     bar: ProgressBar,
 }

@@ -14,8 +14,8 @@ use crate::render::{Camera, Frame, Renderer};
 use crate::sph::SphState;
 
 /// What a run writes into its folder.
-const RUN_FILES: [&str; 8] =
-    ["summary.json", "probes.csv", "validation.json", "vtk", "frames", "plots", "inundation", "ppe"];
+const RUN_FILES: [&str; 9] =
+    ["summary.json", "probes.csv", "validation.json", "vtk", "frames", "plots", "inundation", "ppe", "checkpoints"];
 
 /// Makes `out` this run's: refused when it holds another run's outputs
 /// (they would mix with this one's), unless `overwrite` clears them.
@@ -36,6 +36,16 @@ pub(super) fn claim(out: &Path, overwrite: bool) -> Result<()> {
         removed.with_context(|| format!("removing the old run's {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Where the outputs stood at a checkpoint.
+#[derive(serde::Serialize, serde::Deserialize)]
+pub(super) struct OutputsResume {
+    snapshots_next: Option<f64>,
+    frames_next: Option<f64>,
+    series: Vec<(f64, String)>,
+    /// probes.csv's length then (rank 0).
+    probes_bytes: Option<u64>,
 }
 
 /// Output times every `every` seconds from t = 0.
@@ -82,7 +92,8 @@ pub(super) struct Outputs<'a> {
 }
 
 impl<'a> Outputs<'a> {
-    /// Creates `out/vtk`, `out/frames` and probes.csv with the probes' names.
+    /// Creates `out/vtk`, `out/frames` and probes.csv with the probes' names
+    /// (a resumed run: opens probes.csv where the checkpoint left it).
     pub fn create(
         gpu: &'a Gpu,
         comm: &'a dyn Comm,
@@ -90,9 +101,16 @@ impl<'a> Outputs<'a> {
         out: &'a Path,
         probes: &[String],
         particles: u32,
+        resume: Option<&OutputsResume>,
     ) -> Result<Self> {
         let root = comm.rank() == 0;
-        let csv = if root { Some(ProbeCsv::create(&out.join("probes.csv"), probes)?) } else { None };
+        let path = out.join("probes.csv");
+        let csv = match resume.map(|r| r.probes_bytes) {
+            _ if !root => None,
+            Some(Some(bytes)) => Some(ProbeCsv::resume(&path, bytes)?),
+            Some(None) => anyhow::bail!("rank 0's checkpoint does not say how long probes.csv was"),
+            None => Some(ProbeCsv::create(&path, probes)?),
+        };
         let renderer = match &case.output.render {
             Some(spec) if root => {
                 crate::render::check_size(gpu, spec.width, spec.height)
@@ -114,6 +132,34 @@ impl<'a> Outputs<'a> {
             renderer,
             frames: Cadence::every(case.output.render.as_ref().map(|r| r.interval)),
         })
+    }
+
+    pub fn save(&self) -> OutputsResume {
+        OutputsResume {
+            snapshots_next: self.snapshots.as_ref().map(|c| c.next),
+            frames_next: self.frames.as_ref().map(|c| c.next),
+            series: self.series.entries().to_vec(),
+            probes_bytes: self.csv.as_ref().map(|c| c.bytes()),
+        }
+    }
+
+    /// The cadences and series as a checkpoint left them, the checkpoint's
+    /// `frames` frames kept; snapshots and frames written after it are
+    /// removed (rank 0), so the series goes on without duplicates or gaps.
+    pub fn resume(&mut self, r: OutputsResume, frames: usize) -> Result<()> {
+        for (c, next) in [(&mut self.snapshots, r.snapshots_next), (&mut self.frames, r.frames_next)] {
+            if let (Some(c), Some(next)) = (c.as_mut(), next) {
+                c.next = next;
+            }
+        }
+        let snapshots = r.series.len();
+        let root = self.comm.rank() == 0;
+        self.series.resume(r.series, root)?;
+        if root {
+            remove_from(&self.out.join("vtk"), snapshots, &["vtu", "pvtu"])?;
+            remove_from(&self.out.join("frames"), frames, &["png"])?;
+        }
+        Ok(())
     }
 
     /// Writes a snapshot at t: this rank's `.vtu` and, on several ranks, the
@@ -165,6 +211,23 @@ impl<'a> Outputs<'a> {
         let img = renderer.render(gpu, set, &frame_for(case, spec, t))?;
         img.save_png(&self.out.join("frames").join(format!("{k:05}.png")))
     }
+}
+
+/// Removes the numbered outputs (`00012.vtu`, `00012_r1.vtu`, `00012.png`)
+/// of `dir` from number `first` on.
+fn remove_from(dir: &Path, first: usize, extensions: &[&str]) -> Result<()> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in entries.flatten() {
+        let path = e.path();
+        let ext = path.extension().and_then(|x| x.to_str()).unwrap_or("");
+        let stem = path.file_stem().and_then(|x| x.to_str()).unwrap_or("");
+        let number = stem.split('_').next().and_then(|n| n.parse::<usize>().ok());
+        if extensions.contains(&ext) && number.is_some_and(|n| n >= first) {
+            std::fs::remove_file(&path)
+                .with_context(|| format!("removing {} (after the checkpoint)", path.display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// The frame a case's `[output.render]` asks for at time `t`.

@@ -7,6 +7,7 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::checkpoint::{self, Resume};
 use super::outputs::Outputs;
 use super::summary::{Counts, RunSummary};
 use super::{device_bytes_per_particle, Run, RunOptions};
@@ -14,7 +15,7 @@ use crate::case::{build_with_pistons, Case, Scheme as SchemeKind};
 use crate::gpu::Gpu;
 use crate::particles::{HostParticles, Kind};
 use crate::ranks::halo::Halo;
-use crate::ranks::Comm;
+use crate::ranks::{Comm, Slices};
 use crate::sph::isph::Isph;
 use crate::sph::vms::Vms;
 use crate::sph::wcsph::Wcsph;
@@ -30,7 +31,11 @@ impl<'a> Run<'a> {
         opts: RunOptions,
     ) -> Result<Self> {
         let ranks = comm.size();
-        let claimed = if comm.rank() == 0 { super::outputs::claim(out, opts.overwrite) } else { Ok(()) };
+        let resume = opts.restart.as_ref().map(|r| checkpoint::load(r, out, comm, case)).transpose()?;
+        let claimed = match () {
+            _ if comm.rank() != 0 || resume.is_some() => Ok(()),
+            _ => super::outputs::claim(out, opts.overwrite),
+        };
         if comm.all_sum_u64(&[claimed.is_err() as u64])[0] > 0 {
             return Err(claimed.err().unwrap_or_else(|| anyhow::anyhow!("rank 0 could not claim {}", out.display())));
         }
@@ -40,6 +45,10 @@ impl<'a> Run<'a> {
         let max_particles = (max_binding / (case.dimension().vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
         let (host, piston_ids) =
             build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
+        let built = checkpoint::built(&host);
+        if let Some(r) = &resume {
+            r.check_built(&host)?;
+        }
         let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
         let counts = Counts { fluid, wall: host.len() - fluid, total: host.len() };
         if comm.rank() == 0 {
@@ -47,8 +56,11 @@ impl<'a> Run<'a> {
         }
         std::fs::create_dir_all(out.join("vtk"))
             .with_context(|| format!("cannot create output folder {}", out.display()))?;
-        let state = state_on(gpu, comm, case, &host, per, max_particles)?;
+        let mut state = state_on(gpu, comm, case, &host, per, max_particles, resume.as_ref())?;
         drop(host);
+        if let Some(r) = &resume {
+            checkpoint::restore_state(&mut state, gpu, r)?;
+        }
         let mut scheme: Box<dyn Scheme> = match case.scheme {
             SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),
             SchemeKind::Isph(_) => Box::new(Isph::new(gpu, case, &state)?),
@@ -58,14 +70,22 @@ impl<'a> Run<'a> {
             scheme.dump_system_at(step, &out.join("ppe"))?;
         }
         let probes = Probes::new(gpu, case, &state)?;
-        let outputs = Outputs::create(gpu, comm, case, out, &probes.names, counts.total as u32)?;
+        let outputs = Outputs::create(
+            gpu,
+            comm,
+            case,
+            out,
+            &probes.names,
+            counts.total as u32,
+            resume.as_ref().map(|r| r.outputs()),
+        )?;
         let bytes = per * state.set.capacity as u64 * ranks as u64;
         let summary = RunSummary::start(case_name.to_string(), scheme.name(), gpu.report(), case.dim, counts, bytes);
         let bar = if opts.progress && comm.rank() == 0 { ProgressBar::new(1000) } else { ProgressBar::hidden() };
         bar.set_style(
             ProgressStyle::with_template("{bar:40} {percent:>3}% t={msg} eta {eta}").expect("valid template"),
         );
-        Ok(Self {
+        let mut run = Self {
             gpu,
             comm,
             case,
@@ -79,11 +99,19 @@ impl<'a> Run<'a> {
             probes,
             outputs,
             summary,
+            checkpoints: checkpoint::Schedule::of(case)?,
+            built,
+            resumed: false,
             first_step_rss: None,
             t: 0.0,
             started: Instant::now(),
+            wall_before: 0.0,
             bar,
-        })
+        };
+        if let Some(r) = resume {
+            run.resume(r)?;
+        }
+        Ok(run)
     }
 }
 
@@ -96,12 +124,15 @@ fn state_on<'a>(
     host: &HostParticles,
     per: u64,
     max_particles: u64,
+    resume: Option<&Resume>,
 ) -> Result<SphState<'a>> {
     if comm.size() == 1 {
         return SphState::new(gpu, case, host);
     }
     let plan = crate::ranks::plan::plan_for(case, host, comm.size())?;
-    let capacity = plan.capacity();
+    // A resumed run takes the slices and room it had (rebalancing moves them).
+    let slices = resume.and_then(|r| r.header.halo.as_ref()).map(|h| Slices { bounds: h.bounds.clone() });
+    let capacity = resume.map_or(plan.capacity(), |r| r.header.capacity as usize);
     let need = per * capacity as u64;
     anyhow::ensure!(
         capacity as u64 <= max_particles,
@@ -112,6 +143,6 @@ fn state_on<'a>(
         tracing::info!(capacity, bytes_per_rank = need, "slices:\n{}", plan.report());
     }
     let mine = plan.particles_of(host, comm.rank());
-    let halo = Halo::new(comm, plan.slices.clone(), domain(case), plan.align, &case.parallel);
+    let halo = Halo::new(comm, slices.unwrap_or(plan.slices.clone()), domain(case), plan.align, &case.parallel);
     SphState::distributed(gpu, &mine, capacity, halo)
 }

@@ -25,14 +25,19 @@ impl Run<'_> {
     /// Steps to the case's end time.
     pub(super) fn advance_to_end(&mut self) -> Result<()> {
         let end = self.case.time.end;
-        self.state.clock.schedule_probes(self.gpu, self.case.output.probe_interval, self.eps());
-        self.record_first_probe_row()?;
+        // What eps() is before the first step, also on a resumed run (the
+        // same rows as the run left alone).
+        self.state.clock.schedule_probes(self.gpu, self.case.output.probe_interval, 1e-9 * end);
+        if !self.resumed {
+            self.record_first_probe_row()?;
+        }
         loop {
             self.read_back()?;
             self.write_due_outputs()?;
             if self.t >= end - self.eps() {
-                return Ok(());
+                return self.checkpoint_at_end();
             }
+            self.checkpoint_if_due()?;
             self.record_batch()?;
         }
     }
@@ -111,13 +116,20 @@ impl Run<'_> {
         Ok(())
     }
 
-    /// Steps a submission: as many as cannot reach the next snapshot, frame
-    /// or the end when the scheme bounds its dt and nothing between two
-    /// steps needs the host (a piston's path, the ranks' halos); else one.
+    /// Steps a submission: as many as cannot reach the next snapshot, frame,
+    /// checkpoint or the end when the scheme bounds its dt and nothing
+    /// between two steps needs the host (a piston's path, the ranks'
+    /// halos); else one.
     fn batch(&self) -> u32 {
         let ceiling = self.scheme.dt_ceiling().filter(|_| self.comm.size() == 1 && self.pistons.is_none());
         let Some(c) = ceiling else { return 1 };
-        let max_batch = self.opts.steps_per_submit.unwrap_or(MAX_BATCH).clamp(1, MAX_BATCH);
+        let to_checkpoint = self.checkpoints.steps_left(self.summary.steps).unwrap_or(u64::MAX);
+        let max_batch = self
+            .opts
+            .steps_per_submit
+            .unwrap_or(MAX_BATCH)
+            .clamp(1, MAX_BATCH)
+            .min(to_checkpoint.min(MAX_BATCH as u64) as u32);
         let cadences = [&self.outputs.snapshots, &self.outputs.frames];
         let next = cadences.into_iter().flatten().map(|c| c.next()).fold(self.case.time.end, f64::min);
         (((next - self.eps() - self.t) / c).floor() as u32).clamp(1, max_batch)

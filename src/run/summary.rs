@@ -147,7 +147,8 @@ impl Run<'_> {
         match &result {
             Ok(()) => s.status = "completed".into(),
             Err(e) => {
-                s.status = "failed".into();
+                let stopped = e.downcast_ref::<super::Interrupted>().is_some();
+                s.status = if stopped { "interrupted" } else { "failed" }.into();
                 s.error = Some(format!("{e:#}"));
             }
         }
@@ -156,10 +157,10 @@ impl Run<'_> {
     }
 
     /// How far the run got, into the summary.
-    fn note_progress(&mut self) {
+    pub(super) fn note_progress(&mut self) {
         let s = &mut self.summary;
         s.sim_time = self.t;
-        s.wall_time_s = self.started.elapsed().as_secs_f64();
+        s.wall_time_s = self.wall_before + self.started.elapsed().as_secs_f64();
         s.particle_steps_per_s = s.steps as f64 * s.particles.total as f64 / s.wall_time_s.max(1e-9);
     }
 

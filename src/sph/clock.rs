@@ -143,6 +143,17 @@ impl Clock {
         Ok(gpu.read::<ClockState>(&self.state, 1)?[0])
     }
 
+    /// The clock as a checkpoint keeps it; its logs are read back by then.
+    pub fn save(&self, gpu: &Gpu) -> Result<ClockState> {
+        self.now(gpu)
+    }
+
+    /// The clock `save` kept: time, step, dt and the next probe row.
+    pub fn restore(&mut self, gpu: &Gpu, state: ClockState) {
+        gpu.queue.write_buffer(&self.state, 0, bytemuck::bytes_of(&state));
+        self.seen = (state.steps, state.samples);
+    }
+
     /// What happened since the last call (one blocking read).
     pub fn read(&mut self, gpu: &Gpu) -> Result<Tick> {
         let bytes = gpu.read_ranges(&[

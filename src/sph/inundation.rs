@@ -9,6 +9,7 @@ use bytemuck::{Pod, Zeroable};
 use super::SphState;
 use crate::case::{terrain::Ground, Case};
 use crate::gpu::{Gpu, Kernel};
+use crate::io::checkpoint::Blobs;
 
 /// Matches `Map` in `shaders/sph/inundation.wgsl`.
 #[repr(C)]
@@ -127,6 +128,25 @@ impl Inundation {
             ],
             s.n,
         );
+    }
+
+    /// The maxima so far (this rank's), for a checkpoint.
+    pub fn save(&self, gpu: &Gpu, blobs: &mut Blobs) -> Result<()> {
+        let bytes = (self.cells[0] * self.cells[1] * 4) as u64;
+        blobs.insert("inundation.surface".into(), gpu.read_ranges(&[(&self.surface, 0, bytes)])?);
+        blobs.insert("inundation.speed".into(), gpu.read_ranges(&[(&self.speed, 0, bytes)])?);
+        Ok(())
+    }
+
+    /// The maxima `save` kept.
+    pub fn restore(&self, gpu: &Gpu, blobs: &Blobs) -> Result<()> {
+        let bytes = self.cells[0] * self.cells[1] * 4;
+        for (name, buf) in [("inundation.surface", &self.surface), ("inundation.speed", &self.speed)] {
+            let data = blobs.get(name).filter(|d| d.len() == bytes);
+            let data = data.ok_or_else(|| anyhow::anyhow!("the checkpoint lacks `{name}` for this map"))?;
+            gpu.queue.write_buffer(buf, 0, data);
+        }
+        Ok(())
     }
 
     /// The maps so far, maxima over the ranks of `state`; the vertical

@@ -212,6 +212,16 @@ pub trait Scheme {
     fn solver_report(&self) -> Option<serde_json::Value> {
         None
     }
+    /// The scheme's own host state a checkpoint keeps (its step count, its
+    /// solves' report); everything else it carries is in the particles.
+    fn save_state(&self) -> serde_json::Value {
+        serde_json::Value::Null
+    }
+    /// The state `save_state` gave.
+    fn restore_state(&mut self, state: serde_json::Value) -> Result<()> {
+        let _ = state;
+        Ok(())
+    }
     /// Asks for the linear system of step `step` (1-based) to be written to
     /// `dir` in Matrix Market format.
     fn dump_system_at(&mut self, step: u64, dir: &std::path::Path) -> Result<()> {

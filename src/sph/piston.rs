@@ -262,13 +262,32 @@ impl Pistons {
                 s.n,
             );
         }
+        self.t = t;
+        self.place_gauges(gpu);
+        Ok(())
+    }
+
+    /// The inflow gauges in front of their paddles.
+    fn place_gauges(&mut self, gpu: &Gpu) {
         if let Some(levels) = &mut self.levels {
             for g in &mut self.gauges {
                 g.at[0] = g.face + self.x[g.paddle] + g.offset;
                 levels.move_level(gpu, g.probe, &g.at);
             }
         }
-        self.t = t;
+    }
+
+    /// Each paddle's displacement and the time, for a checkpoint.
+    pub fn save(&self) -> (Vec<f64>, f64) {
+        (self.x.clone(), self.t)
+    }
+
+    /// The paddles where `save` found them (their particles come back with
+    /// the particle arrays).
+    pub fn restore(&mut self, gpu: &Gpu, (x, t): (Vec<f64>, f64)) -> Result<()> {
+        anyhow::ensure!(x.len() == self.x.len(), "the checkpoint has {} paddles, this case {}", x.len(), self.x.len());
+        (self.x, self.t) = (x, t);
+        self.place_gauges(gpu);
         Ok(())
     }
 

@@ -304,6 +304,17 @@ impl Scheme for Isph {
     fn solver_report(&self) -> Option<serde_json::Value> {
         serde_json::to_value(&self.report).ok()
     }
+
+    fn save_state(&self) -> serde_json::Value {
+        serde_json::json!({ "steps": self.steps, "report": self.report })
+    }
+
+    fn restore_state(&mut self, state: serde_json::Value) -> Result<()> {
+        let (steps, report) = serde_json::from_value(serde_json::json!([state["steps"], state["report"]]))
+            .context("the checkpoint's ISPH state")?;
+        (self.steps, self.report) = (steps, report);
+        Ok(())
+    }
 }
 
 #[cfg(test)]

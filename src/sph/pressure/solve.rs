@@ -118,7 +118,7 @@ pub fn solve_reported(
 }
 
 /// What summary.json says of a run's pressure solves.
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct SolverReport {
     /// What is solved: "pressure" (ISPH), "velocity-pressure" (VMS).
     pub system: String,
@@ -132,14 +132,14 @@ pub struct SolverReport {
     pub unconverged: u64,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct IterationStats {
     pub mean: f64,
     pub max: u32,
     pub total: u64,
 }
 
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct ResidualStats {
     /// Largest final recursive residual |r|/|b| (what `tol` is judged on).
     pub max: f64,

@@ -379,6 +379,17 @@ impl Scheme for Vms {
         serde_json::to_value(&self.report).ok()
     }
 
+    fn save_state(&self) -> serde_json::Value {
+        serde_json::json!({ "steps": self.steps, "report": self.report })
+    }
+
+    fn restore_state(&mut self, state: serde_json::Value) -> Result<()> {
+        let (steps, report) = serde_json::from_value(serde_json::json!([state["steps"], state["report"]]))
+            .context("the checkpoint's VMS state")?;
+        (self.steps, self.report) = (steps, report);
+        Ok(())
+    }
+
     fn dump_system_at(&mut self, step: u64, dir: &std::path::Path) -> Result<()> {
         anyhow::ensure!(step >= 1, "--dump-ppe counts steps from 1");
         self.dump = Some((step, dir.to_path_buf()));
