@@ -489,3 +489,54 @@ fn sigterm_to_one_rank_stops_both_and_the_restart_ends_bit_for_bit() {
     ok(&mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
     assert_same_outputs(&whole, &stopped);
 }
+
+/// A rank that stops answering (SIGSTOP: a lost node, a stuck driver)
+/// does not hang the other: its next collective waits out
+/// `parallel.collective_timeout`, then it ends with a message naming the
+/// call and the wait, and the launch ends.
+#[test]
+fn a_stuck_rank_ends_the_run_with_a_message_not_a_hang() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
+    let out = scratch("stuck");
+    let d = out.display().to_string();
+    let xdg = std::env::temp_dir().join("wgsph-mpi-xdg");
+    let mut child = Command::new("mpirun")
+        .args(["-n", "2", env!("CARGO_BIN_EXE_wgsph"), "run", case, "--out", &d, "--quiet"])
+        .args(["--set", "dx=0.03", "--set", "time.end=5", "--set", "parallel.collective_timeout=3"])
+        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
+        .env("XDG_RUNTIME_DIR", &xdg)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let started = std::time::Instant::now();
+    while std::fs::read_to_string(out.join("probes.csv")).map_or(0, |t| t.lines().count()) < 10 {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before 10 probe rows");
+        assert!(started.elapsed().as_secs() < 200, "no 10 probe rows in 200 s");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let pattern = format!("^{} run .*{d}", env!("CARGO_BIN_EXE_wgsph"));
+    let pids = Command::new("pgrep").args(["-f", &pattern]).output().unwrap();
+    let pids: Vec<String> = String::from_utf8_lossy(&pids.stdout).split_whitespace().map(String::from).collect();
+    assert_eq!(pids.len(), 2, "{pids:?}");
+    Command::new("kill").args(["-STOP", &pids[1]]).status().unwrap();
+    let stopped = std::time::Instant::now();
+    let done = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break Some(status);
+        }
+        if stopped.elapsed().as_secs() > 90 {
+            break None;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    };
+    // Whatever happened, leave no rank behind.
+    let _ = Command::new("pkill").args(["-KILL", "-f", &pattern]).status();
+    let status = done.expect("the launch still hangs 90 s after a rank stopped");
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!status.success(), "{stderr}");
+    assert!(stderr.contains("for the other ranks, past parallel.collective_timeout = 3 s"), "{stderr}");
+}

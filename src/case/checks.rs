@@ -76,6 +76,11 @@ impl Case {
             positive(&format!("damping[{k}].strength"), z.strength)?;
         }
         ensure!(self.parallel.rebalance_every >= 1, "`parallel.rebalance_every` must be at least 1 step");
+        let t = self.parallel.collective_timeout;
+        ensure!(
+            (1.0..=1e6).contains(&t),
+            "`parallel.collective_timeout` = {t} s: give the seconds a rank may wait for the others, 1 to 1e6"
+        );
         ensure!(
             self.parallel.rebalance_threshold >= 1.0,
             "`parallel.rebalance_threshold` is the largest load over the mean and must be at least 1 (1.1: rebalance \

@@ -423,12 +423,24 @@ pub struct Parallel {
     pub rebalance_every: u64,
     #[serde(default = "default_rebalance_threshold")]
     pub rebalance_threshold: f64,
+    /// Seconds a rank waits in a call for the others before it takes one
+    /// for lost and ends the run (`ranks::watchdog`).
+    #[serde(default = "default_collective_timeout")]
+    pub collective_timeout: f64,
 }
 
 impl Default for Parallel {
     fn default() -> Self {
-        Self { rebalance_every: default_rebalance_every(), rebalance_threshold: default_rebalance_threshold() }
+        Self {
+            rebalance_every: default_rebalance_every(),
+            rebalance_threshold: default_rebalance_threshold(),
+            collective_timeout: default_collective_timeout(),
+        }
     }
+}
+
+fn default_collective_timeout() -> f64 {
+    crate::ranks::watchdog::DEFAULT_TIMEOUT.as_secs_f64()
 }
 
 fn default_rebalance_every() -> u64 {

@@ -25,6 +25,11 @@ pub trait Comm {
     fn abort(&self, code: i32) -> !;
     /// The MPI library's version line, or "none".
     fn library(&self) -> String;
+    /// How long a call may wait for the other ranks before this rank takes
+    /// one for lost and ends (`watchdog`); one rank waits for none.
+    fn set_timeout(&self, timeout: std::time::Duration) {
+        let _ = timeout;
+    }
 
     fn all_min(&self, x: f64) -> f64 {
         self.all_gather_f64(&[x]).iter().map(|v| v[0]).fold(f64::INFINITY, f64::min)
@@ -142,18 +147,25 @@ mod mpi_comm {
     use mpi::traits::{CommunicatorCollectives, Equivalence};
 
     use super::Comm;
+    use crate::ranks::watchdog::Watchdog;
 
     pub struct Mpi {
         // Finalizes MPI when dropped.
         _universe: mpi::environment::Universe,
         world: SimpleCommunicator,
+        watchdog: Watchdog,
     }
 
     impl Mpi {
         pub fn init() -> Result<Self> {
             let universe = mpi::initialize().context("MPI could not be initialised (or was already)")?;
             let world = universe.world();
-            Ok(Self { _universe: universe, world })
+            let (rank, size) = (world.rank() as usize, world.size() as usize);
+            let watchdog = Watchdog::start(rank, size, |message| {
+                eprintln!("{message}");
+                std::process::exit(1)
+            });
+            Ok(Self { _universe: universe, world, watchdog })
         }
 
         /// Every rank's `x` (the same length on all ranks), in rank order.
@@ -162,7 +174,7 @@ mod mpi_comm {
                 return vec![Vec::new(); self.size()];
             }
             let mut all = vec![T::default(); x.len() * self.size()];
-            self.world.all_gather_into(x, &mut all[..]);
+            self.watchdog.guard("all_gather", || self.world.all_gather_into(x, &mut all[..]));
             all.chunks(x.len()).map(|c| c.to_vec()).collect()
         }
     }
@@ -194,27 +206,29 @@ mod mpi_comm {
             let mut from_upper = Vec::new();
             // Non-blocking sends, then blocking receives: no ordering
             // between neighbours can deadlock.
-            mpi::request::scope(|scope| {
-                let mut reqs = Vec::new();
-                if rank > 0 {
-                    let p = self.world.process_at_rank(rank as i32 - 1);
-                    reqs.push(p.immediate_send_with_tag(scope, to_lower, TAG_TO_LOWER));
-                }
-                if rank + 1 < size {
-                    let p = self.world.process_at_rank(rank as i32 + 1);
-                    reqs.push(p.immediate_send_with_tag(scope, to_upper, TAG_TO_UPPER));
-                }
-                if rank > 0 {
-                    let p = self.world.process_at_rank(rank as i32 - 1);
-                    from_lower = p.receive_vec_with_tag::<u8>(TAG_TO_UPPER).0;
-                }
-                if rank + 1 < size {
-                    let p = self.world.process_at_rank(rank as i32 + 1);
-                    from_upper = p.receive_vec_with_tag::<u8>(TAG_TO_LOWER).0;
-                }
-                for r in reqs {
-                    r.wait();
-                }
+            self.watchdog.guard("neighbour swap", || {
+                mpi::request::scope(|scope| {
+                    let mut reqs = Vec::new();
+                    if rank > 0 {
+                        let p = self.world.process_at_rank(rank as i32 - 1);
+                        reqs.push(p.immediate_send_with_tag(scope, to_lower, TAG_TO_LOWER));
+                    }
+                    if rank + 1 < size {
+                        let p = self.world.process_at_rank(rank as i32 + 1);
+                        reqs.push(p.immediate_send_with_tag(scope, to_upper, TAG_TO_UPPER));
+                    }
+                    if rank > 0 {
+                        let p = self.world.process_at_rank(rank as i32 - 1);
+                        from_lower = p.receive_vec_with_tag::<u8>(TAG_TO_UPPER).0;
+                    }
+                    if rank + 1 < size {
+                        let p = self.world.process_at_rank(rank as i32 + 1);
+                        from_upper = p.receive_vec_with_tag::<u8>(TAG_TO_LOWER).0;
+                    }
+                    for r in reqs {
+                        r.wait();
+                    }
+                })
             });
             (from_lower, from_upper)
         }
@@ -222,12 +236,13 @@ mod mpi_comm {
         fn gather_bytes(&self, x: &[u8]) -> Vec<Vec<u8>> {
             let root = self.world.process_at_rank(0);
             if self.rank() != 0 {
-                root.send_with_tag(x, TAG_GATHER);
+                self.watchdog.guard("gather to rank 0", || root.send_with_tag(x, TAG_GATHER));
                 return Vec::new();
             }
             let mut all = vec![x.to_vec()];
             for r in 1..self.size() {
-                all.push(self.world.process_at_rank(r as i32).receive_vec_with_tag::<u8>(TAG_GATHER).0);
+                let from = self.world.process_at_rank(r as i32);
+                all.push(self.watchdog.guard("gather to rank 0", || from.receive_vec_with_tag::<u8>(TAG_GATHER).0));
             }
             all
         }
@@ -238,13 +253,17 @@ mod mpi_comm {
             let mut all = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
             {
                 let mut part = PartitionMut::new(&mut all[..], &counts[..], &displs[..]);
-                self.world.all_gather_varcount_into(x, &mut part);
+                self.watchdog.guard("all_gather", || self.world.all_gather_varcount_into(x, &mut part));
             }
             counts.iter().zip(&displs).map(|(&c, &d)| all[d as usize..(d + c) as usize].to_vec()).collect()
         }
 
         fn abort(&self, code: i32) -> ! {
             self.world.abort(code)
+        }
+
+        fn set_timeout(&self, timeout: std::time::Duration) {
+            self.watchdog.set_timeout(timeout);
         }
 
         fn library(&self) -> String {

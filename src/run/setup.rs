@@ -31,6 +31,7 @@ impl<'a> Run<'a> {
         opts: RunOptions,
     ) -> Result<Self> {
         let ranks = comm.size();
+        comm.set_timeout(std::time::Duration::from_secs_f64(case.parallel.collective_timeout));
         let resume = opts.restart.as_ref().map(|r| checkpoint::load(r, out, comm, case)).transpose()?;
         let claimed = match () {
             _ if comm.rank() != 0 || resume.is_some() => Ok(()),
