@@ -103,6 +103,8 @@ struct Run<'a> {
     checkpoints: checkpoint::Schedule,
     /// The built particles' count and hash (a checkpoint's case check).
     built: (usize, String),
+    /// The fluid's centre of mass at the start (the hydrostatic drift).
+    centre0: f64,
     /// Resumed from a checkpoint: the first probe row is in probes.csv.
     resumed: bool,
     summary: RunSummary,

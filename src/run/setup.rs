@@ -47,6 +47,7 @@ impl<'a> Run<'a> {
         let (host, piston_ids) =
             build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
         let built = checkpoint::built(&host);
+        let centre0 = super::hydrostatic::fluid_centre(case.dim, &host);
         if let Some(r) = &resume {
             r.check_built(&host)?;
         }
@@ -102,6 +103,7 @@ impl<'a> Run<'a> {
             summary,
             checkpoints: checkpoint::Schedule::of(case)?,
             built,
+            centre0,
             resumed: false,
             first_step_rss: None,
             t: 0.0,

@@ -123,7 +123,9 @@ impl Run<'_> {
         let owned = self.state.set.download_owned(gpu);
         let out_here =
             owned.as_ref().map(|p| p.kind.iter().filter(|&&k| k & FLAG_OUT != 0).count() as u64).unwrap_or(0);
-        let out_of_domain = comm.all_sum_u64(&[out_here])[0] as u32;
+        let broken_here = owned.as_ref().map(non_finite).unwrap_or(0);
+        let counts = comm.all_sum_u64(&[out_here, broken_here]);
+        let (out_of_domain, broken) = (counts[0] as u32, counts[1]);
         let steps = self.summary.steps;
         let ranks = self.state.halo.as_ref().map(|h| {
             let mine = owned.as_ref().map(|p| p.len() as u64).unwrap_or(0);
@@ -143,7 +145,10 @@ impl Run<'_> {
             .map(|(first, (end, peak))| HostMemory { after_first_step: first, end, peak });
         s.hydrostatic = hydrostatic;
         s.inundation = inundation;
-        let result = result.and_then(|()| kept_in_the_domain(out_of_domain, s.particles.fluid, self.t));
+        let t = self.t;
+        let result = result
+            .and_then(|()| finite_at_the_end(broken, t))
+            .and_then(|()| kept_in_the_domain(out_of_domain, s.particles.fluid, t));
         match &result {
             Ok(()) => s.status = "completed".into(),
             Err(e) => {
@@ -194,6 +199,27 @@ impl Run<'_> {
     }
 }
 
+/// Particles whose position, velocity, density or pressure is not finite
+/// (the implicit schemes check each step's start state; this is the last).
+fn non_finite(p: &HostParticles) -> u64 {
+    let finite = |i: usize| {
+        p.pos[i].iter().all(|x| x.is_finite())
+            && p.vel[i].iter().all(|x| x.is_finite())
+            && p.density[i].is_finite()
+            && p.pressure[i].is_finite()
+    };
+    (0..p.len()).filter(|&i| !finite(i)).count() as u64
+}
+
+fn finite_at_the_end(broken: u64, t: f64) -> Result<()> {
+    anyhow::ensure!(
+        broken == 0,
+        "{broken} particles hold non-finite positions, velocities, densities or pressures at t = {t:.6} s: the \
+         last step blew up (lower scheme.cfl or time.dt_max); the outputs are kept"
+    );
+    Ok(())
+}
+
 /// A run that lost more than 1 % of its fluid through the domain's faces
 /// went wrong (a stray splash may leave; garbage leaves in bulk).
 fn kept_in_the_domain(out: u32, fluid: usize, t: f64) -> Result<()> {
@@ -207,8 +233,28 @@ fn kept_in_the_domain(out: u32, fluid: usize, t: f64) -> Result<()> {
 
 /// The hydrostatic figures over every rank's fluid (collective).
 fn hydrostatic(run: &Run, owned: Option<&HostParticles>) -> super::hydrostatic::HydrostaticFigures {
-    let sums = owned.map(|p| super::hydrostatic::partial_sums(run.case, p)).unwrap_or([0.0; 4]);
+    let sums = owned.map(|p| super::hydrostatic::partial_sums(run.case, p)).unwrap_or([0.0; 8]);
     let max = run.comm.all_max(sums[2]);
-    let total = run.comm.all_sum(&[sums[0], sums[1], sums[3]]);
-    super::hydrostatic::figures(run.case, [total[0], total[1], max, total[2]])
+    let mut total: super::hydrostatic::Sums = run.comm.all_sum(&sums).try_into().expect("eight sums");
+    total[2] = max;
+    super::hydrostatic::figures(run.case, total, run.centre0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_non_finite_particle_fails_the_run() {
+        let mut p = HostParticles::default();
+        for k in 0..4 {
+            p.push([k as f64, 0.0, 0.0], [0.0; 3], 1000.0, 1.0, crate::particles::Kind::Fluid);
+        }
+        assert_eq!(non_finite(&p), 0);
+        p.pressure[1] = f32::NAN;
+        p.vel[3][1] = f32::INFINITY;
+        assert_eq!(non_finite(&p), 2);
+        let e = finite_at_the_end(2, 0.5).unwrap_err().to_string();
+        assert!(e.starts_with("2 particles hold non-finite positions") && e.contains("t = 0.500000 s"), "{e}");
+    }
 }
