@@ -5,17 +5,26 @@ use std::process::Command;
 /// `mpirun -n RANKS wgsph ARGS…` with OpenMPI's root and oversubscription
 /// switches (CI runs as root on two cores).
 fn mpirun(ranks: usize, args: &[&str]) -> std::process::Output {
+    mpirun_command(ranks, args).output().expect("mpirun not found: install OpenMPI (`bash .ci/install-deps`)")
+}
+
+fn mpirun_command<S: AsRef<std::ffi::OsStr>>(ranks: usize, args: &[S]) -> Command {
     let xdg = std::env::temp_dir().join("wgsph-mpi-xdg");
     std::fs::create_dir_all(&xdg).unwrap();
-    Command::new("mpirun")
-        .args(["-n", &ranks.to_string(), env!("CARGO_BIN_EXE_wgsph")])
+    let mut c = Command::new("mpirun");
+    c.args(["-n", &ranks.to_string(), env!("CARGO_BIN_EXE_wgsph")])
         .args(args)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
         .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
         .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .output()
-        .expect("mpirun not found: install OpenMPI (`bash .ci/install-deps`)")
+        .env("XDG_RUNTIME_DIR", &xdg);
+    c
+}
+
+/// `mpirun` in the background, its output kept.
+fn mpirun_spawn<S: AsRef<std::ffi::OsStr>>(ranks: usize, args: &[S]) -> std::process::Child {
+    let mut c = mpirun_command(ranks, args);
+    c.stdout(std::process::Stdio::piped()).stderr(std::process::Stdio::piped()).spawn().unwrap()
 }
 
 #[test]
@@ -453,19 +462,7 @@ fn sigterm_to_one_rank_stops_both_and_the_restart_ends_bit_for_bit() {
     };
     let a = args(&whole);
     ok(&mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
-    let xdg = std::env::temp_dir().join("wgsph-mpi-xdg");
-    let a = args(&stopped);
-    let mut child = Command::new("mpirun")
-        .args(["-n", "2", env!("CARGO_BIN_EXE_wgsph")])
-        .args(&a)
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = mpirun_spawn(2, &args(&stopped));
     let started = std::time::Instant::now();
     while std::fs::read_to_string(stopped.join("probes.csv")).map_or(0, |t| t.lines().count()) < 40 {
         assert!(child.try_wait().unwrap().is_none(), "the run ended before 40 probe rows");
@@ -499,18 +496,22 @@ fn a_stuck_rank_ends_the_run_with_a_message_not_a_hang() {
     let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
     let out = scratch("stuck");
     let d = out.display().to_string();
-    let xdg = std::env::temp_dir().join("wgsph-mpi-xdg");
-    let mut child = Command::new("mpirun")
-        .args(["-n", "2", env!("CARGO_BIN_EXE_wgsph"), "run", case, "--out", &d, "--quiet"])
-        .args(["--set", "dx=0.03", "--set", "time.end=5", "--set", "parallel.collective_timeout=3"])
-        .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-        .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
-        .env("XDG_RUNTIME_DIR", &xdg)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut child = mpirun_spawn(
+        2,
+        &[
+            "run",
+            case,
+            "--out",
+            &d,
+            "--quiet",
+            "--set",
+            "dx=0.03",
+            "--set",
+            "time.end=5",
+            "--set",
+            "parallel.collective_timeout=3",
+        ],
+    );
     let started = std::time::Instant::now();
     while std::fs::read_to_string(out.join("probes.csv")).map_or(0, |t| t.lines().count()) < 10 {
         assert!(child.try_wait().unwrap().is_none(), "the run ended before 10 probe rows");

@@ -447,7 +447,7 @@ impl Run<'_> {
 
 /// The particle arrays and clock of a checkpoint, into the state before
 /// the scheme is built on it.
-pub(super) fn restore_state(state: &mut crate::sph::SphState, gpu: &crate::gpu::Gpu, r: &Resume) -> Result<()> {
+pub(super) fn restore_particles(state: &mut crate::sph::SphState, gpu: &crate::gpu::Gpu, r: &Resume) -> Result<()> {
     state.set.restore(gpu, &r.blobs)?;
     let clock = r.blobs.get("clock").filter(|c| c.len() == std::mem::size_of::<ClockState>());
     let clock = clock.context("the checkpoint lacks the clock")?;

@@ -61,7 +61,7 @@ impl<'a> Run<'a> {
         let mut state = state_on(gpu, comm, case, &host, per, max_particles, resume.as_ref())?;
         drop(host);
         if let Some(r) = &resume {
-            checkpoint::restore_state(&mut state, gpu, r)?;
+            checkpoint::restore_particles(&mut state, gpu, r)?;
         }
         let mut scheme: Box<dyn Scheme> = match case.scheme {
             SchemeKind::Wcsph(_) => Box::new(Wcsph::new(gpu, case, &state)?),

@@ -9,7 +9,9 @@
 
 use anyhow::{bail, Context as _, Result};
 
-use super::pressure::{host, mg_options, preconditioner, solve_reported, Krylov, Params, Ppe, SolverReport, LS_STRIDE};
+use super::pressure::{
+    host, mg_options, preconditioner, solve_reported, HostState, Krylov, Params, Ppe, SolverReport, LS_STRIDE,
+};
 use super::{Diverged, Scheme, SphState};
 use crate::case::{self, Case};
 use crate::gpu::{Gpu, Kernel};
@@ -306,13 +308,11 @@ impl Scheme for Isph {
     }
 
     fn save_state(&self) -> serde_json::Value {
-        serde_json::json!({ "steps": self.steps, "report": self.report })
+        HostState::save(self.steps, &self.report)
     }
 
     fn restore_state(&mut self, state: serde_json::Value) -> Result<()> {
-        let (steps, report) = serde_json::from_value(serde_json::json!([state["steps"], state["report"]]))
-            .context("the checkpoint's ISPH state")?;
-        (self.steps, self.report) = (steps, report);
+        HostState { steps: self.steps, report: self.report } = HostState::restore(state)?;
         Ok(())
     }
 }

@@ -11,7 +11,9 @@ mod solve;
 use bytemuck::{Pod, Zeroable};
 
 pub use ppe::{cell_layout, whole_layout, Ppe, PpeOperator, LS_STRIDE};
-pub use solve::{mg_options, preconditioner, solve_reported, IterationStats, Krylov, ResidualStats, SolverReport};
+pub use solve::{
+    mg_options, preconditioner, solve_reported, HostState, IterationStats, Krylov, ResidualStats, SolverReport,
+};
 
 use crate::case::Case;
 use crate::Dim;

@@ -117,6 +117,25 @@ pub fn solve_reported(
     Ok(stats)
 }
 
+/// What an implicit scheme carries from step to step on the host (its
+/// step count and its solves' report), as a checkpoint keeps it.
+#[derive(Serialize, serde::Deserialize)]
+pub struct HostState {
+    pub steps: u64,
+    pub report: SolverReport,
+}
+
+impl HostState {
+    pub fn save(steps: u64, report: &SolverReport) -> serde_json::Value {
+        serde_json::to_value(Self { steps, report: report.clone() }).unwrap_or_default()
+    }
+
+    pub fn restore(value: serde_json::Value) -> anyhow::Result<Self> {
+        use anyhow::Context as _;
+        serde_json::from_value(value).context("the checkpoint's solver state")
+    }
+}
+
 /// What summary.json says of a run's pressure solves.
 #[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct SolverReport {

@@ -72,7 +72,7 @@ use bytemuck::{Pod, Zeroable};
 
 pub use system::{stride, BlockOperator, BlockSystem, Uniforms};
 
-use super::pressure::{self, mg_options, solve_reported, Krylov, SolverReport};
+use super::pressure::{self, mg_options, solve_reported, HostState, Krylov, SolverReport};
 use super::{Diverged, Scheme, SphState};
 use crate::case::{self, Case};
 use crate::gpu::Gpu;
@@ -380,13 +380,11 @@ impl Scheme for Vms {
     }
 
     fn save_state(&self) -> serde_json::Value {
-        serde_json::json!({ "steps": self.steps, "report": self.report })
+        HostState::save(self.steps, &self.report)
     }
 
     fn restore_state(&mut self, state: serde_json::Value) -> Result<()> {
-        let (steps, report) = serde_json::from_value(serde_json::json!([state["steps"], state["report"]]))
-            .context("the checkpoint's VMS state")?;
-        (self.steps, self.report) = (steps, report);
+        HostState { steps: self.steps, report: self.report } = HostState::restore(state)?;
         Ok(())
     }
 
