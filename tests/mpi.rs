@@ -541,3 +541,39 @@ fn a_stuck_rank_ends_the_run_with_a_message_not_a_hang() {
     assert!(!status.success(), "{stderr}");
     assert!(stderr.contains("for the other ranks, past parallel.collective_timeout = 3 s"), "{stderr}");
 }
+
+/// Both ranks killed outright (SIGKILL) after their second checkpoint: a
+/// 2-rank `--restart` resumes from the newest complete pair and ends with
+/// the bytes of the run left alone.
+#[test]
+fn two_ranks_killed_after_a_checkpoint_resume_bit_for_bit() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_2d.toml");
+    let tmp = scratch("restart-kill");
+    let (whole, killed) = (tmp.join("whole"), tmp.join("killed"));
+    let args = |dir: &std::path::Path| {
+        let d = dir.display().to_string();
+        ["run", case, "--out", &d, "--quiet", "--set", "dx=0.03", "--set", "time.end=0.15"]
+            .into_iter()
+            .chain(["--set", "output.vtk_interval=0.05", "--set", "output.checkpoint.steps=30"])
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    ok(&mpirun(2, &args(&whole).iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    let mut child = mpirun_spawn(2, &args(&killed));
+    let started = std::time::Instant::now();
+    let count = || std::fs::read_dir(killed.join("checkpoints")).map_or(0, |d| d.count());
+    while count() < 4 {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its second checkpoint");
+        assert!(started.elapsed().as_secs() < 200, "no second checkpoint in 200 s");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let pattern = format!("^{} run .*{}", env!("CARGO_BIN_EXE_wgsph"), killed.display());
+    Command::new("pkill").args(["-KILL", "-f", &pattern]).status().unwrap();
+    let _ = child.kill();
+    child.wait().unwrap();
+    assert_eq!(summary(&killed)["status"], "running", "the kill came after the run's end");
+    let a = [args(&killed), vec!["--restart".into()]].concat();
+    ok(&mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
+    assert_same_outputs(&whole, &killed);
+}

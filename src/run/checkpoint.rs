@@ -80,13 +80,21 @@ pub(super) struct Schedule {
     every: Option<Duration>,
     keep: usize,
     last: Instant,
+    /// The step of the last checkpoint written or resumed from (none twice).
+    last_step: Option<u64>,
 }
 
 impl Schedule {
     pub fn of(case: &Case) -> Result<Self> {
         let c = case.output.checkpoint.as_ref();
         let every = c.map(|c| c.every()).transpose().map_err(anyhow::Error::msg)?.flatten();
-        Ok(Self { steps: c.and_then(|c| c.steps), every, keep: c.map_or(2, |c| c.keep), last: Instant::now() })
+        Ok(Self {
+            steps: c.and_then(|c| c.steps),
+            every,
+            keep: c.map_or(2, |c| c.keep),
+            last: Instant::now(),
+            last_step: None,
+        })
     }
 
     pub fn configured(&self) -> bool {
@@ -307,7 +315,8 @@ impl Run<'_> {
     /// take it or none).
     fn checkpoint_due(&self) -> Option<Due> {
         let s = &self.checkpoints;
-        let by_steps = s.steps.is_some_and(|n| self.summary.steps > 0 && self.summary.steps % n == 0);
+        let steps = self.summary.steps;
+        let by_steps = s.steps.is_some_and(|n| steps > 0 && steps % n == 0 && s.last_step != Some(steps));
         let by_time = s.every.is_some_and(|e| s.last.elapsed() >= e);
         let (mut signal, mut timed) = (stop_signal(), by_time);
         if self.comm.size() > 1 {
@@ -390,6 +399,7 @@ impl Run<'_> {
         comm.all_min(0.0);
         self.prune(&dir)?;
         self.checkpoints.last = Instant::now();
+        self.checkpoints.last_step = Some(s.steps);
         tracing::info!(step = self.summary.steps, t = self.t, path = %path.display(), "checkpoint written");
         Ok(path)
     }
@@ -439,6 +449,7 @@ impl Run<'_> {
         s.probe_samples = p.probe_samples;
         self.wall_before = p.wall_time_s;
         self.t = h.t;
+        self.checkpoints.last_step = Some(h.step);
         self.resumed = true;
         tracing::info!(step = h.step, t = h.t, path = %r.path.display(), "resumed from the checkpoint");
         Ok(())
