@@ -296,13 +296,13 @@ fn bicgstab_solves_a_non_symmetric_system_like_the_twin() {
     assert!(!stats.converged && stats.iterations == 2, "{stats:?}");
 }
 
-/// Asked for more than f32 can give (a smooth right-hand side on a plain
-/// Poisson matrix floors the true residual near 4e-5), both solvers stop
-/// (the recursion reaches the tolerance, or stalls) and report the true
-/// residual they reached, which the host confirms; neither claims to have
-/// converged with a true residual above the f32 floor guard.
+/// Asked for more than f32 gives (1e-9 on a plain Poisson matrix applied
+/// in product form, whose f32 rounding floors even the double-single
+/// iterate's residual), both solvers stop on the floor, not at max_iter,
+/// claim no convergence, and report the true residual of the iterate they
+/// return (high and low words), which the host confirms in f64.
 #[test]
-fn solvers_report_the_true_residual_below_the_f32_floor() {
+fn solvers_stop_on_the_floor_and_report_its_true_residual() {
     use wgsph::linalg::BiCgStab;
     let gpu = gpu();
     let m = 32;
@@ -324,15 +324,29 @@ fn solvers_report_the_true_residual_below_the_f32_floor() {
     let x = gpu.storage("x", 4 * n as u64).unwrap();
     let opts = SolveOptions::new(1e-9, 5000);
     let jacobi = Jacobi::new(gpu, n as u32).unwrap();
-    let cg = Cg::new(gpu, n as u32).unwrap().solve(gpu, &mat, &jacobi, &bb, &x, opts).unwrap();
+    let confirmed = |lo: &wgpu::Buffer| {
+        let hi: Vec<f32> = gpu.read(&x, n).unwrap();
+        let lo: Vec<f32> = gpu.read(lo, n).unwrap();
+        let whole: Vec<f64> = hi.iter().zip(&lo).map(|(&h, &l)| h as f64 + l as f64).collect();
+        let ax = mul(&a, &whole);
+        let r: f64 = ax.iter().zip(&b).map(|(p, &q)| (p - q as f64).powi(2)).sum();
+        (r / b.iter().map(|&q| (q as f64).powi(2)).sum::<f64>()).sqrt()
+    };
+    let cg = Cg::new(gpu, n as u32).unwrap();
+    let s_cg = cg.solve(gpu, &mat, &jacobi, &bb, &x, opts).unwrap();
+    let host_cg = confirmed(cg.low_words());
     let mut enc = gpu.encoder("x0");
     enc.clear_buffer(&x, 0, None);
     gpu.submit(enc);
-    let bi = BiCgStab::new(gpu, n as u32).unwrap().solve(gpu, &mat, &jacobi, &bb, &x, opts).unwrap();
-    for s in [cg, bi] {
-        assert!(s.iterations < 5000 && s.true_residual.is_finite() && s.true_residual < 1e-3, "{s:?}");
-        assert!(!s.converged || s.true_residual < s.floor.max(1e-9), "{s:?}");
-        assert!(s.true_residual > 1e-7, "a true residual below the f32 floor is not believable: {s:?}");
+    let bi = BiCgStab::new(gpu, n as u32).unwrap();
+    let s_bi = bi.solve(gpu, &mat, &jacobi, &bb, &x, opts).unwrap();
+    let host_bi = confirmed(bi.low_words());
+    for (s, host) in [(s_cg, host_cg), (s_bi, host_bi)] {
+        println!("{s:?}, host {host:.3e}");
+        assert!(s.on_floor && !s.converged && s.iterations < 5000, "{s:?}");
+        assert!(s.true_residual > 1e-9 && s.true_residual < 1e-4, "{s:?}");
+        let ratio = host / s.true_residual as f64;
+        assert!((0.5..2.0).contains(&ratio), "reported {} but the host finds {host:e}", s.true_residual);
     }
 }
 

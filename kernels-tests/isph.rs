@@ -352,6 +352,51 @@ fn multigrid_pcg_beats_jacobi_and_reaches_the_twin_solution() {
     assert!(iterations[1] * 2 <= iterations[0] && iterations[2] * 2 <= iterations[0], "{iterations:?}");
 }
 
+/// The true residual a solve reports is that of its double-single iterate
+/// (the pressure plus the solver's low words): on the bench's dam break
+/// five steps after release (7 600 rows), below tol = 1e-6 by the f64
+/// twin's matrix too, where the f32 pressure alone sits well above it.
+#[test]
+fn the_reported_true_residual_is_the_twins_and_meets_the_tolerance() {
+    use wgsph::linalg::{CellMultigrid, Cg, MgOptions, SolveOptions};
+    use wgsph::sph::Scheme;
+    let gpu = gpu();
+    let case = wgsph::bench::dam_break_case(Dim::Two, 7_000, "type = \"isph\"").unwrap();
+    let parts = wgsph::case::build_particles(&case, u32::MAX as u64 / 4, 0).unwrap();
+    let mut state = SphState::new(gpu, &case, &parts).unwrap();
+    let mut isph = Isph::new(gpu, &case, &state).unwrap();
+    for _ in 0..5 {
+        isph.step(gpu, &mut state, 1.0).unwrap();
+    }
+    let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
+    isph.predict_and_assemble(gpu, &mut state, dt).unwrap();
+    let n = state.set.n as usize;
+    let down = state.set.download(gpu).unwrap();
+    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
+    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
+    let m = host::assemble(&down, case.dimension(), isph.params(), &rho, &class);
+    let op = isph.ppe.operator(&state, &isph.uniform);
+    let pre = CellMultigrid::new(gpu, n as u32, op.layout(), MgOptions::default()).unwrap();
+    let cg = Cg::new(gpu, n as u32).unwrap();
+    let x = gpu.storage("x", n as u64 * 4).unwrap();
+    let tol = 1e-6;
+    let stats = cg.solve(gpu, &op, &pre, &isph.ppe.rhs, &x, SolveOptions::new(tol, 500)).unwrap();
+    let read = |b: &wgpu::Buffer| -> Vec<f64> { gpu.read::<f32>(b, n).unwrap().iter().map(|&v| v as f64).collect() };
+    let (hi, lo, b) = (read(&x), read(cg.low_words()), read(&isph.ppe.rhs));
+    let relative = |x: &[f64]| {
+        let kx = m.apply(x);
+        let r: f64 = kx.iter().zip(&b).map(|(p, q)| (p - q).powi(2)).sum();
+        (r / b.iter().map(|q| q * q).sum::<f64>()).sqrt()
+    };
+    let whole: Vec<f64> = hi.iter().zip(&lo).map(|(h, l)| h + l).collect();
+    let (twin, f32_alone) = (relative(&whole), relative(&hi));
+    println!("{n} rows: {stats:?}; twin: {twin:.3e}, f32 pressure alone {f32_alone:.3e}");
+    assert!(stats.converged && stats.true_residual < tol, "{stats:?}");
+    // The twin assembles K in f64 where the GPU does in f32: they differ by a few 1e-7.
+    assert!(twin < 1.5 * tol as f64, "the twin's true residual {twin:e} is above tol");
+    assert!(f32_alone > 5.0 * tol as f64, "the f32 pressure alone reaches tol: pick a harder system ({f32_alone:e})");
+}
+
 /// A tank closed on every side and full to the lid has no free surface:
 /// the pressure is fixed only up to a constant, and the run says so.
 #[test]

@@ -159,6 +159,10 @@ enum Command {
         /// Steps of each VMS table run.
         #[arg(long, default_value_t = 20)]
         vms_steps: u32,
+        /// Write each solver-table system (Shao-Lo Laplacian) here as Matrix
+        /// Market files, for other solvers (benches/amg/compare.sh).
+        #[arg(long)]
+        dump_systems: Option<PathBuf>,
     },
 }
 
@@ -292,7 +296,18 @@ fn run(command: Command) -> Result<()> {
             println!("wrote         {}/summary.json, {}/particles.csv", out.display(), out.display());
             Ok(())
         }
-        Command::Bench { json, filter, sizes, repeats, solver_sizes, solver_sizes_3d, ranks, vms_dx, vms_steps } => {
+        Command::Bench {
+            json,
+            filter,
+            sizes,
+            repeats,
+            solver_sizes,
+            solver_sizes_3d,
+            ranks,
+            vms_dx,
+            vms_steps,
+            dump_systems,
+        } => {
             let gpu = Gpu::new()?;
             let opts = wgsph::bench::BenchOptions {
                 filter,
@@ -304,6 +319,7 @@ fn run(command: Command) -> Result<()> {
                 ranks,
                 vms_spacings: vms_dx,
                 vms_steps,
+                dump_systems,
             };
             let report = wgsph::bench::run(&gpu, &opts)?;
             println!("{}", wgsph::bench::table(&report));

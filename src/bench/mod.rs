@@ -44,6 +44,8 @@ pub struct BenchOptions {
     /// Spacings and steps of the VMS table (run only for `--filter vms`).
     pub vms_spacings: Vec<f64>,
     pub vms_steps: u32,
+    /// Where the solver table writes its systems (Matrix Market), if anywhere.
+    pub dump_systems: Option<PathBuf>,
 }
 
 impl Default for BenchOptions {
@@ -58,6 +60,7 @@ impl Default for BenchOptions {
             ranks: vec![1, 2, 4],
             vms_spacings: vec![0.01, 0.0075, 0.005],
             vms_steps: 20,
+            dump_systems: None,
         }
     }
 }
@@ -311,8 +314,11 @@ pub fn run(gpu: &Gpu, opts: &BenchOptions) -> Result<Report> {
             });
         }
     }
-    let solvers =
-        if wanted("solver") { solver_table(gpu, &opts.solver_sizes, &opts.solver_sizes_3d, 1e-6)? } else { Vec::new() };
+    let solvers = if wanted("solver") {
+        solver_table(gpu, &opts.solver_sizes, &opts.solver_sizes_3d, 1e-6, opts.dump_systems.as_deref())?
+    } else {
+        Vec::new()
+    };
     // Launches of its own (several processes): only when asked for by name.
     let ranks = match opts.filter.as_deref() {
         Some(f) if "ranks".contains(f) => ranks_table(&opts.ranks, &std::env::temp_dir().join("wgsph-bench-ranks"))?,

@@ -73,8 +73,16 @@ pub struct SolverRow {
     pub ms: f64,
 }
 
-/// Rows for dam breaks of about `sizes` particles (2D) and `sizes_3d` (3D).
-pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) -> Result<Vec<SolverRow>> {
+/// Rows for dam breaks of about `sizes` particles (2D) and `sizes_3d` (3D);
+/// with `dump`, each Shao-Lo system is also written there as Matrix Market
+/// files named `dam_break_<d>d_<rows>`.
+pub fn solver_table(
+    gpu: &Gpu,
+    sizes: &[usize],
+    sizes_3d: &[usize],
+    tol: f32,
+    dump: Option<&std::path::Path>,
+) -> Result<Vec<SolverRow>> {
     let mut rows = Vec::new();
     for (dim, &n) in sizes.iter().map(|n| (Dim::Two, n)).chain(sizes_3d.iter().map(|n| (Dim::Three, n))) {
         let case = dam_break_case(dim, n, "type = \"isph\"")?;
@@ -86,6 +94,11 @@ pub fn solver_table(gpu: &Gpu, sizes: &[usize], sizes_3d: &[usize], tol: f32) ->
         }
         let dt = isph.time_step(gpu, &mut state, 1.0)?;
         isph.predict_and_assemble(gpu, &mut state, dt)?;
+        if let Some(dir) = dump {
+            std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+            let stem = dir.join(format!("dam_break_{}d_{}", dim.n(), state.set.n));
+            isph.write_system(gpu, &state, &stem, "the solver bench's dam break five steps after release")?;
+        }
         let corrected_case = dam_break_case(
             dim,
             n,

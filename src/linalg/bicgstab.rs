@@ -62,6 +62,12 @@ impl BiCgStab {
         })
     }
 
+    /// The low words of the last solve's double-single iterate (its high
+    /// words are the solution buffer): for checking its true residual.
+    pub fn low_words(&self) -> &wgpu::Buffer {
+        self.ws.low_words()
+    }
+
     /// Solves A x = b from the initial guess in `x`.
     pub fn solve(
         &self,
@@ -87,9 +93,8 @@ impl BiCgStab {
             used += stats.iterations;
             legs += 1;
             let gained = stats.true_residual < 0.5 * last_true;
-            let far = stats.true_residual > opts.tol.max(stats.floor);
             let done = stats.converged || used >= opts.max_iter || !stats.true_residual.is_finite();
-            if done || !gained || !far || legs > RESTARTS || stats.iterations == 0 {
+            if done || !gained || legs > RESTARTS || stats.iterations == 0 {
                 stats.iterations = used;
                 return Ok(stats);
             }
@@ -112,7 +117,7 @@ impl BiCgStab {
         let ws = &self.ws;
         // r = rhat = b - A x; rho = alpha = omega = 1; p = v = 0.
         let mut enc = gpu.encoder("bicgstab start");
-        ws.residual(gpu, &mut enc, a, b, x, &self.r)?;
+        ws.extended_residual(gpu, &mut enc, System { a, b, x }, &self.r)?;
         ws.copy(&mut enc, &self.r, &self.rhat);
         enc.clear_buffer(&self.p, 0, None);
         enc.clear_buffer(&self.v, 0, None);
@@ -141,8 +146,8 @@ impl BiCgStab {
             ws.dot(gpu, enc, a, &self.t, &self.t, TT)?;
             self.omega.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
             // x += alpha phat + omega shat; r = s - omega t
-            ws.axpy(gpu, enc, &self.by_alpha, &self.phat, x);
-            ws.axpy(gpu, enc, &self.by_omega, &self.shat, x);
+            ws.axpy(gpu, enc, &self.by_alpha, &self.phat, &ws.dx);
+            ws.axpy(gpu, enc, &self.by_omega, &self.shat, &ws.dx);
             ws.copy(enc, &self.s, &self.r);
             ws.axmy(gpu, enc, &self.by_omega, &self.t, &self.r);
             Ok(())

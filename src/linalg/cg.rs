@@ -45,6 +45,12 @@ impl Cg {
         })
     }
 
+    /// The low words of the last solve's double-single iterate (its high
+    /// words are the solution buffer): for checking its true residual.
+    pub fn low_words(&self) -> &wgpu::Buffer {
+        self.ws.low_words()
+    }
+
     /// Solves A x = b from the initial guess in `x`.
     pub fn solve(
         &self,
@@ -60,7 +66,7 @@ impl Cg {
         let Some(b_norm) = ws.begin(gpu, System { a, b, x }, pre)? else {
             return Ok(EXACT);
         };
-        // r = b - A x; z = M^-1 r; p = z; rz = r.z
+        // r = b - A x (x_lo is zero at the start); z = M^-1 r; p = z; rz = r.z
         let mut enc = gpu.encoder("cg start");
         ws.residual(gpu, &mut enc, a, b, x, &self.r)?;
         pre.apply(gpu, &mut enc, a, &self.r, &self.z)?;
@@ -71,7 +77,7 @@ impl Cg {
             ws.apply(gpu, enc, a, &self.p, &self.ap)?;
             ws.dot(gpu, enc, a, &self.p, &self.ap, PAP)?;
             self.alpha.run_groups(gpu, enc, &[("s", &ws.scalars)], 1);
-            ws.axpy(gpu, enc, &self.by_alpha, &self.p, x);
+            ws.axpy(gpu, enc, &self.by_alpha, &self.p, &ws.dx);
             ws.axmy(gpu, enc, &self.by_alpha, &self.ap, &self.r);
             pre.apply(gpu, enc, a, &self.r, &self.z)?;
             ws.dot(gpu, enc, a, &self.r, &self.z, RZ_NEW)?;

@@ -1,10 +1,18 @@
 //! What the Krylov solvers share: the operator interface, options and
 //! statistics, and a workspace holding the vector kernels, the dot products
-//! into a GPU scalar buffer, and the outer loop that judges convergence on
-//! the solver's recursive residual every `check_every` iterations (one
-//! 4-byte read), stops a stalled solve, and checks the true residual
-//! b - A x once at the end (computed aside: replacing the recursive residual
-//! by it made CG diverge once it reached the f32 floor).
+//! into a GPU scalar buffer, and the outer loop that judges convergence.
+//!
+//! The iterate is kept in double-single: the solver's updates go into an
+//! f32 increment `dx`, folded at every check into (x, x_lo) with x the f32
+//! rounding of the sum. An iterate stored in f32 alone floors |b - A x|/|b|
+//! at about eps |A| |x| / |b| (4e-7 to 4e-5 on the dam-break PPEs, above a
+//! tolerance of 1e-6), however far the recursion goes; the extended residual
+//! b - A x - A x_lo has no such floor for operators applied in difference
+//! form. The loop judges the recursive residual every `check_every`
+//! iterations (one 4-byte read) and, when it has fallen by `RELIABLE` or
+//! below `tol`, replaces it by the extended true residual (a reliable
+//! update), which alone decides convergence. A solve whose true residual
+//! stops falling above `tol` stops there and says so (`on_floor`).
 use anyhow::{ensure, Result};
 
 use super::field_split::ScalarBlock;
@@ -18,10 +26,22 @@ use crate::gpu::Gpu;
 pub(super) const SCALARS: usize = 16;
 const RR: u32 = 14;
 const ONE: u32 = 15;
-/// Checks without a new best true residual before a solve counts as stalled.
+/// Checks without a new best recursive residual before a solve counts as stalled.
 const STALL_CHECKS: u32 = 20;
-/// A solve ending this far above its best check returns the best iterate.
-const BLOW_UP: f32 = 10.0;
+/// The recursive residual's fall, since the last true one, that triggers a
+/// reliable update.
+const RELIABLE: f32 = 0.01;
+/// Reliable updates in a row that do not lower the best true residual by
+/// `GAIN` before a solve is judged to be on its floor (updates come at
+/// least every `UPDATE_ITERATIONS`, so that is 40 iterations or more
+/// without a tenth of progress), where the true residual is below
+/// `FLOOR_MAX`: no f32 floor lies that high, a solve stuck there stalled.
+const FLOOR_UPDATES: u32 = 2;
+const GAIN: f32 = 0.9;
+const FLOOR_MAX: f32 = 1e-3;
+/// Iterations after which a reliable update comes anyway (so a solve on
+/// its floor, whose recursion falls slowly from the replaced residual, is seen).
+const UPDATE_ITERATIONS: u32 = 20;
 
 /// A linear operator on GPU vectors of f32.
 pub trait Operator {
@@ -68,26 +88,18 @@ impl SolveOptions {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolveStats {
     pub iterations: u32,
-    /// |r_k| / |b| of the solver's own recursion at the last check: what
-    /// `tol` is judged on.
+    /// |r_k| / |b| of the solver's own recursion at the last check.
     pub residual: f32,
-    /// |b - A x| / |b| recomputed at the end.
+    /// |b - A x| / |b| of the returned iterate (its double-single value),
+    /// recomputed at the end: what convergence is judged on.
     pub true_residual: f32,
-    /// What f32 can attain for this system: `FLOOR_FACTOR` eps |A| |x| / |b|,
-    /// |A| estimated as twice the largest diagonal (Gershgorin, for the
-    /// diagonally dominant operators here).
-    pub floor: f32,
-    /// The recursion reached `tol` and the true residual is below
-    /// max(tol, floor).
+    /// The solve stopped above `tol` because its residual stopped falling
+    /// (not at `max_iter`): it asked for more than this system's arithmetic
+    /// gives.
+    pub on_floor: bool,
+    /// The true residual is below `tol`.
     pub converged: bool,
 }
-
-/// x stored in f32 (~6e-8 relative) floors |b - A x| / |b| however far the
-/// recursion goes, and the floor grows with the system's size and
-/// conditioning (1e-5 on a 10³-row PPE, 1e-4 on 10⁴ rows). The true residual
-/// is held to max(tol, the backward-error floor): above it the recursion has
-/// drifted from the truth and the solve is reported as not converged.
-pub const FLOOR_FACTOR: f32 = 10.0;
 
 /// The system a solve works on: A x = b, x holding the initial guess.
 #[derive(Clone, Copy)]
@@ -116,9 +128,13 @@ pub(super) struct Workspace {
     one: wgpu::Buffer,
     ax: wgpu::Buffer,
     res: wgpu::Buffer,
-    dinv: wgpu::Buffer,
+    /// The solver's change of the iterate since the last fold.
+    pub dx: wgpu::Buffer,
+    /// The low words of the double-single iterate (x holds the high ones).
+    x_lo: wgpu::Buffer,
     /// The iterate with the smallest residual so far.
     best_x: wgpu::Buffer,
+    best_lo: wgpu::Buffer,
 }
 
 impl Workspace {
@@ -134,10 +150,16 @@ impl Workspace {
             one: ops.slot(gpu, ONE),
             ax: v("krylov A x")?,
             res: v("krylov true residual")?,
-            dinv: v("krylov inverse diagonal")?,
+            dx: v("krylov increment")?,
+            x_lo: v("krylov iterate low words")?,
             best_x: v("krylov best iterate")?,
+            best_lo: v("krylov best iterate low words")?,
             ops,
         })
+    }
+
+    pub fn low_words(&self) -> &wgpu::Buffer {
+        &self.x_lo
     }
 
     /// The uniform that makes the vector ops scale by scalar `slot`.
@@ -230,6 +252,27 @@ impl Workspace {
         Ok(())
     }
 
+    /// Records r = b - A (x + x_lo): the residual of the double-single
+    /// iterate, whose terms the f32 x alone would round away.
+    pub fn extended_residual(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        sys: System,
+        r: &wgpu::Buffer,
+    ) -> Result<()> {
+        self.residual(gpu, enc, sys.a, sys.b, sys.x, r)?;
+        self.apply(gpu, enc, sys.a, &self.x_lo, &self.ax)?;
+        self.axmy(gpu, enc, &self.one, &self.ax, r);
+        Ok(())
+    }
+
+    /// Records (x, x_lo) += dx, dx = 0.
+    fn fold(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, x: &wgpu::Buffer) {
+        self.ops.fold(gpu, enc, &self.one, &self.scalars, &self.dx, x, &self.x_lo);
+        enc.clear_buffer(&self.dx, 0, None);
+    }
+
     fn read_norm(&self, gpu: &Gpu, enc: wgpu::CommandEncoder, a: &dyn Operator, v: &wgpu::Buffer) -> Result<f32> {
         let mut enc = enc;
         self.dot(gpu, &mut enc, a, v, v, RR)?;
@@ -237,11 +280,11 @@ impl Workspace {
         Ok(norm(gpu.read_at::<f32>(&self.scalars, RR as usize, 1)?[0]))
     }
 
-    /// |b - A x| (read back), computed aside.
-    fn true_residual(&self, gpu: &Gpu, a: &dyn Operator, b: &wgpu::Buffer, x: &wgpu::Buffer) -> Result<f32> {
-        let mut enc = gpu.encoder("krylov true residual");
-        self.residual(gpu, &mut enc, a, b, x, &self.res)?;
-        self.read_norm(gpu, enc, a, &self.res)
+    /// Replaces r by the extended true residual; returns |r| (read back).
+    fn reliable_update(&self, gpu: &Gpu, sys: System, r: &wgpu::Buffer) -> Result<f32> {
+        let mut enc = gpu.encoder("krylov reliable update");
+        self.extended_residual(gpu, &mut enc, sys, r)?;
+        self.read_norm(gpu, enc, sys.a, r)
     }
 
     /// Fits the reductions to the `n` rows of this solve (up to the capacity
@@ -255,20 +298,23 @@ impl Workspace {
         }
         self.reducer.set_len(gpu, n);
         let mut enc = gpu.encoder("krylov fit");
-        for v in vectors.iter().chain([&&self.ax, &&self.res, &&self.dinv]) {
+        for v in vectors.iter().chain([&&self.ax, &&self.res]) {
             enc.clear_buffer(v, 0, None);
         }
         gpu.submit(enc);
         Ok(())
     }
 
-    /// Before a solve: the preconditioner's setup and |b|. None when b = 0 (x is
-    /// then set to 0, the exact solution).
+    /// Before a solve: the preconditioner's setup and |b|, the iterate's
+    /// low words and increment cleared. None when b = 0 (x is then set to
+    /// 0, the exact solution).
     pub fn begin(&self, gpu: &Gpu, sys: System, pre: &dyn Preconditioner) -> Result<Option<f32>> {
         let System { a, b, x } = sys;
         ensure!(a.rows() <= self.n, "operator has {} rows, the solver room for {}", a.rows(), self.n);
         pre.setup(gpu, a)?;
-        let enc = gpu.encoder("krylov begin");
+        let mut enc = gpu.encoder("krylov begin");
+        enc.clear_buffer(&self.x_lo, 0, None);
+        enc.clear_buffer(&self.dx, 0, None);
         let b_norm = self.read_norm(gpu, enc, a, b)?;
         ensure!(b_norm.is_finite(), "the right-hand side is not finite");
         if b_norm > 0.0 {
@@ -280,11 +326,16 @@ impl Workspace {
         Ok(None)
     }
 
-    /// The outer loop: records `iteration` `opts.check_every` times per
-    /// submission, then judges the true residual; stops at `tol`,
-    /// `max_iter`, or after `STALL_CHECKS` checks without a new best. A
-    /// solve that ends well above its best check (an f32 breakdown can
-    /// blow the iterate up) returns the best iterate instead.
+    /// The outer loop: records `iteration` (which updates `dx`, not x)
+    /// `opts.check_every` times per submission, folds dx into the iterate
+    /// and reads the recursive residual; replaces it by the true one when it
+    /// has fallen by `RELIABLE` or below `tol`, or after `UPDATE_ITERATIONS`.
+    /// Stops when the true residual is below `tol`, at `max_iter`, after
+    /// `STALL_CHECKS` checks without a new best, or on the floor
+    /// (`FLOOR_UPDATES` reliable updates in a row without a gain). A solve
+    /// that ends above the best true residual its reliable updates saw (past
+    /// the floor, or after an f32 breakdown) returns that iterate instead.
+    /// `r` must hold b - A (x + x_lo) on entry.
     pub fn iterate(
         &self,
         gpu: &Gpu,
@@ -295,59 +346,77 @@ impl Workspace {
         mut iteration: impl FnMut(&mut wgpu::CommandEncoder) -> Result<()>,
     ) -> Result<SolveStats> {
         let SolveOptions { tol, max_iter, check_every } = opts;
-        let System { a, b, x } = sys;
+        let (a, x) = (sys.a, sys.x);
         let mut residual = self.read_norm(gpu, gpu.encoder("krylov |r0|"), a, r)? / b_norm;
-        let (mut best, mut stalled, mut it) = (residual, 0, 0);
-        let mut enc = gpu.encoder("krylov keep start");
-        self.copy(&mut enc, x, &self.best_x);
-        gpu.submit(enc);
-        while residual >= tol && it < max_iter && stalled < STALL_CHECKS {
+        // truth: the true residual of the last reliable update; fresh: the
+        // iterate has not moved since.
+        let (mut truth, mut best_truth, mut fresh) = (residual, residual, true);
+        let (mut best, mut stalled, mut flat, mut it, mut since) = (residual, 0, 0, 0, 0);
+        self.save_best(gpu, x);
+        while truth >= tol && it < max_iter && stalled < STALL_CHECKS && flat < FLOOR_UPDATES {
             let mut enc = gpu.encoder("krylov iterations");
             for _ in 0..check_every.max(1).min(max_iter - it) {
                 iteration(&mut enc)?;
                 it += 1;
             }
+            self.fold(gpu, &mut enc, x);
             residual = self.read_norm(gpu, enc, a, r)? / b_norm;
+            (fresh, since) = (false, since + check_every.max(1));
             if !residual.is_finite() {
                 break;
             }
+            if residual < tol || residual < RELIABLE * truth || since >= UPDATE_ITERATIONS {
+                truth = self.reliable_update(gpu, sys, r)? / b_norm;
+                (fresh, since) = (true, 0);
+                flat = if truth >= GAIN * best_truth && truth < FLOOR_MAX { flat + 1 } else { 0 };
+                if truth < best_truth {
+                    best_truth = truth;
+                    self.save_best(gpu, x);
+                }
+                residual = truth;
+            }
             if residual < best {
                 (best, stalled) = (residual, 0);
-                let mut enc = gpu.encoder("krylov keep best");
-                self.copy(&mut enc, x, &self.best_x);
-                gpu.submit(enc);
             } else {
                 stalled += 1;
             }
         }
-        if residual.is_nan() || residual > BLOW_UP * best {
-            tracing::debug!(residual, best, iterations = it, "krylov: back to the best iterate");
-            let mut enc = gpu.encoder("krylov restore best");
-            self.copy(&mut enc, &self.best_x, x);
-            gpu.submit(enc);
-            residual = best;
+        let mut true_residual = if fresh {
+            truth
+        } else {
+            let mut enc = gpu.encoder("krylov true residual");
+            self.extended_residual(gpu, &mut enc, sys, &self.res)?;
+            self.read_norm(gpu, enc, a, &self.res)? / b_norm
+        };
+        // Past the floor, or after an f32 breakdown, the iterate can wander
+        // from the best one its reliable updates saw: that one is returned.
+        if true_residual.is_nan() || true_residual > best_truth {
+            tracing::debug!(true_residual, best_truth, iterations = it, "krylov: back to the best iterate");
+            self.restore_best(gpu, x);
+            true_residual = best_truth;
         }
-        let true_residual = self.true_residual(gpu, a, b, x)? / b_norm;
-        let floor = self.floor(gpu, a, x, b_norm)?;
-        let converged = residual < tol && true_residual < tol.max(floor);
-        Ok(SolveStats { iterations: it, residual, true_residual, floor, converged })
+        let converged = true_residual < tol;
+        // A stall (no new best in `STALL_CHECKS`) is the same limit seen
+        // from the recursion.
+        let on_floor = !converged && true_residual.is_finite() && (flat >= FLOOR_UPDATES || stalled >= STALL_CHECKS);
+        Ok(SolveStats { iterations: it, residual, true_residual, on_floor, converged })
     }
 
-    /// `FLOOR_FACTOR` eps 2 max(diag A) |x| / |b|.
-    fn floor(&self, gpu: &Gpu, a: &dyn Operator, x: &wgpu::Buffer, b_norm: f32) -> Result<f32> {
-        let mut enc = gpu.encoder("krylov floor");
-        a.inverse_diagonal(gpu, &mut enc, &self.dinv);
-        self.reducer.record(gpu, &mut enc, Reduction::Min, &self.dinv, None);
+    fn save_best(&self, gpu: &Gpu, x: &wgpu::Buffer) {
+        let mut enc = gpu.encoder("krylov keep best");
+        self.copy(&mut enc, x, &self.best_x);
+        self.copy(&mut enc, &self.x_lo, &self.best_lo);
         gpu.submit(enc);
-        let mut min_dinv = gpu.read::<f32>(self.reducer.result(), 1)?[0];
-        if let Some(r) = a.ranks() {
-            min_dinv = r.min(min_dinv);
-        }
-        let x_norm = self.read_norm(gpu, gpu.encoder("krylov |x|"), a, x)?;
-        Ok(FLOOR_FACTOR * f32::EPSILON * 2.0 / min_dinv.abs().max(f32::MIN_POSITIVE) * x_norm / b_norm)
+    }
+
+    fn restore_best(&self, gpu: &Gpu, x: &wgpu::Buffer) {
+        let mut enc = gpu.encoder("krylov restore best");
+        self.copy(&mut enc, &self.best_x, x);
+        self.copy(&mut enc, &self.best_lo, &self.x_lo);
+        gpu.submit(enc);
     }
 }
 
 /// The stats of a solve whose right-hand side is zero.
 pub(super) const EXACT: SolveStats =
-    SolveStats { iterations: 0, residual: 0.0, true_residual: 0.0, floor: 0.0, converged: true };
+    SolveStats { iterations: 0, residual: 0.0, true_residual: 0.0, on_floor: false, converged: true };

@@ -17,7 +17,7 @@ pub use bicgstab::BiCgStab;
 pub use cg::Cg;
 pub use csr::CsrMatrix;
 pub use field_split::{FieldSplit, ScalarBlock};
-pub use krylov::{Operator, SolveOptions, SolveStats, FLOOR_FACTOR};
+pub use krylov::{Operator, SolveOptions, SolveStats};
 pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Cycle, Form, MgOptions};
 pub use precondition::{Identity, Jacobi, Preconditioner};
 pub use ranks::Ranks;

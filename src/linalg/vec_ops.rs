@@ -1,6 +1,7 @@
 //! The element-wise vector kernels of the solvers (`shaders/linalg/vec_ops.wgsl`):
-//! scaled updates whose scalar is read from a GPU buffer slot, and
-//! element-wise products with a coefficient vector.
+//! scaled updates whose scalar is read from a GPU buffer slot,
+//! element-wise products with a coefficient vector, and the fold of an
+//! increment into a double-single iterate (`shaders/linalg/ds_fold.wgsl`).
 use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
@@ -25,6 +26,7 @@ pub struct VecOps {
     xpby: Kernel,
     diag: Kernel,
     diag_add: Kernel,
+    fold: Kernel,
     len: wgpu::Buffer,
 }
 
@@ -38,6 +40,7 @@ impl VecOps {
             xpby: k("xpby")?,
             diag: k("diag")?,
             diag_add: k("diag_add")?,
+            fold: Kernel::new(gpu, "ds_fold", "main", Dim::Two, WG, &[])?,
             len: gpu.params("vector length", &OpUniform { n, slot: 0, _pad: [0; 2] }),
         })
     }
@@ -110,6 +113,22 @@ impl VecOps {
         self.diag_add.run(gpu, enc, &[("op", &self.len), ("coef", c), ("x", x), ("y", y)], self.n);
     }
 
+    /// (hi, lo) += d in double-single arithmetic; `one` is the uniform of a
+    /// scalar slot holding 1.0. d is left as it was.
+    #[allow(clippy::too_many_arguments)]
+    pub fn fold(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        one: &wgpu::Buffer,
+        scalars: &wgpu::Buffer,
+        d: &wgpu::Buffer,
+        hi: &wgpu::Buffer,
+        lo: &wgpu::Buffer,
+    ) {
+        self.fold.run(gpu, enc, &[("op", one), ("coef", scalars), ("d", d), ("hi", hi), ("lo", lo)], self.n);
+    }
+
     pub fn copy(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer) {
         enc.copy_buffer_to_buffer(from, 0, to, 0, self.n as u64 * 4);
     }
@@ -123,5 +142,6 @@ mod tests {
     #[test]
     fn mirrors_match_the_wgsl_layout() {
         crate::gpu::assert_mirrors::<OpUniform>("vec_ops.wgsl", "Op");
+        crate::gpu::assert_mirrors::<OpUniform>("ds_fold.wgsl", "Op");
     }
 }

@@ -215,10 +215,12 @@ impl Isph {
         Ok(stats)
     }
 
-    /// Writes the step's PPE (the host twin of the matrix the GPU applied,
-    /// with the GPU's row classes), its right-hand side and the GPU's
-    /// solution as Matrix Market files.
-    fn write_system(&self, gpu: &Gpu, state: &SphState, step: u64, dir: &std::path::Path) -> Result<()> {
+    /// Writes the assembled PPE (the host twin of the matrix the GPU applied,
+    /// with the GPU's row classes), its right-hand side and the pressures
+    /// as Matrix Market files `<stem>.A.mtx`, `.b.mtx`, `.x.mtx`, `.class.mtx`,
+    /// `.cell.mtx` (each row's background cell);
+    /// `what` says which system it is.
+    pub fn write_system(&self, gpu: &Gpu, state: &SphState, stem: &std::path::Path, what: &str) -> Result<()> {
         use crate::io::matrix_market::{write_matrix, write_vector};
         let n = state.set.n as usize;
         let parts = state.set.download(gpu)?;
@@ -227,19 +229,28 @@ impl Isph {
         let m = host::assemble(&parts, state.set.dim, &self.params, &rho, &class);
         let rhs: Vec<f64> = gpu.read::<f32>(&self.ppe.rhs, n)?.iter().map(|&x| x as f64).collect();
         let x: Vec<f64> = parts.pressure.iter().map(|&x| x as f64).collect();
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         let note = format!(
-            "wgsph ISPH pressure Poisson equation K p = b, step {step}, t-step dt = {:e} s, {n} rows (particles in \
+            "wgsph ISPH pressure Poisson equation K p = b, {what}, t-step dt = {:e} s, {n} rows (particles in \
              sorted order; fixed rows are identities)\nrow classes: 0 inactive, 1 spray (p = 0), 2 fluid, 3 wall",
             self.params.dt
         );
-        let stem = dir.join(format!("ppe_step{step:06}"));
-        write_matrix(&stem.with_extension("A.mtx"), &m.row_start, &m.col, &m.val, &note)?;
-        write_vector(&stem.with_extension("b.mtx"), &rhs, &note)?;
-        write_vector(&stem.with_extension("x.mtx"), &x, "the GPU solver's solution")?;
+        let file = |ext: &str| stem.with_extension(ext);
+        write_matrix(&file("A.mtx"), &m.row_start, &m.col, &m.val, &note)?;
+        write_vector(&file("b.mtx"), &rhs, &note)?;
+        write_vector(&file("x.mtx"), &x, "the pressures")?;
         let classes: Vec<f64> = class.iter().map(|&c| c as f64).collect();
-        write_vector(&stem.with_extension("class.mtx"), &classes, "row classes")?;
-        tracing::info!(step, dir = %dir.display(), "wrote the PPE in Matrix Market format");
+        write_vector(&file("class.mtx"), &classes, "row classes")?;
+        let layout = crate::sph::pressure::cell_layout(state);
+        let starts: Vec<u32> = gpu.read(state.sort.cell_start(), layout.cells() as usize + 1)?;
+        let mut cell = vec![0.0; n];
+        for (k, w) in starts.windows(2).enumerate() {
+            cell[(w[0] as usize).min(n)..(w[1] as usize).min(n)].fill(k as f64);
+        }
+        let how = format!(
+            "background cell per row: key = sum c[a] strides[a], dims {:?}, strides {:?}",
+            layout.dims, layout.strides
+        );
+        write_vector(&file("cell.mtx"), &cell, &how)?;
         Ok(())
     }
 
@@ -290,7 +301,10 @@ impl Scheme for Isph {
         self.solve(gpu, state)?;
         if let Some((step, dir)) = self.dump.clone().filter(|(s, _)| *s == self.steps) {
             anyhow::ensure!(state.halo.is_none(), "--dump-ppe writes one rank's system: run without mpirun");
-            self.write_system(gpu, state, step, &dir)?;
+            std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+            let stem = dir.join(format!("ppe_step{step:06}"));
+            self.write_system(gpu, state, &stem, &format!("step {step}"))?;
+            tracing::info!(step, dir = %dir.display(), "wrote the PPE in Matrix Market format");
         }
         state.refresh(gpu, &[Field::Pressure])?;
         self.correct(gpu, state);

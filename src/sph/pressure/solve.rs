@@ -100,8 +100,20 @@ pub fn solve_reported(
         "{} solve",
         report.system
     );
-    if !stats.converged {
-        let k = report.unconverged;
+    if stats.on_floor && report.on_floor == 1 {
+        tracing::warn!(
+            true_residual = stats.true_residual,
+            tol = opts.tol,
+            "{} solve: scheme.solver.tol = {:e} is below what this system reaches in f32 arithmetic (its true \
+             residual stopped falling at {:.1e}); raise scheme.solver.tol to at least {:.0e} (counted as on_floor \
+             in summary.json)",
+            report.system,
+            opts.tol,
+            stats.true_residual,
+            stats.true_residual * 2.0
+        );
+    } else if !stats.converged && !stats.on_floor {
+        let k = report.unconverged - report.on_floor;
         if k <= 5 || k % 100 == 0 {
             tracing::warn!(
                 iterations = stats.iterations,
@@ -147,8 +159,13 @@ pub struct SolverReport {
     pub solves: u64,
     pub iterations: IterationStats,
     pub residual: ResidualStats,
-    /// Solves that stopped above `tol` (at max_iter or stalled).
+    /// Solves whose true residual ended above `tol` (at max_iter, stalled
+    /// or on the floor).
     pub unconverged: u64,
+    /// Of those, the solves whose true residual stopped falling: `tol` is
+    /// below what the system reaches in f32 arithmetic.
+    #[serde(default)]
+    pub on_floor: u64,
 }
 
 #[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
@@ -160,9 +177,9 @@ pub struct IterationStats {
 
 #[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
 pub struct ResidualStats {
-    /// Largest final recursive residual |r|/|b| (what `tol` is judged on).
+    /// Largest final recursive residual |r|/|b| of the solver's recursion.
     pub max: f64,
-    /// Largest final true residual |b - A x|/|b|.
+    /// Largest final true residual |b - A x|/|b| (what `tol` is judged on).
     pub true_max: f64,
 }
 
@@ -176,6 +193,9 @@ impl SolverReport {
         self.residual.true_max = self.residual.true_max.max(s.true_residual as f64);
         if !s.converged {
             self.unconverged += 1;
+        }
+        if s.on_floor {
+            self.on_floor += 1;
         }
     }
 }
