@@ -3,6 +3,7 @@
 //! f64 host twin `sph::pressure::host`, on a jittered, moving tank of water.
 #![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::case::{build_particles, parse, Case};
+use wgsph::gpu::Gpu;
 use wgsph::grid::Neighbours;
 use wgsph::linalg::{CellOperator, Operator};
 use wgsph::particles::HostParticles;
@@ -143,21 +144,17 @@ fn check_assembly_under(dim: Dim, corrected: bool, neighbours: Neighbours) {
         let rows = (0..n).filter(|&i| class[i] == host::ROW_FLUID).count();
         let built = (0..n).filter(|&i| ls[i * 10 + 9] > 0.5).count();
         assert!(built * 10 >= rows * 9, "{dim:?}: only {built} of {rows} fluid rows are corrected");
-        // The cell operator stays the Shao-Lo one (the twin above is not).
-        return;
     }
 
-    // Galerkin product: sum of the couplings of each cell's free rows.
+    // The twin's rows by the background cells: per free row its couplings
+    // to the 3^d cells around its own (K P), and their sums over each
+    // cell's free rows (R K P, the Galerkin stencils).
     let layout = op.layout();
     let s = 3usize.pow(dim.n() as u32);
-    let out = gpu.storage("stencils", layout.cells() * s as u64 * 4).unwrap();
-    let mut enc = gpu.encoder("galerkin");
-    op.galerkin(gpu, &mut enc, &out);
-    gpu.submit(enc);
-    let st: Vec<f32> = gpu.read(&out, layout.cells() as usize * s).unwrap();
-    let cell_start: Vec<u32> = gpu.read(state.sort.cell_start(), layout.cells() as usize + 1).unwrap();
+    let cells = layout.cells() as usize;
+    let cell_start: Vec<u32> = gpu.read(state.sort.cell_start(), cells + 1).unwrap();
     let cell_of_row = |r: usize| cell_start.partition_point(|&c| c as usize <= r) - 1;
-    let mut want = vec![0.0f64; st.len()];
+    let (mut want_rows, mut want_cells) = (vec![0.0f64; n * s], vec![0.0f64; cells * s]);
     let d = dim.n();
     for i in 0..n {
         if class[i] < host::ROW_FLUID {
@@ -165,8 +162,7 @@ fn check_assembly_under(dim: Dim, corrected: bool, neighbours: Neighbours) {
         }
         let ci = cell_of_row(i);
         for k in m.row_start[i] as usize..m.row_start[i + 1] as usize {
-            let j = m.col[k] as usize;
-            let cj = cell_of_row(j);
+            let cj = cell_of_row(m.col[k] as usize);
             // Offset index from the keys' decomposition.
             let mut idx = 0;
             let mut mul = 1;
@@ -177,11 +173,35 @@ fn check_assembly_under(dim: Dim, corrected: bool, neighbours: Neighbours) {
                 idx += ((o + 1) as usize) * mul;
                 mul *= 3;
             }
-            want[ci * s + idx] += m.val[k];
+            want_rows[i * s + idx] += m.val[k];
+            want_cells[ci * s + idx] += m.val[k];
         }
     }
-    let got: Vec<f64> = st.iter().map(|&v| v as f64).collect();
-    assert!(max_rel(&got, &want) < 1e-4, "{dim:?}: Galerkin stencils differ by {}", max_rel(&got, &want));
+    let read = |b: &wgpu::Buffer, len: usize| -> Vec<f64> {
+        gpu.read::<f32>(b, len).unwrap().iter().map(|&v| v as f64).collect()
+    };
+    let rows_out = gpu.storage("couplings", (n * s) as u64 * 4).unwrap();
+    let mut enc = gpu.encoder("couplings");
+    let offered = op.has_particle_couplings();
+    if offered {
+        op.particle_couplings(gpu, &mut enc, &rows_out);
+    }
+    gpu.submit(enc);
+    if corrected {
+        // Neither the row couplings nor the cell operator are the corrected
+        // Laplacian's: the first are not offered, the second stays Shao-Lo's.
+        assert!(!offered, "{dim:?}: the corrected operator offers row couplings");
+        return;
+    }
+    assert!(offered);
+    let got = read(&rows_out, n * s);
+    assert!(max_rel(&got, &want_rows) < 1e-4, "{dim:?}: row couplings differ by {}", max_rel(&got, &want_rows));
+    let out = gpu.storage("stencils", (cells * s) as u64 * 4).unwrap();
+    let mut enc = gpu.encoder("galerkin");
+    op.galerkin(gpu, &mut enc, &out);
+    gpu.submit(enc);
+    let got = read(&out, cells * s);
+    assert!(max_rel(&got, &want_cells) < 1e-4, "{dim:?}: Galerkin stencils differ by {}", max_rel(&got, &want_cells));
 }
 
 #[test]
@@ -395,6 +415,78 @@ fn the_reported_true_residual_is_the_twins_and_meets_the_tolerance() {
     // The twin assembles K in f64 where the GPU does in f32: they differ by a few 1e-7.
     assert!(twin < 1.5 * tol as f64, "the twin's true residual {twin:e} is above tol");
     assert!(f32_alone > 5.0 * tol as f64, "the f32 pressure alone reaches tol: pick a harder system ({f32_alone:e})");
+}
+
+/// The PPE operator with its row couplings hidden: the multigrid then
+/// applies the operator for the residual after its coarse correction.
+struct Uncoupled<'a>(&'a wgsph::sph::pressure::PpeOperator<'a>);
+
+impl Operator for Uncoupled<'_> {
+    fn rows(&self) -> u32 {
+        self.0.rows()
+    }
+    fn apply(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        x: &wgpu::Buffer,
+        y: &wgpu::Buffer,
+    ) -> anyhow::Result<()> {
+        self.0.apply(gpu, enc, x, y)
+    }
+    fn inverse_diagonal(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {
+        self.0.inverse_diagonal(gpu, enc, out)
+    }
+    fn cells(&self) -> Option<&dyn CellOperator> {
+        Some(self)
+    }
+}
+
+impl CellOperator for Uncoupled<'_> {
+    fn layout(&self) -> wgsph::linalg::CellLayout {
+        self.0.layout()
+    }
+    fn cell_start(&self) -> &wgpu::Buffer {
+        self.0.cell_start()
+    }
+    fn row_class(&self) -> &wgpu::Buffer {
+        self.0.row_class()
+    }
+    fn galerkin(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {
+        self.0.galerkin(gpu, enc, out)
+    }
+}
+
+/// `mg_coupled`: the multiplicative multigrid's residual after the coarse
+/// correction from the stored row couplings (t -= scale K P x) gives the
+/// preconditioned vector the operator apply gives (r - K z), in 2D and 3D.
+#[test]
+fn multigrid_residual_from_row_couplings_is_the_applied_one() {
+    use wgsph::linalg::{CellMultigrid, MgOptions, Preconditioner};
+    let gpu = gpu();
+    for dim in [Dim::Two, Dim::Three] {
+        let case = tank(dim, if dim == Dim::Two { 0.01 } else { 0.025 }, "");
+        let mut rng = Rng::fresh(&format!("mg couplings {dim:?}"));
+        let parts = disturbed(&mut rng, &case);
+        let Assembled { state, isph, .. } = assembled(&case, &parts);
+        let n = state.set.n as usize;
+        let op = isph.ppe.operator(&state, &isph.uniform);
+        let plain = Uncoupled(&op);
+        let r: Vec<f32> = (0..n).map(|_| rng.range(-1.0, 1.0) as f32).collect();
+        let rb = gpu.storage_init("r", &r).unwrap();
+        let mut z = Vec::new();
+        for a in [&op as &dyn Operator, &plain] {
+            let mg = CellMultigrid::new(gpu, n as u32, op.layout(), MgOptions::default()).unwrap();
+            mg.setup(gpu, a).unwrap();
+            let zb = gpu.storage("z", n as u64 * 4).unwrap();
+            let mut enc = gpu.encoder("mg apply");
+            mg.apply(gpu, &mut enc, a, &rb, &zb).unwrap();
+            gpu.submit(enc);
+            z.push(gpu.read::<f32>(&zb, n).unwrap().iter().map(|&v| v as f64).collect::<Vec<_>>());
+        }
+        let diff = max_rel(&z[0], &z[1]);
+        assert!(diff < 1e-4, "{dim:?}: the coupled residual's z differs by {diff:e}");
+    }
 }
 
 /// A tank closed on every side and full to the lid has no free surface:

@@ -26,6 +26,21 @@ pub struct LevelUniform {
     pub stencil: u32,
 }
 
+impl LevelUniform {
+    /// The uniform of a level on `layout`.
+    pub fn of(layout: CellLayout, omega: f32, scale: f32) -> Self {
+        let d = layout.dim.n();
+        let mut dims = [1i32; 4];
+        let mut strides = [0u32; 4];
+        for a in 0..d {
+            dims[a] = layout.dims[a] as i32;
+            strides[a] = layout.strides[a];
+        }
+        let n = layout.cells() as u32;
+        Self { dims, strides, n, omega, scale, stencil: 3u32.pow(d as u32) }
+    }
+}
+
 /// The layouts of every level, finest first (host side, shared with the twins).
 pub fn level_layouts(base: CellLayout) -> Vec<CellLayout> {
     let d = base.dim.n();
@@ -84,13 +99,7 @@ impl Hierarchy {
             let cells = l.cells();
             ensure!(cells < u32::MAX as u64 / stencil_len as u64, "{cells} cells are too many for the multigrid");
             let n = cells as u32;
-            let mut dims = [1i32; 4];
-            let mut strides = [0u32; 4];
-            for a in 0..dim.n() {
-                dims[a] = l.dims[a] as i32;
-                strides[a] = l.strides[a];
-            }
-            let u = LevelUniform { dims, strides, n, omega, scale, stencil: stencil_len };
+            let u = LevelUniform::of(l, omega, scale);
             let v = |label: &str| gpu.storage(label, n as u64 * 4);
             levels.push(Level {
                 n,

@@ -5,6 +5,9 @@
 //! (P = R^T, piecewise constant). Offered additively (Jacobi plus coarse correction)
 //! and multiplicatively (pre-smooth on the particles, restrict, coarse
 //! correction, prolong, post-smooth); both are symmetric, so CG may use them.
+//! The multiplicative form's residual after the coarse correction comes
+//! from the operator's rows against the cells (A P, recorded once per
+//! setup where the operator offers it), not from a second operator apply.
 //!
 //! It knows no SPH: an operator offers its cell structure through
 //! `CellOperator` (rows sorted by cell, which rows are free, its Galerkin
@@ -59,6 +62,15 @@ pub trait CellOperator {
     /// Records R A P over the free rows into `out`: per cell its 3^d
     /// couplings, index sum (o[a] + 1) 3^a for neighbour offset o.
     fn galerkin(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer);
+    /// Whether `particle_couplings` records anything.
+    fn has_particle_couplings(&self) -> bool {
+        false
+    }
+    /// Records A P (the operator's own rows, not the Galerkin operator's)
+    /// into `out`: per row its 3^d couplings to the cells around its own,
+    /// indexed as in `galerkin`, zero for fixed and halo rows. Operators
+    /// without it leave the multigrid to apply them instead.
+    fn particle_couplings(&self, _gpu: &Gpu, _enc: &mut wgpu::CommandEncoder, _out: &wgpu::Buffer) {}
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -136,6 +148,13 @@ pub struct CellMultigrid {
     opts: MgOptions,
     /// The operator's cells (a rank's slice on several ranks).
     layout: CellLayout,
+    /// `layout` as a level (for `mg_coupled`).
+    layout_level: wgpu::Buffer,
+    /// A P per row (multiplicative form; made at the first setup whose
+    /// operator offers it), and whether the operator of the last setup did.
+    couplings: std::cell::OnceCell<wgpu::Buffer>,
+    coupled: Kernel,
+    have_couplings: std::cell::Cell<bool>,
     local: Option<LocalCells>,
     ops: VecOps,
     cells: Hierarchy,
@@ -182,7 +201,12 @@ impl CellMultigrid {
         };
         let n_cells = local.as_ref().map_or(cells.levels[0].n, |l| l.n);
         let transfer = TransferUniform { n_cells, free_row: FREE_ROW, scale: opts.scale, _pad: 0 };
+        let layout_level = gpu.params("mg operator cells", &LevelUniform::of(layout, opts.omega, opts.scale));
         Ok(Self {
+            layout_level,
+            couplings: std::cell::OnceCell::new(),
+            coupled: Kernel::new(gpu, "mg_coupled", "main", dim, 64, &[])?,
+            have_couplings: std::cell::Cell::new(false),
             restrict: k("restrict_sum")?,
             prolong: k("prolong")?,
             transfer: gpu.params("mg particle transfer", &transfer),
@@ -270,6 +294,33 @@ impl CellMultigrid {
         Ok(())
     }
 
+    /// t -= scale A P x, x the coarse correction `coarse` just prolonged:
+    /// the residual of the corrected z without an operator apply.
+    fn coupled_update(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        c: &dyn CellOperator,
+        couplings: &wgpu::Buffer,
+    ) {
+        let x = match &self.local {
+            None => &self.cells.levels[0].x,
+            Some(l) => &l.x,
+        };
+        self.coupled.run(
+            gpu,
+            enc,
+            &[
+                ("lv", &self.layout_level),
+                ("cell_start", c.cell_start()),
+                ("couplings", couplings),
+                ("from_level", x),
+                ("to_vec", &self.t),
+            ],
+            self.layout.cells() as u32,
+        );
+    }
+
     /// t = r - A z
     fn residual(
         &self,
@@ -319,6 +370,19 @@ impl Preconditioner for CellMultigrid {
             _ => anyhow::bail!("the cell multigrid was built for another distribution of the operator's rows"),
         }
         self.cells.record_setup(gpu, &mut enc);
+        let have = self.opts.form == Form::Multiplicative && c.has_particle_couplings();
+        if have {
+            let words = self.ops.n as u64 * self.cells.stencil_len() as u64;
+            let out = match self.couplings.get() {
+                Some(out) => out,
+                None => {
+                    let made = gpu.storage("mg particle couplings", words * 4)?;
+                    self.couplings.get_or_init(|| made)
+                }
+            };
+            c.particle_couplings(gpu, &mut enc, out);
+        }
+        self.have_couplings.set(have);
         gpu.submit(enc);
         Ok(())
     }
@@ -338,7 +402,10 @@ impl Preconditioner for CellMultigrid {
             Form::Multiplicative => {
                 self.residual(gpu, enc, a, r, z)?;
                 self.coarse(gpu, enc, a, c, &self.t, z)?;
-                self.residual(gpu, enc, a, r, z)?;
+                match self.couplings.get().filter(|_| self.have_couplings.get()) {
+                    Some(couplings) => self.coupled_update(gpu, enc, c, couplings),
+                    None => self.residual(gpu, enc, a, r, z)?,
+                }
                 self.ops.diag_add(gpu, enc, &self.dinv, &self.t, z);
                 Ok(())
             }

@@ -97,9 +97,14 @@ impl Isph {
     /// Transient bytes per particle this scheme adds on the device (the
     /// Krylov and multigrid vectors included).
     pub fn bytes_per_particle(dim: Dim, cfg: &case::Isph) -> u64 {
-        let krylov = if cfg.solver.method == "bicgstab" { 8 } else { 4 } + 2;
+        // The method's vectors and the workspace's (A x, residual, the
+        // increment, the low words, the best iterate in two words).
+        let krylov = if cfg.solver.method == "bicgstab" { 8 } else { 4 } + 6;
         let corrected = if cfg.laplacian == case::Laplacian::Corrected { LS_STRIDE } else { 0 };
-        (dim.vec_words() as u64 + 4 + krylov + 4 + corrected) * 4
+        // The multiplicative multigrid's row couplings (Shao-Lo only).
+        let coupled = cfg.solver.preconditioner == "mg" && corrected == 0;
+        let couplings = if coupled { 3u64.pow(dim.n() as u32) } else { 0 };
+        (dim.vec_words() as u64 + 4 + krylov + 4 + corrected + couplings) * 4
     }
 
     /// The last pressure solve's statistics.

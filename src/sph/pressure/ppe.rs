@@ -25,6 +25,7 @@ pub struct Ppe {
     corrected: Option<Kernel>,
     apply: Kernel,
     galerkin: Kernel,
+    couplings: Kernel,
     pub row_class: wgpu::Buffer,
     pub rhs: wgpu::Buffer,
     pub inv_diag: wgpu::Buffer,
@@ -56,6 +57,7 @@ impl Ppe {
             apply: Kernel::new(gpu, "ppe_apply", "main", dim, WG, &walking)?,
             neighbours,
             galerkin: k("ppe_galerkin")?,
+            couplings: k("ppe_couplings")?,
             row_class: gpu.storage("ppe row class", n * 4)?,
             rhs: gpu.storage("ppe rhs", n * 4)?,
             inv_diag: gpu.storage("ppe inverse diagonal", n * 4)?,
@@ -264,6 +266,34 @@ impl CellOperator for PpeOperator<'_> {
                 ("row_class", &self.ppe.row_class),
                 ("vacuum", &self.ppe.vacuum),
                 ("stencils", out),
+            ],
+            g.n_cells,
+        );
+    }
+
+    /// The Shao-Lo Laplacian's only (see `ppe_couplings.wgsl`).
+    fn has_particle_couplings(&self) -> bool {
+        self.ppe.corrected.is_none()
+    }
+
+    fn particle_couplings(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, out: &wgpu::Buffer) {
+        let s = &self.state.set;
+        let b = &s.bufs;
+        let g = &self.state.grid;
+        self.ppe.couplings.run(
+            gpu,
+            enc,
+            &[
+                ("grid_in", &g.uniform),
+                ("count_in", &s.count),
+                ("prm_in", self.params),
+                ("cell_start", self.state.sort.cell_start()),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("mass", &b.mass),
+                ("row_class", &self.ppe.row_class),
+                ("vacuum", &self.ppe.vacuum),
+                ("couplings", out),
             ],
             g.n_cells,
         );

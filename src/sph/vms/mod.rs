@@ -218,11 +218,11 @@ impl Vms {
     /// Transient bytes per particle this scheme adds on the device.
     pub fn bytes_per_particle(dim: Dim) -> u64 {
         let s = stride(dim) as u64;
-        // rhs, diagonal, x, BiCGStab's 8 and its workspace's 3 block
+        // rhs, diagonal, x, BiCGStab's 8 and its workspace's 6 block
         // vectors, the field split's diagonal; beta, B^-1, the PPE's
         // arrays, the displacement, the bound, the stabilisation form, the
         // multigrid's vectors.
-        (s * 14 + 1 + 9 + 4 + pressure::LS_STRIDE + dim.vec_words() as u64 + 1 + 1 + 8) * 4
+        (s * 17 + 1 + 9 + 4 + pressure::LS_STRIDE + dim.vec_words() as u64 + 1 + 1 + 8) * 4
     }
 
     pub fn uniforms(&self) -> Uniforms<'_> {
