@@ -75,7 +75,8 @@ if [ $small = 1 ]; then
   vms=(--set dx=0.02 --set time.dt_max=1e-3 --set time.end=0.02)
   bp4=(--set dx=0.04 --set time.end=0.1)
 else
-  bench=(--sizes 1000000 10000000 --repeats 5)
+  # The solver rows calibrate docs/solver-scaling.md (apply and M^-1 ms).
+  bench=(--sizes 1000000 10000000 --repeats 5 --solver-sizes 4000,24000,100000 --solver-sizes-3d 40000,300000)
   main=()
   vms=(--set time.end=1.0)
   bp4=(--set dx=0.005 --set fluid.0.solitary.height=0.00555 --set time.end=8.0)

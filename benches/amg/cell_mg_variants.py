@@ -10,7 +10,8 @@ replace the particle Jacobi sweep by a Chebyshev polynomial of D^-1 A over
 [lmax/10, 1.05 lmax] (lmax by 20 power iterations). Prints PCG iterations
 to |r|/|b| < 1e-6 from zero, the first cell level's stencil width, and
 the fine-level operator applies per iteration (what a GPU iteration
-costs), for design work: the engine itself is measured by compare.sh.
+costs, see `applies`), for design work: the engine itself is measured by
+compare.sh.
 
     python cell_mg_variants.py SYSTEM_STEM [SYSTEM_STEM ...]
 """
@@ -132,11 +133,14 @@ def pcg(A, b, M, tol=1e-6, maxit=500):
     return maxit
 
 def applies(cheb, smoothed_p0):
-    """Fine-level applies per PCG iteration: CG's, the pre-smoother's
-    (its residual included), the post-smoother's, and one each for the
-    smoothed restriction and prolongation."""
+    """Fine-level operator applies per PCG iteration with the operator's
+    row couplings to the cells (K P) stored, as the engine keeps them: CG's
+    one, the pre-smoother's k (its last one the residual the coarse level
+    gets), the post-smoother's k - 1 (its first residual comes from K P, a
+    cell-level product); a smoothed prolongator's correction is not
+    cell-wise constant, so the residual after it costs one more apply."""
     k = cheb or 1
-    return 1 + k + k + (2 if smoothed_p0 else 0)
+    return 2 * k + (1 if smoothed_p0 else 0)
 
 
 VARIANTS = [

@@ -392,12 +392,12 @@ pub fn table(report: &Report) -> String {
     }
     if !report.solvers.is_empty() {
         s.push_str(
-            "\n| dim | dx | particles | Laplacian | solver | preconditioner | cycle | check every | iterations | true residual | converged | ms |\n",
+            "\n| dim | dx | particles | Laplacian | solver | preconditioner | cycle | check every | iterations | true residual | converged | ms | apply ms | M⁻¹ ms |\n",
         );
-        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         for r in &report.solvers {
             s.push_str(&format!(
-                "| {}D | {:.4} | {} | {} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} |\n",
+                "| {}D | {:.4} | {} | {} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} | {:.2} | {:.2} |\n",
                 r.dim,
                 r.dx,
                 r.particles,
@@ -409,7 +409,9 @@ pub fn table(report: &Report) -> String {
                 r.iterations,
                 r.true_residual,
                 r.converged,
-                r.ms
+                r.ms,
+                r.apply_ms,
+                r.precondition_ms
             ));
         }
     }

@@ -13,7 +13,7 @@ use serde::Serialize;
 use super::dam_break_case;
 use crate::case::build_particles;
 use crate::gpu::Gpu;
-use crate::linalg::{Cycle, MgOptions, SolveOptions};
+use crate::linalg::{Cycle, MgOptions, Operator, SolveOptions};
 use crate::sph::isph::Isph;
 use crate::sph::pressure::{preconditioner, Krylov};
 use crate::sph::{Scheme, SphState};
@@ -71,6 +71,28 @@ pub struct SolverRow {
     pub true_residual: f32,
     pub converged: bool,
     pub ms: f64,
+    /// One operator apply and one preconditioner application (medians of
+    /// `TIMED` each, after the solve): what an iteration is made of.
+    pub apply_ms: f64,
+    pub precondition_ms: f64,
+}
+
+/// Repeats of the timed apply and preconditioner application.
+const TIMED: usize = 5;
+
+/// Median wall time of `TIMED` runs of `record`, each submitted and waited for.
+fn median_ms(gpu: &Gpu, mut record: impl FnMut(&mut wgpu::CommandEncoder) -> Result<()>) -> Result<f64> {
+    let mut times = Vec::with_capacity(TIMED);
+    for _ in 0..TIMED {
+        let mut enc = gpu.encoder("solver bench timing");
+        let t0 = Instant::now();
+        record(&mut enc)?;
+        gpu.submit(enc);
+        gpu.wait()?;
+        times.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok(times[TIMED / 2])
 }
 
 /// Rows for dam breaks of about `sizes` particles (2D) and `sizes_3d` (3D);
@@ -107,6 +129,7 @@ pub fn solver_table(
         let mut corrected = Isph::new(gpu, &corrected_case, &state)?;
         corrected.assemble_as(gpu, &state, isph.params())?;
         let x = gpu.storage("solver bench x", state.set.n as u64 * 4)?;
+        let scratch = gpu.storage("solver bench y", state.set.capacity as u64 * 4)?;
         for c in COMBOS {
             let system = if c.laplacian == "corrected" { &corrected } else { &isph };
             let op = system.ppe.operator(&state, &system.uniform);
@@ -123,6 +146,9 @@ pub fn solver_table(
             gpu.wait()?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
             tracing::info!(dim = dim.n(), n = state.set.n, ?c, iterations = stats.iterations, ms, "solve");
+            let y = &scratch;
+            let apply_ms = median_ms(gpu, |enc| op.apply(gpu, enc, &x, y))?;
+            let precondition_ms = median_ms(gpu, |enc| pre.apply(gpu, enc, &op, &system.ppe.rhs, y))?;
             let multigrid = c.preconditioner.starts_with("mg");
             rows.push(SolverRow {
                 dim: dim.n(),
@@ -137,6 +163,8 @@ pub fn solver_table(
                 true_residual: stats.true_residual,
                 converged: stats.converged,
                 ms,
+                apply_ms,
+                precondition_ms,
             });
         }
     }
