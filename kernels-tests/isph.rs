@@ -83,12 +83,19 @@ pub fn assembled_under(case: &Case, parts: &HostParticles, neighbours: Neighbour
     let mut isph = Isph::new(gpu, case, &state).unwrap();
     let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
     isph.predict_and_assemble(gpu, &mut state, dt).unwrap();
+    let (down, class, host) = host_twin(&state, &isph);
+    Assembled { state, isph, down, class, host }
+}
+
+/// The assembled system's particles, row classes and f64 host twin.
+fn host_twin(state: &SphState, isph: &Isph) -> (HostParticles, Vec<u32>, host::HostPpe) {
+    let gpu = gpu();
     let n = state.set.n as usize;
     let down = state.set.download(gpu).unwrap();
     let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
     let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
-    let host = host::assemble(&down, case.dimension(), isph.params(), &rho, &class);
-    Assembled { state, isph, down, class, host }
+    let host = host::assemble(&down, state.set.dim, isph.params(), &rho, &class);
+    (down, class, host)
 }
 
 fn max_rel(a: &[f64], b: &[f64]) -> f64 {
@@ -391,10 +398,7 @@ fn the_reported_true_residual_is_the_twins_and_meets_the_tolerance() {
     let dt = isph.time_step(gpu, &mut state, 1.0).unwrap();
     isph.predict_and_assemble(gpu, &mut state, dt).unwrap();
     let n = state.set.n as usize;
-    let down = state.set.download(gpu).unwrap();
-    let class: Vec<u32> = gpu.read(&isph.ppe.row_class, n).unwrap();
-    let rho: Vec<f64> = down.density.iter().map(|&x| x as f64).collect();
-    let m = host::assemble(&down, case.dimension(), isph.params(), &rho, &class);
+    let (_, _, m) = host_twin(&state, &isph);
     let op = isph.ppe.operator(&state, &isph.uniform);
     let pre = CellMultigrid::new(gpu, n as u32, op.layout(), MgOptions::default()).unwrap();
     let cg = Cg::new(gpu, n as u32).unwrap();

@@ -1,9 +1,7 @@
 // The Shao-Lo PPE operator's rows against piecewise-constant cell
 // vectors, K P: per free row i its 3^d couplings C[i][o] to the cells
-// around its own (index as in shared/stencil.wgsl), so that
-// (K P x)_i = sum_o C[i][o] x[cell(i) + o]. The centre takes the diagonal
-// (K_ij of every active neighbour j, the vacuum term), entry o takes -K_ij
-// for the free j in cell c + o. Fixed and halo rows are zero. (The
+// around its own (shared/ppe_cells.wgsl), so that (K P x)_i =
+// sum_o C[i][o] x[cell(i) + o]. Fixed and halo rows are zero. (The
 // corrected Laplacian's operator does not offer them: on lavapipe its 3D
 // rows came back unwritten in some cells, run to run, for a cause not
 // found; its multigrid applies the operator instead.)
@@ -18,6 +16,7 @@
 #import wendland
 #import isph
 #import stencil
+#import ppe_cells
 
 @group(0) @binding(0) var<storage, read> grid_in: Grid;
 @group(0) @binding(1) var<storage, read> count_in: Count;
@@ -33,45 +32,6 @@
 var<private> grid: Grid;
 var<private> count: Count;
 var<private> prm: Isph;
-
-// Row i's couplings, accumulated over the cells around c.
-fn row(i: u32, c: ivecd, len: u32) {
-    var acc: array<f32, 27>;
-    for (var k = 0u; k < 27u; k++) {
-        acc[k] = 0.0;
-    }
-    let centre = len / 2u;
-    let free = row_class[i] >= ROW_FLUID && !is_halo(count, i);
-    if free {
-        let hi = pos_hi[i];
-        let lo = pos_lo[i];
-        let m_i = mass[i];
-        acc[centre] = vacuum[i];
-        let dims = ivecd_of(grid.dims);
-        for (var k = 0u; k < len; k++) {
-            let nb = c + stencil_offset(k);
-            if !(all(nb >= ivecd(0)) && all(nb < dims)) {
-                continue;
-            }
-            let nk = key_of(nb);
-            for (var j = cell_start[nk]; j < cell_start[nk + 1u]; j++) {
-                let cls = row_class[j];
-                if cls == ROW_INACTIVE {
-                    continue;
-                }
-                let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
-                let kij = ppe_coupling(dot(d, d), m_i, mass[j]);
-                acc[centre] += kij;
-                if cls >= ROW_FLUID {
-                    acc[k] -= kij;
-                }
-            }
-        }
-    }
-    for (var k = 0u; k < len; k++) {
-        couplings[i * len + k] = acc[k];
-    }
-}
 
 @compute @workgroup_size(WG)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
@@ -89,6 +49,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     lv.strides = grid.strides;
     let c = level_cell(lv, key);
     for (var i = cell_start[key]; i < cell_start[key + 1u]; i++) {
-        row(i, c, len);
+        var row: array<f32, 27>;
+        if row_class[i] >= ROW_FLUID && !is_halo(count, i) {
+            row = row_cell_couplings(i, c, len);
+        }
+        for (var k = 0u; k < len; k++) {
+            couplings[i * len + k] = row[k];
+        }
     }
 }

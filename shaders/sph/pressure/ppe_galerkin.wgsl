@@ -1,9 +1,8 @@
 // The PPE operator on the background cells, R K P with piecewise-constant
-// P over the free rows: per cell c, 3^d couplings L[c][o] summed over the
-// free rows i of c: the centre takes K_ij for every active neighbour j (the
-// diagonal, with the vacuum term), entry o takes -K_ij for the free j in
-// cell c + o. One thread per cell over its sorted
-// rows, neighbour cells one by one: deterministic, no atomics.
+// P over the free rows: per cell c, 3^d couplings L[c][o], the sum over the
+// free rows i of c of their couplings to the cells (shared/ppe_cells.wgsl).
+// One thread per cell over its sorted rows, neighbour cells one by one:
+// deterministic, no atomics.
 
 #import dispatch
 #import particle
@@ -12,6 +11,7 @@
 #import wendland
 #import isph
 #import stencil
+#import ppe_cells
 
 @group(0) @binding(0) var<storage, read> grid_in: Grid;
 @group(0) @binding(1) var<storage, read> prm_in: Isph;
@@ -36,7 +36,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let len = select(9u, 27u, DIM == 3u);
-    let centre = len / 2u;
     var acc: array<f32, 27>;
     for (var k = 0u; k < 27u; k++) {
         acc[k] = 0.0;
@@ -45,33 +44,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     lv.dims = grid.dims;
     lv.strides = grid.strides;
     let c = level_cell(lv, key);
-    let dims = ivecd_of(grid.dims);
     for (var i = cell_start[key]; i < cell_start[key + 1u]; i++) {
         if row_class[i] < ROW_FLUID {
             continue;
         }
-        let hi = pos_hi[i];
-        let lo = pos_lo[i];
-        let m_i = mass[i];
-        acc[centre] += vacuum[i];
+        let row = row_cell_couplings(i, c, len);
         for (var k = 0u; k < len; k++) {
-            let nb = c + stencil_offset(k);
-            if !(all(nb >= ivecd(0)) && all(nb < dims)) {
-                continue;
-            }
-            let nk = key_of(nb);
-            for (var j = cell_start[nk]; j < cell_start[nk + 1u]; j++) {
-                let cls = row_class[j];
-                if cls == ROW_INACTIVE {
-                    continue;
-                }
-                let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
-                let kij = ppe_coupling(dot(d, d), m_i, mass[j]);
-                acc[centre] += kij;
-                if cls >= ROW_FLUID {
-                    acc[k] -= kij;
-                }
-            }
+            acc[k] += row[k];
         }
     }
     for (var k = 0u; k < len; k++) {
