@@ -151,10 +151,9 @@ pub struct CellMultigrid {
     /// `layout` as a level (for `mg_coupled`).
     layout_level: wgpu::Buffer,
     /// A P per row (multiplicative form; made at the first setup whose
-    /// operator offers it), and whether the operator of the last setup did.
+    /// operator offers it).
     couplings: std::cell::OnceCell<wgpu::Buffer>,
     coupled: Kernel,
-    have_couplings: std::cell::Cell<bool>,
     local: Option<LocalCells>,
     ops: VecOps,
     cells: Hierarchy,
@@ -206,7 +205,6 @@ impl CellMultigrid {
             layout_level,
             couplings: std::cell::OnceCell::new(),
             coupled: Kernel::new(gpu, "mg_coupled", "main", dim, 64, &[])?,
-            have_couplings: std::cell::Cell::new(false),
             restrict: k("restrict_sum")?,
             prolong: k("prolong")?,
             transfer: gpu.params("mg particle transfer", &transfer),
@@ -370,8 +368,7 @@ impl Preconditioner for CellMultigrid {
             _ => anyhow::bail!("the cell multigrid was built for another distribution of the operator's rows"),
         }
         self.cells.record_setup(gpu, &mut enc);
-        let have = self.opts.form == Form::Multiplicative && c.has_particle_couplings();
-        if have {
+        if self.opts.form == Form::Multiplicative && c.has_particle_couplings() {
             let words = self.ops.n as u64 * self.cells.stencil_len() as u64;
             let out = match self.couplings.get() {
                 Some(out) => out,
@@ -382,7 +379,6 @@ impl Preconditioner for CellMultigrid {
             };
             c.particle_couplings(gpu, &mut enc, out);
         }
-        self.have_couplings.set(have);
         gpu.submit(enc);
         Ok(())
     }
@@ -402,7 +398,7 @@ impl Preconditioner for CellMultigrid {
             Form::Multiplicative => {
                 self.residual(gpu, enc, a, r, z)?;
                 self.coarse(gpu, enc, a, c, &self.t, z)?;
-                match self.couplings.get().filter(|_| self.have_couplings.get()) {
+                match self.couplings.get().filter(|_| c.has_particle_couplings()) {
                     Some(couplings) => self.coupled_update(gpu, enc, c, couplings),
                     None => self.residual(gpu, enc, a, r, z)?,
                 }
