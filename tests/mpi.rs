@@ -65,6 +65,26 @@ fn ok(out: &std::process::Output) {
     assert!(out.status.success(), "{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
 }
 
+/// Polls `done` while the launch `child` runs, until it holds (at most 200 s).
+fn wait_until(child: &mut std::process::Child, what: &str, done: impl Fn() -> bool) {
+    let started = std::time::Instant::now();
+    while !done() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before {what}");
+        assert!(started.elapsed().as_secs() < 200, "no {what} in 200 s");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// The lines probes.csv holds so far (0 before it exists).
+fn probe_lines(dir: &std::path::Path) -> usize {
+    std::fs::read_to_string(dir.join("probes.csv")).map_or(0, |t| t.lines().count())
+}
+
+/// The `pgrep -f` pattern of the ranks of a run writing to `dir`.
+fn ranks_of(dir: &std::path::Path) -> String {
+    format!("^{} run .*{}", env!("CARGO_BIN_EXE_wgsph"), dir.display())
+}
+
 /// The rows of a run's probes.csv (time first).
 fn probe_rows(dir: &std::path::Path) -> Vec<Vec<f64>> {
     std::fs::read_to_string(dir.join("probes.csv"))
@@ -463,16 +483,8 @@ fn sigterm_to_one_rank_stops_both_and_the_restart_ends_bit_for_bit() {
     let a = args(&whole);
     ok(&mpirun(2, &a.iter().map(|s| s.as_str()).collect::<Vec<_>>()));
     let mut child = mpirun_spawn(2, &args(&stopped));
-    let started = std::time::Instant::now();
-    while std::fs::read_to_string(stopped.join("probes.csv")).map_or(0, |t| t.lines().count()) < 40 {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before 40 probe rows");
-        assert!(started.elapsed().as_secs() < 200, "no 40 probe rows in 200 s");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    let ranks = Command::new("pgrep")
-        .args(["-f", &format!("^{} run .*{}", env!("CARGO_BIN_EXE_wgsph"), stopped.display())])
-        .output()
-        .unwrap();
+    wait_until(&mut child, "40 probe rows", || probe_lines(&stopped) >= 40);
+    let ranks = Command::new("pgrep").args(["-f", &ranks_of(&stopped)]).output().unwrap();
     let pids = String::from_utf8_lossy(&ranks.stdout).into_owned();
     let one = pids.split_whitespace().next().unwrap_or_else(|| panic!("no rank found: {pids:?}"));
     Command::new("kill").args(["-TERM", one]).status().unwrap();
@@ -512,13 +524,8 @@ fn a_stuck_rank_ends_the_run_with_a_message_not_a_hang() {
             "parallel.collective_timeout=3",
         ],
     );
-    let started = std::time::Instant::now();
-    while std::fs::read_to_string(out.join("probes.csv")).map_or(0, |t| t.lines().count()) < 10 {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before 10 probe rows");
-        assert!(started.elapsed().as_secs() < 200, "no 10 probe rows in 200 s");
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    }
-    let pattern = format!("^{} run .*{d}", env!("CARGO_BIN_EXE_wgsph"));
+    wait_until(&mut child, "10 probe rows", || probe_lines(&out) >= 10);
+    let pattern = ranks_of(&out);
     let pids = Command::new("pgrep").args(["-f", &pattern]).output().unwrap();
     let pids: Vec<String> = String::from_utf8_lossy(&pids.stdout).split_whitespace().map(String::from).collect();
     assert_eq!(pids.len(), 2, "{pids:?}");
@@ -560,15 +567,10 @@ fn two_ranks_killed_after_a_checkpoint_resume_bit_for_bit() {
     };
     ok(&mpirun(2, &args(&whole).iter().map(|s| s.as_str()).collect::<Vec<_>>()));
     let mut child = mpirun_spawn(2, &args(&killed));
-    let started = std::time::Instant::now();
     let count = || std::fs::read_dir(killed.join("checkpoints")).map_or(0, |d| d.count());
-    while count() < 4 {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before its second checkpoint");
-        assert!(started.elapsed().as_secs() < 200, "no second checkpoint in 200 s");
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
+    wait_until(&mut child, "a second checkpoint", || count() >= 4);
     std::thread::sleep(std::time::Duration::from_millis(300));
-    let pattern = format!("^{} run .*{}", env!("CARGO_BIN_EXE_wgsph"), killed.display());
+    let pattern = ranks_of(&killed);
     Command::new("pkill").args(["-KILL", "-f", &pattern]).status().unwrap();
     let _ = child.kill();
     child.wait().unwrap();
