@@ -3,18 +3,20 @@
 //! forms, V- and W-cycles) against a plain-Rust cycle on the same level-0 stencils, and a
 //! singular system reported rather than looped on.
 #![allow(clippy::needless_range_loop)] // index loops mirror the kernels
-use wgsph::linalg::multigrid::{level_layouts, FREE_ROW};
+use wgsph::linalg::multigrid::{level_layouts, level_radii, FREE_ROW, SMOOTHING};
 use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Cycle, Form, Jacobi, MgOptions, Operator};
+use wgsph::linalg::Transfer;
 use wgsph::linalg::{Preconditioner, SolveOptions};
 use wgsph::Dim;
 
 use crate::common::{gpu, Rng};
 use crate::isph::{assembled, disturbed, tank, Assembled};
+use wgsph::sph::pressure::host::HostPpe;
 
 struct Levels {
     layouts: Vec<CellLayout>,
     stencils: Vec<Vec<f64>>,
-    s: usize,
+    radii: Vec<u32>,
 }
 
 fn cell(l: &CellLayout, key: usize) -> [i64; 3] {
@@ -36,24 +38,37 @@ fn key(l: &CellLayout, c: [i64; 3]) -> Option<usize> {
     Some(k)
 }
 
-fn offset(d: usize, k: usize) -> [i64; 3] {
+/// Stencil entries of radius r in d dimensions.
+fn width(d: usize, r: u32) -> usize {
+    (2 * r as usize + 1).pow(d as u32)
+}
+
+/// The offset of stencil index k at radius r (as stencil.wgsl's `offset_of`).
+fn offset(d: usize, k: usize, r: u32) -> [i64; 3] {
+    let w = 2 * r as usize + 1;
     let mut o = [0i64; 3];
     let mut rem = k;
     for item in o.iter_mut().take(d) {
-        *item = (rem % 3) as i64 - 1;
-        rem /= 3;
+        *item = (rem % w) as i64 - r as i64;
+        rem /= w;
     }
     o
 }
 
-fn apply(l: &CellLayout, st: &[f64], s: usize, x: &[f64]) -> Vec<f64> {
+fn index(d: usize, o: [i64; 3], r: u32) -> usize {
+    let w = 2 * r as usize + 1;
+    (0..d).map(|a| (o[a] + r as i64) as usize * w.pow(a as u32)).sum()
+}
+
+fn apply(l: &CellLayout, st: &[f64], r: u32, x: &[f64]) -> Vec<f64> {
     let d = l.dim.n();
+    let s = width(d, r);
     (0..x.len())
         .map(|i| {
             let c = cell(l, i);
             (0..s)
                 .filter_map(|k| {
-                    let o = offset(d, k);
+                    let o = offset(d, k, r);
                     key(l, [c[0] + o[0], c[1] + o[1], c[2] + o[2]]).map(|j| st[i * s + k] * x[j])
                 })
                 .sum()
@@ -67,48 +82,50 @@ fn parent(fine: &CellLayout, coarse: &CellLayout, i: usize) -> usize {
 }
 
 impl Levels {
-    fn new(base: CellLayout, st0: Vec<f64>) -> Self {
+    /// The hierarchy over `base` from its level-0 stencils of radius `r0`.
+    fn new(base: CellLayout, st0: Vec<f64>, r0: u32) -> Self {
         let d = base.dim.n();
-        let s = 3usize.pow(d as u32);
         let layouts = level_layouts(base);
+        let radii = level_radii(r0, layouts.len());
         let mut stencils = vec![st0];
-        for w in layouts.windows(2) {
+        for (l, w) in layouts.windows(2).enumerate() {
             let (f, c) = (&w[0], &w[1]);
+            let (rf, rc) = (radii[l], radii[l + 1]);
             let fs = stencils.last().unwrap();
-            let mut cs = vec![0.0; c.cells() as usize * s];
+            let mut cs = vec![0.0; c.cells() as usize * width(d, rc)];
             for i in 0..f.cells() as usize {
                 let fc = cell(f, i);
                 let pi = parent(f, c, i);
                 let pc = cell(c, pi);
-                for k in 0..s {
-                    let o = offset(d, k);
+                for k in 0..width(d, rf) {
+                    let o = offset(d, k, rf);
                     let nb = [fc[0] + o[0], fc[1] + o[1], fc[2] + o[2]];
                     if key(f, nb).is_none() {
                         continue;
                     }
                     let po = [(nb[0] >> 1) - pc[0], (nb[1] >> 1) - pc[1], (nb[2] >> 1) - pc[2]];
-                    let idx: usize = (0..d).map(|a| (po[a] + 1) as usize * 3usize.pow(a as u32)).sum();
-                    cs[pi * s + idx] += fs[i * s + k];
+                    cs[pi * width(d, rc) + index(d, po, rc)] += fs[i * width(d, rf) + k];
                 }
             }
             stencils.push(cs);
         }
-        Self { layouts, stencils, s }
+        Self { layouts, stencils, radii }
     }
 
     fn cycle(&self, l: usize, b: &[f64], opts: &MgOptions) -> Vec<f64> {
         let lay = &self.layouts[l];
         let st = &self.stencils[l];
-        let s = self.s;
+        let r = self.radii[l];
+        let s = width(lay.dim.n(), r);
         let n = b.len();
         if l + 1 == self.layouts.len() {
-            return dense_solve(lay, st, s, b);
+            return dense_solve(lay, st, r, b);
         }
         let diag: Vec<f64> = (0..n).map(|i| st[i * s + s / 2]).collect();
         let mut x = vec![0.0; n];
         let smooth = |x: &mut Vec<f64>| {
             for _ in 0..opts.sweeps {
-                let ax = apply(lay, st, s, x);
+                let ax = apply(lay, st, r, x);
                 for i in 0..n {
                     x[i] = if diag[i] > 0.0 { x[i] + opts.omega as f64 * (b[i] - ax[i]) / diag[i] } else { 0.0 };
                 }
@@ -118,7 +135,7 @@ impl Levels {
         let next = &self.layouts[l + 1];
         let visits = if l + 2 == self.layouts.len() { 1 } else { opts.cycle.visits() };
         for _ in 0..visits {
-            let ax = apply(lay, st, s, &x);
+            let ax = apply(lay, st, r, &x);
             let mut bc = vec![0.0; next.cells() as usize];
             for i in 0..n {
                 bc[parent(lay, next, i)] += b[i] - ax[i];
@@ -133,16 +150,89 @@ impl Levels {
     }
 }
 
+/// Row i of the particle-to-cell prolongator: (cell, weight) pairs.
+fn prolongator(
+    ps: &[Vec<(usize, f64)>],
+    transfer: Transfer,
+    class: &[u32],
+    cell_start: &[u32],
+    i: usize,
+) -> Vec<(usize, f64)> {
+    match transfer {
+        Transfer::Smoothed => ps[i].clone(),
+        Transfer::Constant if class[i] >= FREE_ROW => vec![(cell_start.partition_point(|&c| c as usize <= i) - 1, 1.0)],
+        Transfer::Constant => Vec::new(),
+    }
+}
+
+/// P_s = (I - w D^-1 K) P over the free rows of the host twin's K, P
+/// piecewise constant over each cell's free rows: per row its (cell,
+/// weight) pairs.
+fn smoothed_prolongator(k: &HostPpe, class: &[u32], cell_start: &[u32]) -> Vec<Vec<(usize, f64)>> {
+    let cell_of = |r: usize| cell_start.partition_point(|&c| c as usize <= r) - 1;
+    let free = |r: usize| class[r] >= FREE_ROW;
+    (0..class.len())
+        .map(|i| {
+            let mut row = std::collections::BTreeMap::new();
+            if !free(i) {
+                return Vec::new();
+            }
+            let range = k.row_start[i] as usize..k.row_start[i + 1] as usize;
+            let diag: f64 = range.clone().filter(|&e| k.col[e] as usize == i).map(|e| k.val[e]).sum();
+            row.insert(cell_of(i), 1.0);
+            for e in range {
+                let j = k.col[e] as usize;
+                if free(j) {
+                    *row.entry(cell_of(j)).or_insert(0.0) -= SMOOTHING as f64 * k.val[e] / diag;
+                }
+            }
+            row.into_iter().collect()
+        })
+        .collect()
+}
+
+/// P_s^T K P_s on the cells: per cell its 7^d couplings (radius 3).
+fn smoothed_galerkin(k: &HostPpe, class: &[u32], ps: &[Vec<(usize, f64)>], layout: &CellLayout) -> Vec<f64> {
+    let d = layout.dim.n();
+    let s = width(d, 3);
+    let mut out = vec![0.0; layout.cells() as usize * s];
+    for i in 0..class.len() {
+        if class[i] < FREE_ROW {
+            continue;
+        }
+        // Row i of K P_s.
+        let mut kp = std::collections::BTreeMap::new();
+        for e in k.row_start[i] as usize..k.row_start[i + 1] as usize {
+            let j = k.col[e] as usize;
+            if class[j] >= FREE_ROW {
+                for &(c, p) in &ps[j] {
+                    *kp.entry(c).or_insert(0.0) += k.val[e] * p;
+                }
+            }
+        }
+        for &(c, p) in &ps[i] {
+            let cc = cell(layout, c);
+            for (&c2, &v) in &kp {
+                let c2c = cell(layout, c2);
+                let o = [c2c[0] - cc[0], c2c[1] - cc[1], c2c[2] - cc[2]];
+                out[c * s + index(d, o, 3)] += p * v;
+            }
+        }
+    }
+    out
+}
+
 /// Exact solve on the coarsest level, dropping empty or null rows as the
 /// GPU's Gauss-Jordan does.
-fn dense_solve(l: &CellLayout, st: &[f64], s: usize, b: &[f64]) -> Vec<f64> {
+fn dense_solve(l: &CellLayout, st: &[f64], r: u32, b: &[f64]) -> Vec<f64> {
     let n = b.len();
     let d = l.dim.n();
+    let s = width(d, r);
     let mut a = vec![vec![0.0; n]; n];
     for i in 0..n {
         let c = cell(l, i);
         for k in 0..s {
-            let o = offset(d, k);
+            let o = offset(d, k, r);
             if let Some(j) = key(l, [c[0] + o[0], c[1] + o[1], c[2] + o[2]]) {
                 a[i][j] += st[i * s + k];
             }
@@ -187,7 +277,7 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
     {
         let mut rng = Rng::fresh(&format!("multigrid {dim:?}"));
         let parts = disturbed(&mut rng, &case);
-        let Assembled { state, isph, class, .. } = assembled(&case, &parts);
+        let Assembled { state, isph, class, host: k, .. } = assembled(&case, &parts);
         let n = state.set.n as usize;
         let op = isph.ppe.operator(&state, &isph.uniform);
         let layout = op.layout();
@@ -198,10 +288,15 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
         let rb = gpu.storage_init("r", &r).unwrap();
         let zb = gpu.storage("z", n as u64 * 4).unwrap();
         let r64: Vec<f64> = r.iter().map(|&v| v as f64).collect();
-        for (form, cycle) in
-            [(Form::Additive, Cycle::V), (Form::Multiplicative, Cycle::V), (Form::Multiplicative, Cycle::W)]
-        {
-            let opts = MgOptions { form, cycle, sweeps: 2, omega: 0.7, scale: 1.3 };
+        let ps = smoothed_prolongator(&k, &class, &cell_start);
+        for (form, cycle, transfer) in [
+            (Form::Additive, Cycle::V, Transfer::Constant),
+            (Form::Multiplicative, Cycle::V, Transfer::Constant),
+            (Form::Multiplicative, Cycle::W, Transfer::Constant),
+            (Form::Additive, Cycle::V, Transfer::Smoothed),
+            (Form::Multiplicative, Cycle::W, Transfer::Smoothed),
+        ] {
+            let opts = MgOptions { form, cycle, transfer, sweeps: 2, omega: 0.7, scale: 1.3 };
             let mg = CellMultigrid::new(gpu, n as u32, layout, opts).unwrap();
             assert!(mg.levels() >= 2, "{dim:?}: a single level tests no coarsening");
             mg.setup(gpu, &op).unwrap();
@@ -215,7 +310,14 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
                 .iter()
                 .map(|&v| v as f64)
                 .collect();
-            let lv = Levels::new(layout, st0);
+            let radius = transfer.cell_radius();
+            if transfer == Transfer::Smoothed {
+                let want = smoothed_galerkin(&k, &class, &ps, &layout);
+                let top = want.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+                let err = st0.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max) / top;
+                assert!(err < 1e-4, "{dim:?}: the smoothed cell operator differs from P_s^T K P_s by {err:e}");
+            }
+            let lv = Levels::new(layout, st0, radius);
             // The particle operator, on the host, through the GPU (tested
             // against its own twin elsewhere).
             let apply_a = |x: &[f64]| -> Vec<f64> {
@@ -228,19 +330,16 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
             };
             let coarse = |v: &[f64], z: &mut [f64]| {
                 let mut b = vec![0.0; cells];
-                for c in 0..cells {
-                    for i in cell_start[c] as usize..cell_start[c + 1] as usize {
-                        if class[i] >= FREE_ROW {
-                            b[c] += v[i];
-                        }
+                for i in 0..n {
+                    for &(c, p) in prolongator(&ps, transfer, &class, &cell_start, i).iter() {
+                        b[c] += p * v[i];
                     }
                 }
                 let e = lv.cycle(0, &b, &opts);
-                for c in 0..cells {
-                    for i in cell_start[c] as usize..cell_start[c + 1] as usize {
-                        if class[i] >= FREE_ROW {
-                            z[i] += opts.scale as f64 * e[c];
-                        }
+                let scale = if transfer == Transfer::Smoothed { 1.0 } else { opts.scale as f64 };
+                for i in 0..n {
+                    for &(c, p) in prolongator(&ps, transfer, &class, &cell_start, i).iter() {
+                        z[i] += scale * p * e[c];
                     }
                 }
             };

@@ -1,6 +1,8 @@
 // A level of the cell multigrid: a box of cells keyed like the background
-// grid (key = sum c[a] strides[a]), each row a 3^d stencil of couplings to
-// the neighbouring cells, index k = sum (o[a] + 1) 3^a for offset o.
+// grid (key = sum c[a] strides[a]), each row a stencil of couplings to the
+// cells within `radius` along every axis, index k = sum (o[a] + radius)
+// w^a for offset o, w = 2 radius + 1 (3^d couplings for radius 1, the
+// index `stencil_offset` and `stencil_index` use).
 // Mirrors `linalg::multigrid::LevelUniform`.
 
 struct Level {
@@ -11,28 +13,44 @@ struct Level {
     omega: f32,
     // Scale of the correction prolonged onto this level from the next.
     scale: f32,
-    // Stencil entries per cell: 3^DIM.
+    // Stencil entries per cell: (2 radius + 1)^DIM.
     stencil: u32,
+    radius: u32,
 }
 
-fn stencil_offset(k: u32) -> ivecd {
+fn offset_of(k: u32, radius: u32) -> ivecd {
+    let w = 2u * radius + 1u;
     var o = ivecd(0);
     var rem = k;
     for (var a = 0u; a < DIM; a++) {
-        o[a] = i32(rem % 3u) - 1;
-        rem /= 3u;
+        o[a] = i32(rem % w) - i32(radius);
+        rem /= w;
     }
     return o;
 }
 
-fn stencil_index(o: ivecd) -> u32 {
+fn index_of(o: ivecd, radius: u32) -> u32 {
+    let w = 2u * radius + 1u;
     var k = 0u;
     var m = 1u;
     for (var a = 0u; a < DIM; a++) {
-        k += u32(o[a] + 1) * m;
-        m *= 3u;
+        k += u32(o[a] + i32(radius)) * m;
+        m *= w;
     }
     return k;
+}
+
+// Whether every component of o lies within the radius.
+fn within(o: ivecd, radius: u32) -> bool {
+    return all(abs(o) <= ivecd(i32(radius)));
+}
+
+fn stencil_offset(k: u32) -> ivecd {
+    return offset_of(k, 1u);
+}
+
+fn stencil_index(o: ivecd) -> u32 {
+    return index_of(o, 1u);
 }
 
 fn level_inside(lv: Level, c: ivecd) -> bool {

@@ -354,6 +354,11 @@ impl Vms {
             self.solver.method == "bicgstab",
             "the VMS block system is not symmetric, which CG cannot solve: set `scheme.solver.method = \"bicgstab\"`"
         );
+        ensure!(
+            self.solver.mg_transfer == MgTransfer::Constant,
+            "`scheme.solver.mg_transfer = \"smoothed\"` is ISPH's (Shao-Lo Laplacian): the VMS pressure block \
+             takes `mg_transfer = \"constant\"`"
+        );
         Ok(())
     }
 }
@@ -374,6 +379,17 @@ impl Isph {
                  set `scheme.solver.method = \"bicgstab\"`"
             );
         }
-        Ok(())
+        smoothed_on_shao_lo(s, self.laplacian)
     }
+}
+
+/// The smoothed cell transfer is built from the Shao-Lo operator's row
+/// couplings, which the corrected Laplacian does not offer.
+fn smoothed_on_shao_lo(s: &Solver, laplacian: Laplacian) -> Result<()> {
+    ensure!(
+        s.mg_transfer == MgTransfer::Constant || laplacian == Laplacian::ShaoLo,
+        "`scheme.solver.mg_transfer = \"smoothed\"` needs `scheme.laplacian = \"shao-lo\"`: \
+         set `mg_transfer = \"constant\"` for the corrected Laplacian"
+    );
+    Ok(())
 }

@@ -322,6 +322,19 @@ pub struct Solver {
     /// or "v" (one).
     #[serde(default)]
     pub mg_cycle: MgCycle,
+    /// Transfer between the particles and the cells: "constant"
+    /// (piecewise constant) or "smoothed" (smoothed aggregation: fewer
+    /// iterations; Shao-Lo Laplacian, ISPH, one rank).
+    #[serde(default)]
+    pub mg_transfer: MgTransfer,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MgTransfer {
+    #[default]
+    Constant,
+    Smoothed,
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]

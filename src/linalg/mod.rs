@@ -18,7 +18,7 @@ pub use cg::Cg;
 pub use csr::CsrMatrix;
 pub use field_split::{FieldSplit, ScalarBlock};
 pub use krylov::{Operator, SolveOptions, SolveStats};
-pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Cycle, Form, MgOptions};
+pub use multigrid::{CellLayout, CellMultigrid, CellOperator, Cycle, Form, MgOptions, SmoothedInputs, Transfer};
 pub use precondition::{Identity, Jacobi, Preconditioner};
 pub use ranks::Ranks;
 pub use reduce::{Reducer, Reduction};

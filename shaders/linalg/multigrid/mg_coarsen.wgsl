@@ -20,8 +20,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let cc = level_cell(coarse, i);
-    var acc: array<f32, 27>;
-    for (var k = 0u; k < 27u; k++) {
+    // Coarse radius at most 2 (fine 3, see `hierarchy.rs`): 5^3 entries.
+    var acc: array<f32, 125>;
+    for (var k = 0u; k < 125u; k++) {
         acc[k] = 0.0;
     }
     let children = 1u << DIM;
@@ -35,13 +36,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         }
         let fk = level_key(fine, f);
         for (var k = 0u; k < fine.stencil; k++) {
-            let nb = f + stencil_offset(k);
+            let nb = f + offset_of(k, fine.radius);
             if !level_inside(fine, nb) {
                 continue;
             }
             // Floor division of a non-negative cell index by 2.
             let o = (nb >> uvecd(1u)) - cc;
-            acc[stencil_index(o)] += fine_stencil[fk * fine.stencil + k];
+            acc[index_of(o, coarse.radius)] += fine_stencil[fk * fine.stencil + k];
         }
     }
     for (var k = 0u; k < coarse.stencil; k++) {

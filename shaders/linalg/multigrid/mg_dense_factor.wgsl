@@ -20,7 +20,7 @@ fn main() {
     for (var i = 0u; i < m; i++) {
         let c = level_cell(lv, i);
         for (var k = 0u; k < lv.stencil; k++) {
-            let nb = c + stencil_offset(k);
+            let nb = c + offset_of(k, lv.radius);
             if level_inside(lv, nb) {
                 inv[i * m + level_key(lv, nb)] += stencil[i * lv.stencil + k];
             }

@@ -5,12 +5,7 @@
 //   prolong:  z_i += scale * cells[c] for the free rows i of cell c
 
 #import dispatch
-
-struct Transfer {
-    n_cells: u32,
-    free_row: u32,
-    scale: f32,
-}
+#import transfer
 
 @group(0) @binding(0) var<storage, read> tr: Transfer;
 @group(0) @binding(1) var<storage, read> cell_start: array<u32>;

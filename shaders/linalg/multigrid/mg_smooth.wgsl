@@ -16,7 +16,7 @@
 fn stencil_apply(lv: Level, key: u32, c: ivecd) -> f32 {
     var sum = 0.0;
     for (var k = 0u; k < lv.stencil; k++) {
-        let nb = c + stencil_offset(k);
+        let nb = c + offset_of(k, lv.radius);
         if level_inside(lv, nb) {
             sum += stencil[key * lv.stencil + k] * x[level_key(lv, nb)];
         }

@@ -24,11 +24,14 @@ pub struct LevelUniform {
     pub omega: f32,
     pub scale: f32,
     pub stencil: u32,
+    pub radius: u32,
+    pub _pad: [u32; 3],
 }
 
 impl LevelUniform {
-    /// The uniform of a level on `layout`.
-    pub fn of(layout: CellLayout, omega: f32, scale: f32) -> Self {
+    /// The uniform of a level on `layout` whose stencils reach `radius`
+    /// cells along every axis.
+    pub fn of(layout: CellLayout, omega: f32, scale: f32, radius: u32) -> Self {
         let d = layout.dim.n();
         let mut dims = [1i32; 4];
         let mut strides = [0u32; 4];
@@ -37,8 +40,20 @@ impl LevelUniform {
             strides[a] = layout.strides[a];
         }
         let n = layout.cells() as u32;
-        Self { dims, strides, n, omega, scale, stencil: 3u32.pow(d as u32) }
+        Self { dims, strides, n, omega, scale, stencil: stencil_len(layout.dim, radius), radius, _pad: [0; 3] }
     }
+}
+
+/// Entries of a stencil of `radius` cells: (2 radius + 1)^d.
+pub fn stencil_len(dim: crate::Dim, radius: u32) -> u32 {
+    (2 * radius + 1).pow(dim.n() as u32)
+}
+
+/// The stencil radius of every level, finest first: `first` on level 0,
+/// then what piecewise-constant coarsening makes of it (offsets within r
+/// fine cells land within ceil(r / 2) coarse ones), never below 1.
+pub fn level_radii(first: u32, levels: usize) -> Vec<u32> {
+    std::iter::successors(Some(first), |&r| Some(r.div_ceil(2).max(1))).take(levels).collect()
 }
 
 /// The layouts of every level, finest first (host side, shared with the twins).
@@ -93,23 +108,26 @@ impl Hierarchy {
     pub fn new(gpu: &Gpu, base: CellLayout, opts: &MgOptions) -> Result<Self> {
         let (omega, scale) = (opts.omega, opts.scale);
         let dim = base.dim;
-        let stencil_len = 3u32.pow(dim.n() as u32);
+        let layouts = level_layouts(base);
+        let radii = level_radii(opts.transfer.cell_radius(), layouts.len());
         let mut levels = Vec::new();
-        for l in level_layouts(base) {
+        for (l, radius) in layouts.into_iter().zip(radii) {
             let cells = l.cells();
-            ensure!(cells < u32::MAX as u64 / stencil_len as u64, "{cells} cells are too many for the multigrid");
+            let len = stencil_len(dim, radius) as u64;
+            ensure!(cells < u32::MAX as u64 / len, "{cells} cells are too many for the multigrid");
             let n = cells as u32;
-            let u = LevelUniform::of(l, omega, scale);
+            let u = LevelUniform::of(l, omega, scale, radius);
             let v = |label: &str| gpu.storage(label, n as u64 * 4);
             levels.push(Level {
                 n,
                 uniform: gpu.params("mg level", &u),
-                stencil: gpu.storage("mg stencil", n as u64 * stencil_len as u64 * 4)?,
+                stencil: gpu.storage("mg stencil", n as u64 * len * 4)?,
                 b: v("mg b")?,
                 x: v("mg x")?,
                 tmp: v("mg tmp")?,
             });
         }
+        let stencil_len = stencil_len(dim, opts.transfer.cell_radius());
         let bottom = levels.last().unwrap().n as u64;
         let k = |file: &str, entry: &str, wg: u32| Kernel::new(gpu, file, entry, dim, wg, &[]);
         Ok(Self {
@@ -128,6 +146,7 @@ impl Hierarchy {
         })
     }
 
+    /// Entries of a level-0 stencil.
     pub fn stencil_len(&self) -> u32 {
         self.stencil_len
     }

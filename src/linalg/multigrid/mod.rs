@@ -25,7 +25,7 @@ mod hierarchy;
 use anyhow::{ensure, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
-pub use hierarchy::{level_layouts, LevelUniform, DENSE_MAX};
+pub use hierarchy::{level_layouts, level_radii, stencil_len, LevelUniform, DENSE_MAX};
 
 use super::ranks::sync_halo;
 use super::vec_ops::VecOps;
@@ -71,6 +71,21 @@ pub trait CellOperator {
     /// indexed as in `galerkin`, zero for fixed and halo rows. Operators
     /// without it leave the multigrid to apply them instead.
     fn particle_couplings(&self, _gpu: &Gpu, _enc: &mut wgpu::CommandEncoder, _out: &wgpu::Buffer) {}
+    /// Records A P_s for the smoothed transfer (`Transfer::Smoothed`) into
+    /// `out`: per row its 5^d couplings to the cells within 2 of its own
+    /// (index `offset_of(k, 2)` in stencil.wgsl), from the row couplings
+    /// A P in `couplings`, 1 / diag(A) in `inv_diag` and the damping w,
+    /// the omega of `smoothing` (a level uniform of the operator's cells);
+    /// zero for fixed and halo rows. Offered with `particle_couplings`.
+    fn smoothed_couplings(&self, _gpu: &Gpu, _enc: &mut wgpu::CommandEncoder, _bufs: SmoothedInputs) {}
+}
+
+/// What `CellOperator::smoothed_couplings` reads and writes.
+pub struct SmoothedInputs<'a> {
+    pub smoothing: &'a wgpu::Buffer,
+    pub couplings: &'a wgpu::Buffer,
+    pub inv_diag: &'a wgpu::Buffer,
+    pub out: &'a wgpu::Buffer,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -103,15 +118,49 @@ impl Cycle {
     }
 }
 
+/// How corrections pass between the particles and the finest cell level.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Transfer {
+    /// Piecewise constant over a cell's free rows; the cell operator
+    /// R A P couples each cell to its 3^d neighbours.
+    Constant,
+    /// Smoothed aggregation: P_s = (I - w D^-1 A) P with w = `SMOOTHING`,
+    /// R = P_s^T. Its cell operator P_s^T A P_s couples each cell to the
+    /// 7^d within 3 (the next level 5^d, then 3^d), and the residual after
+    /// the correction takes an operator apply; in return the dam-break
+    /// systems take 9-11 CG iterations instead of 14-17
+    /// (benches/RESULTS.md). Needs the operator's row couplings
+    /// (the Shao-Lo Laplacian) and one rank.
+    Smoothed,
+}
+
+impl Transfer {
+    /// Stencil radius of the finest cell level's operator.
+    pub fn cell_radius(self) -> u32 {
+        match self {
+            Transfer::Constant => 1,
+            Transfer::Smoothed => 3,
+        }
+    }
+}
+
+/// The prolongator's damping w in `Transfer::Smoothed`: smoothed
+/// aggregation's 4 / (3 lambda_max(D^-1 A)) for the lambda_max of 1.3-1.45
+/// that 50 power iterations give on the dam-break systems (Gershgorin
+/// bounds it by 2); the iteration counts are flat for w in 0.8-1.1.
+pub const SMOOTHING: f32 = 0.9;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MgOptions {
     pub form: Form,
     pub cycle: Cycle,
+    pub transfer: Transfer,
     /// Jacobi sweeps before and after the coarse correction on each cell level.
     pub sweeps: u32,
     /// Jacobi damping on the cell levels and (multiplicative) the particles.
     pub omega: f32,
-    /// Scale of every prolonged correction: piecewise-constant aggregates
+    /// Scale of every piecewise-constant prolonged correction (the cell
+    /// levels', and the particles' with `Transfer::Constant`): such aggregates
     /// make the Galerkin operators too stiff (by about 2 per level), so the
     /// V-cycle under-corrects more as levels are added; 1.5 keeps the
     /// iteration counts flat across resolutions (20 at dx = 0.02 and 0.005
@@ -121,11 +170,11 @@ pub struct MgOptions {
 
 impl Default for MgOptions {
     fn default() -> Self {
-        Self { form: Form::Multiplicative, cycle: Cycle::W, sweeps: 2, omega: 0.7, scale: 1.5 }
+        Self { form: Form::Multiplicative, cycle: Cycle::W, transfer: Transfer::Constant, sweeps: 2, omega: 0.7, scale: 1.5 }
     }
 }
 
-/// Matches `Transfer` in `shaders/linalg/multigrid/mg_particles.wgsl`.
+/// Matches `Transfer` in `shaders/shared/transfer.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Pod, Zeroable)]
 struct TransferUniform {
@@ -144,15 +193,27 @@ struct LocalCells {
     stencil: wgpu::Buffer,
 }
 
+/// The smoothed transfer's buffers and kernels (`Transfer::Smoothed`).
+struct Smoothed {
+    /// The operator's cells with omega = `SMOOTHING`.
+    level: wgpu::Buffer,
+    /// A P_s per row, 5^d each.
+    rows: wgpu::Buffer,
+    galerkin: Kernel,
+    restrict: Kernel,
+    prolong: Kernel,
+}
+
 pub struct CellMultigrid {
     opts: MgOptions,
     /// The operator's cells (a rank's slice on several ranks).
     layout: CellLayout,
     /// `layout` as a level (for `mg_coupled`).
     layout_level: wgpu::Buffer,
-    /// A P per row (multiplicative form; made at the first setup whose
-    /// operator offers it).
+    /// A P per row (multiplicative form or smoothed transfer; made at the
+    /// first setup whose operator offers it).
     couplings: std::cell::OnceCell<wgpu::Buffer>,
+    smoothed: Option<Smoothed>,
     coupled: Kernel,
     local: Option<LocalCells>,
     ops: VecOps,
@@ -181,6 +242,11 @@ impl CellMultigrid {
     /// `whole` (the hierarchy is built on `whole`), or on all of them (None).
     pub fn spread(gpu: &Gpu, n: u32, layout: CellLayout, whole: Option<CellLayout>, opts: MgOptions) -> Result<Self> {
         ensure!(opts.sweeps >= 1, "the cell multigrid needs at least one smoothing sweep");
+        ensure!(
+            whole.is_none() || opts.transfer == Transfer::Constant,
+            "the smoothed cell transfer (scheme.solver.mg_transfer = \"smoothed\") runs on one rank only; \
+             set mg_transfer = \"constant\" to run on several"
+        );
         let dim = layout.dim;
         let cells = Hierarchy::new(gpu, whole.unwrap_or(layout), &opts).context("building the cell multigrid")?;
         let k = |entry: &str| Kernel::new(gpu, "mg_particles", entry, dim, 64, &[]);
@@ -199,11 +265,27 @@ impl CellMultigrid {
             }
         };
         let n_cells = local.as_ref().map_or(cells.levels[0].n, |l| l.n);
-        let transfer = TransferUniform { n_cells, free_row: FREE_ROW, scale: opts.scale, _pad: 0 };
-        let layout_level = gpu.params("mg operator cells", &LevelUniform::of(layout, opts.omega, opts.scale));
+        // A smoothed prolongator is no stiffer than the operator: no scale.
+        let scale = if opts.transfer == Transfer::Smoothed { 1.0 } else { opts.scale };
+        let transfer = TransferUniform { n_cells, free_row: FREE_ROW, scale, _pad: 0 };
+        let layout_level = gpu.params("mg operator cells", &LevelUniform::of(layout, opts.omega, opts.scale, 1));
+        let smoothed = match opts.transfer {
+            Transfer::Constant => None,
+            Transfer::Smoothed => {
+                let s = |entry: &str| Kernel::new(gpu, "mg_smoothed", entry, dim, 64, &[]);
+                Some(Smoothed {
+                    level: gpu.params("mg smoothing", &LevelUniform::of(layout, SMOOTHING, 1.0, 1)),
+                    rows: gpu.storage("mg smoothed rows", n as u64 * stencil_len(dim, 2) as u64 * 4)?,
+                    galerkin: Kernel::new(gpu, "mg_smoothed_galerkin", "main", dim, 64, &[])?,
+                    restrict: s("restrict_smoothed")?,
+                    prolong: s("prolong_smoothed")?,
+                })
+            }
+        };
         Ok(Self {
             layout_level,
             couplings: std::cell::OnceCell::new(),
+            smoothed,
             coupled: Kernel::new(gpu, "mg_coupled", "main", dim, 64, &[])?,
             restrict: k("restrict_sum")?,
             prolong: k("prolong")?,
@@ -257,18 +339,7 @@ impl CellMultigrid {
             None => (top.n, &top.b, &top.x),
             Some(l) => (l.n, &l.b, &l.x),
         };
-        self.restrict.run(
-            gpu,
-            enc,
-            &[
-                ("tr", &self.transfer),
-                ("cell_start", c.cell_start()),
-                ("row_class", c.row_class()),
-                ("from_vec", v),
-                ("to_vec", b),
-            ],
-            cells,
-        );
+        self.transfer_kernel(gpu, enc, c, true, v, b, cells);
         if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
             gpu.submit(std::mem::replace(enc, gpu.encoder("mg after gather")));
             r.gather_cells(gpu, &l.b, &top.b, 1)?;
@@ -277,19 +348,68 @@ impl CellMultigrid {
         if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
             enc.copy_buffer_to_buffer(&top.x, r.cell_offset() as u64 * 4, &l.x, 0, l.n as u64 * 4);
         }
-        self.prolong.run(
+        self.transfer_kernel(gpu, enc, c, false, x, z, cells);
+        Ok(())
+    }
+
+    /// Restricts `from` (particles) into `to` (cells), or prolongs `from`
+    /// (cells) onto `to` (particles, added), with the transfer chosen.
+    #[allow(clippy::too_many_arguments)]
+    fn transfer_kernel(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        c: &dyn CellOperator,
+        restrict: bool,
+        from: &wgpu::Buffer,
+        to: &wgpu::Buffer,
+        cells: u32,
+    ) {
+        let common = [("tr", &self.transfer), ("cell_start", c.cell_start()), ("row_class", c.row_class())];
+        match (&self.smoothed, self.couplings.get()) {
+            (Some(sm), Some(couplings)) => {
+                let kernel = if restrict { &sm.restrict } else { &sm.prolong };
+                let bufs = [
+                    common[0],
+                    ("lv", &sm.level),
+                    common[1],
+                    common[2],
+                    ("couplings", couplings),
+                    ("inv_diag", &self.dinv_raw),
+                    ("from_vec", from),
+                    ("to_vec", to),
+                ];
+                kernel.run(gpu, enc, &bufs, cells);
+            }
+            _ => {
+                let kernel = if restrict { &self.restrict } else { &self.prolong };
+                let bufs = [common[0], common[1], common[2], ("from_vec", from), ("to_vec", to)];
+                kernel.run(gpu, enc, &bufs, cells);
+            }
+        }
+    }
+
+    /// Records the finest cell level's operator P_s^T A P_s (the row
+    /// couplings already recorded).
+    fn smoothed_galerkin(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, c: &dyn CellOperator, sm: &Smoothed) {
+        let couplings = self.couplings.get().expect("recorded before");
+        let inputs = SmoothedInputs { smoothing: &sm.level, couplings, inv_diag: &self.dinv_raw, out: &sm.rows };
+        c.smoothed_couplings(gpu, enc, inputs);
+        sm.galerkin.run(
             gpu,
             enc,
             &[
                 ("tr", &self.transfer),
+                ("lv", &sm.level),
                 ("cell_start", c.cell_start()),
                 ("row_class", c.row_class()),
-                ("from_vec", x),
-                ("to_vec", z),
+                ("couplings", couplings),
+                ("inv_diag", &self.dinv_raw),
+                ("rows", &sm.rows),
+                ("stencils", &self.cells.levels[0].stencil),
             ],
-            cells,
+            self.cells.levels[0].n * 7,
         );
-        Ok(())
     }
 
     /// t -= scale A P x, x the coarse correction `coarse` just prolonged:
@@ -346,30 +466,22 @@ impl Preconditioner for CellMultigrid {
 
     fn setup(&self, gpu: &Gpu, a: &dyn Operator) -> Result<()> {
         let c = self.cell_operator(a)?;
+        ensure!(
+            self.smoothed.is_none() || c.has_particle_couplings(),
+            "the smoothed cell transfer (scheme.solver.mg_transfer = \"smoothed\") needs the operator's row \
+             couplings, which only the Shao-Lo Laplacian offers; set mg_transfer = \"constant\""
+        );
         let mut enc = gpu.encoder("mg setup");
         // Rows past the operator's (several ranks) stay zero.
         enc.clear_buffer(&self.az, 0, None);
         enc.clear_buffer(&self.t, 0, None);
-        match self.opts.form {
-            Form::Additive => a.inverse_diagonal(gpu, &mut enc, &self.dinv),
-            Form::Multiplicative => {
-                a.inverse_diagonal(gpu, &mut enc, &self.dinv_raw);
-                enc.clear_buffer(&self.dinv, 0, None);
-                self.ops.axpy(gpu, &mut enc, &self.by_omega, &self.scalars, &self.dinv_raw, &self.dinv);
-            }
-        }
-        match (&self.local, a.ranks()) {
-            (Some(l), Some(r)) => {
-                c.galerkin(gpu, &mut enc, &l.stencil);
-                gpu.submit(std::mem::replace(&mut enc, gpu.encoder("mg setup after gather")));
-                r.gather_cells(gpu, &l.stencil, &self.cells.levels[0].stencil, self.cells.stencil_len())?;
-            }
-            (None, None) => c.galerkin(gpu, &mut enc, &self.cells.levels[0].stencil),
-            _ => anyhow::bail!("the cell multigrid was built for another distribution of the operator's rows"),
-        }
-        self.cells.record_setup(gpu, &mut enc);
-        if self.opts.form == Form::Multiplicative && c.has_particle_couplings() {
-            let words = self.ops.n as u64 * self.cells.stencil_len() as u64;
+        a.inverse_diagonal(gpu, &mut enc, &self.dinv_raw);
+        enc.clear_buffer(&self.dinv, 0, None);
+        let w = if self.opts.form == Form::Additive { &self.by_one } else { &self.by_omega };
+        self.ops.axpy(gpu, &mut enc, w, &self.scalars, &self.dinv_raw, &self.dinv);
+        let wants_couplings = self.opts.form == Form::Multiplicative || self.smoothed.is_some();
+        if wants_couplings && c.has_particle_couplings() {
+            let words = self.ops.n as u64 * 3u64.pow(self.layout.dim.n() as u32);
             let out = match self.couplings.get() {
                 Some(out) => out,
                 None => {
@@ -379,6 +491,17 @@ impl Preconditioner for CellMultigrid {
             };
             c.particle_couplings(gpu, &mut enc, out);
         }
+        match (&self.smoothed, &self.local, a.ranks()) {
+            (Some(sm), None, None) => self.smoothed_galerkin(gpu, &mut enc, c, sm),
+            (None, Some(l), Some(r)) => {
+                c.galerkin(gpu, &mut enc, &l.stencil);
+                gpu.submit(std::mem::replace(&mut enc, gpu.encoder("mg setup after gather")));
+                r.gather_cells(gpu, &l.stencil, &self.cells.levels[0].stencil, self.cells.stencil_len())?;
+            }
+            (None, None, None) => c.galerkin(gpu, &mut enc, &self.cells.levels[0].stencil),
+            _ => anyhow::bail!("the cell multigrid was built for another distribution of the operator's rows"),
+        }
+        self.cells.record_setup(gpu, &mut enc);
         gpu.submit(enc);
         Ok(())
     }
@@ -398,7 +521,8 @@ impl Preconditioner for CellMultigrid {
             Form::Multiplicative => {
                 self.residual(gpu, enc, a, r, z)?;
                 self.coarse(gpu, enc, a, c, &self.t, z)?;
-                match self.couplings.get().filter(|_| c.has_particle_couplings()) {
+                // A smoothed correction is not constant on a cell.
+                match self.couplings.get().filter(|_| c.has_particle_couplings() && self.smoothed.is_none()) {
                     Some(couplings) => self.coupled_update(gpu, enc, c, couplings),
                     None => self.residual(gpu, enc, a, r, z)?,
                 }
@@ -416,6 +540,6 @@ mod tests {
     /// The Rust mirrors have the layout naga gives the WGSL structs.
     #[test]
     fn mirrors_match_the_wgsl_layout() {
-        crate::gpu::assert_mirrors::<TransferUniform>("mg_particles.wgsl", "Transfer");
+        crate::gpu::assert_mirrors::<TransferUniform>("shared/transfer.wgsl", "Transfer");
     }
 }

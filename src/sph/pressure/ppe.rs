@@ -8,7 +8,7 @@ use super::host;
 
 use crate::gpu::{Gpu, Kernel};
 use crate::grid::NeighbourList;
-use crate::linalg::{CellLayout, CellOperator, Operator, Ranks};
+use crate::linalg::{CellLayout, CellOperator, Operator, Ranks, SmoothedInputs};
 use crate::ranks::halo::SliceRanks;
 use crate::sph::SphState;
 
@@ -26,6 +26,7 @@ pub struct Ppe {
     apply: Kernel,
     galerkin: Kernel,
     couplings: Kernel,
+    smoothed: Kernel,
     pub row_class: wgpu::Buffer,
     pub rhs: wgpu::Buffer,
     pub inv_diag: wgpu::Buffer,
@@ -58,6 +59,7 @@ impl Ppe {
             neighbours,
             galerkin: k("ppe_galerkin")?,
             couplings: k("ppe_couplings")?,
+            smoothed: k("ppe_smoothed")?,
             row_class: gpu.storage("ppe row class", n * 4)?,
             rhs: gpu.storage("ppe rhs", n * 4)?,
             inv_diag: gpu.storage("ppe inverse diagonal", n * 4)?,
@@ -296,6 +298,31 @@ impl CellOperator for PpeOperator<'_> {
                 ("couplings", out),
             ],
             g.n_cells,
+        );
+    }
+
+    fn smoothed_couplings(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, bufs: SmoothedInputs) {
+        let s = &self.state.set;
+        let b = &s.bufs;
+        let g = &self.state.grid;
+        self.ppe.smoothed.run(
+            gpu,
+            enc,
+            &[
+                ("grid_in", &g.uniform),
+                ("count_in", &s.count),
+                ("prm_in", self.params),
+                ("lv", bufs.smoothing),
+                ("cell_start", self.state.sort.cell_start()),
+                ("pos_hi", &b.pos_hi),
+                ("pos_lo", &b.pos_lo),
+                ("mass", &b.mass),
+                ("row_class", &self.ppe.row_class),
+                ("couplings", bufs.couplings),
+                ("inv_diag", bufs.inv_diag),
+                ("rows", bufs.out),
+            ],
+            s.n,
         );
     }
 }

@@ -8,6 +8,7 @@ use crate::case;
 use crate::gpu::Gpu;
 use crate::linalg::{
     BiCgStab, CellMultigrid, Cg, Cycle, Form, Identity, Jacobi, MgOptions, Preconditioner, SolveOptions, SolveStats,
+    Transfer,
 };
 use crate::sph::{Diverged, SphState};
 
@@ -64,6 +65,10 @@ pub fn mg_options(s: &case::Solver) -> MgOptions {
         cycle: match s.mg_cycle {
             case::MgCycle::V => Cycle::V,
             case::MgCycle::W => Cycle::W,
+        },
+        transfer: match s.mg_transfer {
+            case::MgTransfer::Constant => Transfer::Constant,
+            case::MgTransfer::Smoothed => Transfer::Smoothed,
         },
         sweeps: s.mg_sweeps,
         omega: s.mg_omega as f32,
