@@ -4,8 +4,8 @@
 //! singular system reported rather than looped on.
 #![allow(clippy::needless_range_loop)] // index loops mirror the kernels
 use wgsph::linalg::multigrid::{level_layouts, level_radii, FREE_ROW, SMOOTHING};
-use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Cycle, Form, Jacobi, MgOptions, Operator};
 use wgsph::linalg::Transfer;
+use wgsph::linalg::{CellLayout, CellMultigrid, CellOperator, Cg, CsrMatrix, Cycle, Form, Jacobi, MgOptions, Operator};
 use wgsph::linalg::{Preconditioner, SolveOptions};
 use wgsph::Dim;
 

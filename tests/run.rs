@@ -361,6 +361,21 @@ fn inconsistent_wall_friction_is_refused() {
 }
 
 #[test]
+fn the_smoothed_cell_transfer_off_its_operator_is_refused() {
+    let corrected = [
+        "scheme={ type = \"isph\", laplacian = \"corrected\" }",
+        "scheme.solver={ method = \"bicgstab\", mg_transfer = \"smoothed\" }",
+    ];
+    rule(&corrected, &["`scheme.solver.mg_transfer = \"smoothed\"` needs `scheme.laplacian = \"shao-lo\"`"]);
+    let vms = ["scheme={ type = \"vms\" }", "scheme.solver={ method = \"bicgstab\", mg_transfer = \"smoothed\" }"];
+    rule(&vms, &["the VMS pressure block", "mg_transfer = \"constant\""]);
+    rule(
+        &["scheme={ type = \"isph\" }", "scheme.solver.mg_transfer=\"smooth\""],
+        &["unknown variant `smooth`", "`smoothed`"],
+    );
+}
+
+#[test]
 fn case_too_large_for_the_device_is_refused_with_the_estimate() {
     rule(&["dx=0.00002"], &["particles (", "bytes on the device", "--set dx="]);
 }
@@ -369,7 +384,8 @@ fn case_too_large_for_the_device_is_refused_with_the_estimate() {
 /// rho0 g (H - y) for 0.5 s at dx = 0.02 (H = 0.5 m, 25 layers; it is
 /// within 0.5 % here, and 0.1 % at dx = 0.01), the level stays put, and
 /// summary.json reports the pressure solves, all converged.
-fn isph_hydrostatic(name: &str, extra: &[&str], preconditioner: &str) {
+/// Returns the mean iterations a solve.
+fn isph_hydrostatic(name: &str, extra: &[&str], preconditioner: &str) -> f64 {
     let mut sets = vec!["dx=0.02", "time.end=0.5", "output.probe_interval=0.02"];
     sets.extend_from_slice(extra);
     let c = config("hydrostatic_isph_2d.toml", &sets);
@@ -394,11 +410,20 @@ fn isph_hydrostatic(name: &str, extra: &[&str], preconditioner: &str) {
     let (mean, max) = (solver["iterations"]["mean"].as_f64().unwrap(), solver["iterations"]["max"].as_u64().unwrap());
     assert!(mean > 0.0 && max >= mean as u64 && max < 100, "{solver}");
     assert!(solver["residual"]["max"].as_f64().unwrap() < 1e-6, "{solver}");
+    mean
 }
 
 #[test]
 fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
     isph_hydrostatic("isph_hydrostatic", &[], "mg");
+}
+
+/// The same with the smoothed cell transfer, in fewer iterations (9.8 a
+/// solve where the piecewise-constant one takes 12.7).
+#[test]
+fn isph_hydrostatic_tank_with_the_smoothed_cell_transfer_holds_rho_g_h_minus_y() {
+    let mean = isph_hydrostatic("isph_hydrostatic_smoothed", &["scheme.solver.mg_transfer=\"smoothed\""], "mg");
+    assert!(mean < 11.0, "{mean} iterations a solve");
 }
 
 /// The same with the corrected Laplacian (BiCGStab, additive multigrid).

@@ -102,7 +102,9 @@ def cycle(As, Ps, l, b, opts):
     A = As[l]
     if l == len(As) - 1:
         return np.linalg.solve(A.toarray(), b)
-    visits = opts["visits"] if l + 2 < len(As) else 1
+    # The particle level is corrected once (as the engine does), each cell
+    # level `visits` times but for the one above the bottom.
+    visits = opts["visits"] if 0 < l and l + 2 < len(As) else 1
     if l == 0:
         x = smooth0(A, b, np.zeros_like(b), opts)
     else:

@@ -61,6 +61,8 @@ def engine_rows(report):
     for r in json.load(open(report))["solvers"]:
         if r["laplacian"] == "shao-lo" and r["solver"] == "cg" and r["check_every"] == 1:
             name = r["preconditioner"] + ("" if r["cycle"] == "-" else f" ({r['cycle']})")
+            if r.get("transfer") == "smoothed":
+                name += " smoothed"
             rows.setdefault((r["dim"], r["particles"]), {})[name] = (r["iterations"], r["true_residual"], r["ms"])
     return rows
 
@@ -73,8 +75,8 @@ def main():
     args = ap.parse_args()
     engine = engine_rows(args.report)
     stems = sorted(pathlib.Path(args.dir).glob("dam_break_*.A.mtx"), key=lambda p: tuple(map(int, p.name[10:-6].split("d_"))))
-    print("| dim | rows | free rows | wgsph MG-PCG (W) | wgsph MG-PCG (V) | wgsph Jacobi-PCG | PyAMG SA + CG | PyAMG RS + CG | SciPy Jacobi-PCG |")
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("| dim | rows | free rows | wgsph MG-PCG (W, smoothed) | wgsph MG-PCG (W) | wgsph MG-PCG (V) | wgsph Jacobi-PCG | PyAMG SA + CG | PyAMG RS + CG | SciPy Jacobi-PCG |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for path in stems:
         stem = str(path)[: -len(".A.mtx")]
         dim, rows = map(int, path.name[len("dam_break_"):-len(".A.mtx")].split("d_"))
@@ -91,7 +93,7 @@ def main():
         rs = amg(a, b, args.tol, pyamg.ruge_stuben_solver)
         jac = jacobi_pcg(a, b, args.tol)
         theirs = [f"{it} ({res:.1e}, {s:.2f} s)" for it, res, s in (sa, rs, jac)]
-        print(f"| {dim}D | {rows} | {a.shape[0]} | {cell('mg (w)')} | {cell('mg (v)')} | {cell('jacobi')} | " + " | ".join(theirs) + " |")
+        print(f"| {dim}D | {rows} | {a.shape[0]} | {cell('mg (w) smoothed')} | {cell('mg (w)')} | {cell('mg (v)')} | {cell('jacobi')} | " + " | ".join(theirs) + " |")
 
 
 if __name__ == "__main__":

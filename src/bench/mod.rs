@@ -392,12 +392,12 @@ pub fn table(report: &Report) -> String {
     }
     if !report.solvers.is_empty() {
         s.push_str(
-            "\n| dim | dx | particles | Laplacian | solver | preconditioner | cycle | check every | iterations | true residual | converged | ms | apply ms | M⁻¹ ms |\n",
+            "\n| dim | dx | particles | Laplacian | solver | preconditioner | cycle | transfer | check every | iterations | true residual | converged | ms | apply ms | M⁻¹ ms |\n",
         );
-        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         for r in &report.solvers {
             s.push_str(&format!(
-                "| {}D | {:.4} | {} | {} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} | {:.2} | {:.2} |\n",
+                "| {}D | {:.4} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2e} | {} | {:.1} | {:.2} | {:.2} |\n",
                 r.dim,
                 r.dx,
                 r.particles,
@@ -405,6 +405,7 @@ pub fn table(report: &Report) -> String {
                 r.solver,
                 r.preconditioner,
                 r.cycle,
+                r.transfer,
                 r.check_every,
                 r.iterations,
                 r.true_residual,

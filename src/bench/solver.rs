@@ -13,7 +13,7 @@ use serde::Serialize;
 use super::dam_break_case;
 use crate::case::build_particles;
 use crate::gpu::Gpu;
-use crate::linalg::{Cycle, MgOptions, Operator, SolveOptions};
+use crate::linalg::{Cycle, MgOptions, Operator, SolveOptions, Transfer};
 use crate::sph::isph::Isph;
 use crate::sph::pressure::{preconditioner, Krylov};
 use crate::sph::{Scheme, SphState};
@@ -26,6 +26,7 @@ pub struct Combo {
     pub method: &'static str,
     pub preconditioner: &'static str,
     pub cycle: Cycle,
+    pub transfer: Transfer,
     /// Iterations between convergence checks (1: exact counts).
     pub check_every: u32,
 }
@@ -37,21 +38,29 @@ const fn combo(
     cycle: Cycle,
     check_every: u32,
 ) -> Combo {
-    Combo { laplacian, method, preconditioner, cycle, check_every }
+    Combo { laplacian, method, preconditioner, cycle, transfer: Transfer::Constant, check_every }
 }
 
-/// Every pair with exact counts; the V-cycle beside the W-cycle; the two
-/// CG rows again with the default check every 5 (what the round trips
-/// cost); the corrected Laplacian with BiCGStab.
-pub const COMBOS: [Combo; 10] = [
+const fn smoothed(c: Combo) -> Combo {
+    Combo { transfer: Transfer::Smoothed, ..c }
+}
+
+/// Every pair with exact counts; the V-cycle beside the W-cycle; the
+/// smoothed transfer beside the piecewise-constant one; the CG rows again
+/// with the default check every 5 (what the round trips cost); the
+/// corrected Laplacian with BiCGStab.
+pub const COMBOS: [Combo; 13] = [
     combo("shao-lo", "cg", "jacobi", Cycle::W, 1),
     combo("shao-lo", "cg", "mg", Cycle::W, 1),
     combo("shao-lo", "cg", "mg", Cycle::V, 1),
+    smoothed(combo("shao-lo", "cg", "mg", Cycle::W, 1)),
     combo("shao-lo", "cg", "mg-additive", Cycle::W, 1),
     combo("shao-lo", "bicgstab", "jacobi", Cycle::W, 1),
     combo("shao-lo", "bicgstab", "mg", Cycle::W, 1),
+    smoothed(combo("shao-lo", "bicgstab", "mg", Cycle::W, 1)),
     combo("shao-lo", "cg", "jacobi", Cycle::W, 5),
     combo("shao-lo", "cg", "mg", Cycle::W, 5),
+    smoothed(combo("shao-lo", "cg", "mg", Cycle::W, 5)),
     combo("corrected", "bicgstab", "jacobi", Cycle::W, 1),
     combo("corrected", "bicgstab", "mg", Cycle::W, 1),
 ];
@@ -66,6 +75,10 @@ pub struct SolverRow {
     pub preconditioner: String,
     /// "v" or "w" for the multigrid, "-" otherwise.
     pub cycle: String,
+    /// The multigrid's particle-to-cell transfer: "constant" or
+    /// "smoothed" ("-" without the multigrid).
+    #[serde(default)]
+    pub transfer: String,
     pub check_every: u32,
     pub iterations: u32,
     pub true_residual: f32,
@@ -134,7 +147,7 @@ pub fn solver_table(
             let system = if c.laplacian == "corrected" { &corrected } else { &isph };
             let op = system.ppe.operator(&state, &system.uniform);
             let krylov = Krylov::new(gpu, c.method, state.set.n)?;
-            let mg = MgOptions { cycle: c.cycle, ..MgOptions::default() };
+            let mg = MgOptions { cycle: c.cycle, transfer: c.transfer, ..MgOptions::default() };
             let pre = preconditioner(gpu, c.preconditioner, &state, mg)?;
             let mut enc = gpu.encoder("x0");
             enc.clear_buffer(&x, 0, None);
@@ -158,6 +171,7 @@ pub fn solver_table(
                 solver: c.method.into(),
                 preconditioner: c.preconditioner.into(),
                 cycle: if multigrid { format!("{:?}", c.cycle).to_lowercase() } else { "-".into() },
+                transfer: if multigrid { format!("{:?}", c.transfer).to_lowercase() } else { "-".into() },
                 check_every: c.check_every,
                 iterations: stats.iterations,
                 true_residual: stats.true_residual,

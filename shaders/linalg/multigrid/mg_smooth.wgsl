@@ -12,13 +12,22 @@
 @group(0) @binding(3) var<storage, read> x: array<f32>;
 @group(0) @binding(4) var<storage, read_write> out: array<f32>;
 
-// A x at cell `key` of the level.
+// A x at cell `key` of the level: the offsets in index order (an
+// odometer, not a division per entry), zero couplings skipped.
 fn stencil_apply(lv: Level, key: u32, c: ivecd) -> f32 {
+    let r = i32(lv.radius);
+    var o = ivecd(-r);
     var sum = 0.0;
     for (var k = 0u; k < lv.stencil; k++) {
-        let nb = c + offset_of(k, lv.radius);
-        if level_inside(lv, nb) {
-            sum += stencil[key * lv.stencil + k] * x[level_key(lv, nb)];
+        let a_k = stencil[key * lv.stencil + k];
+        let nb = c + o;
+        if a_k != 0.0 && level_inside(lv, nb) {
+            sum += a_k * x[level_key(lv, nb)];
+        }
+        o[0] += 1;
+        for (var a = 0u; a + 1u < DIM && o[a] > r; a++) {
+            o[a] = -r;
+            o[a + 1u] += 1;
         }
     }
     return sum;
@@ -45,6 +54,11 @@ fn residual(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg:
             @builtin(local_invocation_index) lid: u32) {
     let i = flat_index(wid, nwg, lid);
     if i >= lv.n {
+        return;
+    }
+    // An empty cell's row is zero.
+    if stencil[i * lv.stencil + lv.stencil / 2u] <= 0.0 {
+        out[i] = b[i];
         return;
     }
     out[i] = b[i] - stencil_apply(lv, i, level_cell(lv, i));

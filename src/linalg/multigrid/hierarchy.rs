@@ -1,7 +1,9 @@
 //! The cell hierarchy: level 0 is the background grid, each further level
 //! halves every axis (Galerkin coarsening with piecewise-constant
 //! transfers) until at most `DENSE_MAX` cells are left, which are solved
-//! exactly. `cycle` approximates A_0^-1 b with damped Jacobi smoothing and
+//! exactly. Level 0's stencils reach 1 cell (3^d couplings) or, after a
+//! smoothed particle transfer, 3 (7^d); coarsening shrinks the reach
+//! (`level_radii`). `cycle` approximates A_0^-1 b with damped Jacobi smoothing and
 //! one (V) or two (W) coarse corrections per level; with equal pre- and
 //! post-sweeps it is a symmetric operator, so CG may use it.
 use anyhow::{ensure, Result};

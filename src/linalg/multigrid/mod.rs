@@ -2,7 +2,7 @@
 //! residuals restricted to the background cells (R), the Galerkin cell
 //! operator L_1 = R A P solved approximately by a V-cycle over the cell
 //! hierarchy (or a W-cycle), the correction prolonged back to the particles
-//! (P = R^T, piecewise constant). Offered additively (Jacobi plus coarse correction)
+//! (P = R^T, piecewise constant, or smoothed: `Transfer`). Offered additively (Jacobi plus coarse correction)
 //! and multiplicatively (pre-smooth on the particles, restrict, coarse
 //! correction, prolong, post-smooth); both are symmetric, so CG may use them.
 //! The multiplicative form's residual after the coarse correction comes
@@ -170,7 +170,14 @@ pub struct MgOptions {
 
 impl Default for MgOptions {
     fn default() -> Self {
-        Self { form: Form::Multiplicative, cycle: Cycle::W, transfer: Transfer::Constant, sweeps: 2, omega: 0.7, scale: 1.5 }
+        Self {
+            form: Form::Multiplicative,
+            cycle: Cycle::W,
+            transfer: Transfer::Constant,
+            sweeps: 2,
+            omega: 0.7,
+            scale: 1.5,
+        }
     }
 }
 
