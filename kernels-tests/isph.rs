@@ -189,20 +189,15 @@ fn check_assembly_under(dim: Dim, corrected: bool, neighbours: Neighbours) {
     };
     let rows_out = gpu.storage("couplings", (n * s) as u64 * 4).unwrap();
     let mut enc = gpu.encoder("couplings");
-    let offered = op.has_particle_couplings();
-    if offered {
-        op.particle_couplings(gpu, &mut enc, &rows_out);
-    }
+    assert!(op.has_particle_couplings());
+    op.particle_couplings(gpu, &mut enc, &rows_out);
     gpu.submit(enc);
-    if corrected {
-        // Neither the row couplings nor the cell operator are the corrected
-        // Laplacian's: the first are not offered, the second stays Shao-Lo's.
-        assert!(!offered, "{dim:?}: the corrected operator offers row couplings");
-        return;
-    }
-    assert!(offered);
     let got = read(&rows_out, n * s);
     assert!(max_rel(&got, &want_rows) < 1e-4, "{dim:?}: row couplings differ by {}", max_rel(&got, &want_rows));
+    if corrected {
+        // The cell operator stays Shao-Lo's (symmetric, for the hierarchy).
+        return;
+    }
     let out = gpu.storage("stencils", (cells * s) as u64 * 4).unwrap();
     let mut enc = gpu.encoder("galerkin");
     op.galerkin(gpu, &mut enc, &out);
@@ -463,14 +458,15 @@ impl CellOperator for Uncoupled<'_> {
 
 /// `mg_coupled`: the multiplicative multigrid's residual after the coarse
 /// correction from the stored row couplings (t -= scale K P x) gives the
-/// preconditioned vector the operator apply gives (r - K z), in 2D and 3D.
+/// preconditioned vector the operator apply gives (r - K z), in 2D and 3D,
+/// for both Laplacians.
 #[test]
 fn multigrid_residual_from_row_couplings_is_the_applied_one() {
     use wgsph::linalg::{CellMultigrid, MgOptions, Preconditioner};
     let gpu = gpu();
-    for dim in [Dim::Two, Dim::Three] {
-        let case = tank(dim, if dim == Dim::Two { 0.01 } else { 0.025 }, "");
-        let mut rng = Rng::fresh(&format!("mg couplings {dim:?}"));
+    for (dim, extra) in [(Dim::Two, ""), (Dim::Three, ""), (Dim::Two, CORRECTED), (Dim::Three, CORRECTED)] {
+        let case = tank(dim, if dim == Dim::Two { 0.01 } else { 0.025 }, extra);
+        let mut rng = Rng::fresh(&format!("mg couplings {dim:?} {extra}"));
         let parts = disturbed(&mut rng, &case);
         let Assembled { state, isph, .. } = assembled(&case, &parts);
         let n = state.set.n as usize;
@@ -489,7 +485,7 @@ fn multigrid_residual_from_row_couplings_is_the_applied_one() {
             z.push(gpu.read::<f32>(&zb, n).unwrap().iter().map(|&v| v as f64).collect::<Vec<_>>());
         }
         let diff = max_rel(&z[0], &z[1]);
-        assert!(diff < 1e-4, "{dim:?}: the coupled residual's z differs by {diff:e}");
+        assert!(diff < 1e-4, "{dim:?} {extra}: the coupled residual's z differs by {diff:e}");
     }
 }
 

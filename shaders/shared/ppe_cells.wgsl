@@ -1,12 +1,14 @@
-// The Shao-Lo PPE row i against the background cells (K P for
-// piecewise-constant P): its 3^d couplings to the cells around its own cell
-// c, index as in stencil.wgsl. The centre takes K_ij of every active
-// neighbour j and the vacuum term, entry o takes -K_ij for the free j in
-// cell c + o. `ppe_galerkin` sums them over a cell's free rows,
-// `ppe_couplings` keeps them per row. Reads the importer's grid, prm,
-// cell_start, pos_hi, pos_lo, mass, row_class and vacuum.
+// The PPE row i against the background cells (K P for piecewise-constant
+// P): its 3^d couplings to the cells around its own cell c, index as in
+// stencil.wgsl. The centre takes K_ij of every active neighbour j and the
+// vacuum term, entry o takes -K_ij for the free j in cell c + o; K_ij is
+// Shao-Lo's, or the corrected Laplacian's c_ij from the row's
+// coefficients `a` where `corrected`. `ppe_galerkin` sums Shao-Lo's over a
+// cell's free rows, `ppe_couplings` keeps the operator's per row. Reads
+// the importer's grid, prm, cell_start, pos_hi, pos_lo, mass, row_class
+// and vacuum.
 
-fn row_cell_couplings(i: u32, c: ivecd, len: u32) -> array<f32, 27> {
+fn row_cell_couplings(i: u32, c: ivecd, len: u32, corrected: bool, a: array<f32, 9>) -> array<f32, 27> {
     var acc: array<f32, 27>;
     for (var k = 0u; k < 27u; k++) {
         acc[k] = 0.0;
@@ -29,7 +31,12 @@ fn row_cell_couplings(i: u32, c: ivecd, len: u32) -> array<f32, 27> {
                 continue;
             }
             let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
-            let kij = ppe_coupling(dot(d, d), m_i, mass[j]);
+            var kij = 0.0;
+            if corrected {
+                kij = ls_coupling(a, d, mass[j]);
+            } else {
+                kij = ppe_coupling(dot(d, d), m_i, mass[j]);
+            }
             acc[centre] += kij;
             if cls >= ROW_FLUID {
                 acc[k] -= kij;

@@ -383,8 +383,8 @@ impl Isph {
     }
 }
 
-/// The smoothed cell transfer is built from the Shao-Lo operator's row
-/// couplings, which the corrected Laplacian does not offer.
+/// The smoothed cell transfer is built on the Shao-Lo operator's K_ij
+/// (`ppe_smoothed`), not on the corrected Laplacian's c_ij.
 fn smoothed_on_shao_lo(s: &Solver, laplacian: Laplacian) -> Result<()> {
     ensure!(
         s.mg_transfer == MgTransfer::Constant || laplacian == Laplacian::ShaoLo,

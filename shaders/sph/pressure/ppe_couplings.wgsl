@@ -1,13 +1,12 @@
-// The Shao-Lo PPE operator's rows against piecewise-constant cell
-// vectors, K P: per free row i its 3^d couplings C[i][o] to the cells
-// around its own (shared/ppe_cells.wgsl), so that (K P x)_i =
-// sum_o C[i][o] x[cell(i) + o]. Fixed and halo rows are zero. (The
-// corrected Laplacian's operator does not offer them: on lavapipe its 3D
-// rows came back unwritten in some cells, run to run, for a cause not
-// found; its multigrid applies the operator instead.)
+// The PPE operator's rows against piecewise-constant cell vectors, K P:
+// per free row i its 3^d couplings C[i][o] to the cells around its own
+// (shared/ppe_cells.wgsl; Shao-Lo's K_ij, or the corrected Laplacian's
+// c_ij on the rows `ppe_corrected` built), so that (K P x)_i =
+// sum_o C[i][o] x[cell(i) + o]. Fixed and halo rows are zero.
 // The cell multigrid updates its residual after the coarse correction with
 // them (`mg_coupled`), an operator apply's worth of neighbour walking saved
-// per application. One thread per cell over its sorted rows.
+// per application. One thread per row: a thread per cell over its rows
+// passes lavapipe's 65 535 loop iterations an invocation in 3D.
 
 #import dispatch
 #import particle
@@ -16,6 +15,7 @@
 #import wendland
 #import isph
 #import stencil
+#import sorted_rows
 #import ppe_cells
 
 @group(0) @binding(0) var<storage, read> grid_in: Grid;
@@ -27,7 +27,8 @@
 @group(0) @binding(6) var<storage, read> mass: array<f32>;
 @group(0) @binding(7) var<storage, read> row_class: array<u32>;
 @group(0) @binding(8) var<storage, read> vacuum: array<f32>;
-@group(0) @binding(9) var<storage, read_write> couplings: array<f32>;
+@group(0) @binding(9) var<storage, read> ls: array<f32>;
+@group(0) @binding(10) var<storage, read_write> couplings: array<f32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -39,22 +40,26 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     grid = grid_in;
     count = count_in;
     prm = prm_in;
-    let key = flat_index(wid, nwg, lid);
-    if key >= grid.n_cells {
+    let i = flat_index(wid, nwg, lid);
+    if i >= count.n {
         return;
     }
     let len = select(9u, 27u, DIM == 3u);
-    var lv: Level;
-    lv.dims = grid.dims;
-    lv.strides = grid.strides;
-    let c = level_cell(lv, key);
-    for (var i = cell_start[key]; i < cell_start[key + 1u]; i++) {
-        var row: array<f32, 27>;
-        if row_class[i] >= ROW_FLUID && !is_halo(count, i) {
-            row = row_cell_couplings(i, c, len);
+    var row: array<f32, 27>;
+    if i < cell_start[grid.n_cells] && row_class[i] >= ROW_FLUID && !is_halo(count, i) {
+        var lv: Level;
+        lv.dims = grid.dims;
+        lv.strides = grid.strides;
+        let corrected = prm.corrected != 0u && ls[i * LS_STRIDE + LS_FLAG] > 0.5;
+        var a: array<f32, 9>;
+        if corrected {
+            for (var k = 0u; k < LS_LEN; k++) {
+                a[k] = ls[i * LS_STRIDE + k];
+            }
         }
-        for (var k = 0u; k < len; k++) {
-            couplings[i * len + k] = row[k];
-        }
+        row = row_cell_couplings(i, level_cell(lv, row_cell(i)), len, corrected, a);
+    }
+    for (var k = 0u; k < len; k++) {
+        couplings[i * len + k] = row[k];
     }
 }

@@ -48,7 +48,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         if row_class[i] < ROW_FLUID {
             continue;
         }
-        let row = row_cell_couplings(i, c, len);
+        var shao_lo: array<f32, 9>;
+        let row = row_cell_couplings(i, c, len, false, shao_lo);
         for (var k = 0u; k < len; k++) {
             acc[k] += row[k];
         }

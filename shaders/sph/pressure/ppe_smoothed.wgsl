@@ -16,6 +16,7 @@
 #import wendland
 #import isph
 #import stencil
+#import sorted_rows
 
 @group(0) @binding(0) var<storage, read> grid_in: Grid;
 @group(0) @binding(1) var<storage, read> count_in: Count;
@@ -73,21 +74,6 @@ fn smoothed_row(i: u32, c: ivecd, row_len: u32) {
     for (var q = 0u; q < row_len; q++) {
         rows[i * row_len + q] = acc[q];
     }
-}
-
-// The cell of sorted row i: the last k with cell_start[k] <= i.
-fn row_cell(i: u32) -> u32 {
-    var lo = 0u;
-    var hi = grid.n_cells;
-    for (var step = 0u; step < 32u && hi - lo > 1u; step++) {
-        let mid = (lo + hi) / 2u;
-        if cell_start[mid] <= i {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    return lo;
 }
 
 @compute @workgroup_size(WG)

@@ -71,12 +71,16 @@ pub trait CellOperator {
     /// indexed as in `galerkin`, zero for fixed and halo rows. Operators
     /// without it leave the multigrid to apply them instead.
     fn particle_couplings(&self, _gpu: &Gpu, _enc: &mut wgpu::CommandEncoder, _out: &wgpu::Buffer) {}
+    /// Whether `smoothed_couplings` records anything.
+    fn has_smoothed_couplings(&self) -> bool {
+        false
+    }
     /// Records A P_s for the smoothed transfer (`Transfer::Smoothed`) into
     /// `out`: per row its 5^d couplings to the cells within 2 of its own
     /// (index `offset_of(k, 2)` in stencil.wgsl), from the row couplings
     /// A P in `couplings`, 1 / diag(A) in `inv_diag` and the damping w,
     /// the omega of `smoothing` (a level uniform of the operator's cells);
-    /// zero for fixed and halo rows. Offered with `particle_couplings`.
+    /// zero for fixed and halo rows. Offered where `has_smoothed_couplings`.
     fn smoothed_couplings(&self, _gpu: &Gpu, _enc: &mut wgpu::CommandEncoder, _bufs: SmoothedInputs) {}
 }
 
@@ -474,9 +478,9 @@ impl Preconditioner for CellMultigrid {
     fn setup(&self, gpu: &Gpu, a: &dyn Operator) -> Result<()> {
         let c = self.cell_operator(a)?;
         ensure!(
-            self.smoothed.is_none() || c.has_particle_couplings(),
-            "the smoothed cell transfer (scheme.solver.mg_transfer = \"smoothed\") needs the operator's row \
-             couplings, which only the Shao-Lo Laplacian offers; set mg_transfer = \"constant\""
+            self.smoothed.is_none() || (c.has_particle_couplings() && c.has_smoothed_couplings()),
+            "the smoothed cell transfer (scheme.solver.mg_transfer = \"smoothed\") needs the operator's rows \
+             against its cells, which only the Shao-Lo Laplacian offers; set mg_transfer = \"constant\""
         );
         let mut enc = gpu.encoder("mg setup");
         // Rows past the operator's (several ranks) stay zero.

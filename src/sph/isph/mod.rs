@@ -101,9 +101,9 @@ impl Isph {
         // increment, the low words, the best iterate in two words).
         let krylov = if cfg.solver.method == "bicgstab" { 8 } else { 4 } + 6;
         let corrected = if cfg.laplacian == case::Laplacian::Corrected { LS_STRIDE } else { 0 };
-        // The multiplicative multigrid's row couplings (Shao-Lo only), and
-        // the smoothed transfer's rows K P_s (5^d).
-        let multigrid = cfg.solver.preconditioner.starts_with("mg") && corrected == 0;
+        // The multiplicative multigrid's row couplings, and the smoothed
+        // transfer's rows K P_s (5^d).
+        let multigrid = cfg.solver.preconditioner.starts_with("mg");
         let smoothed = multigrid && cfg.solver.mg_transfer == case::MgTransfer::Smoothed;
         let coupled = smoothed || (multigrid && cfg.solver.preconditioner == "mg");
         let couplings = if coupled { 3u64.pow(dim.n() as u32) } else { 0 };

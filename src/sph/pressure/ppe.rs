@@ -273,8 +273,12 @@ impl CellOperator for PpeOperator<'_> {
         );
     }
 
-    /// The Shao-Lo Laplacian's only (see `ppe_couplings.wgsl`).
     fn has_particle_couplings(&self) -> bool {
+        true
+    }
+
+    /// The Shao-Lo Laplacian's only (`ppe_smoothed` builds on its K_ij).
+    fn has_smoothed_couplings(&self) -> bool {
         self.ppe.corrected.is_none()
     }
 
@@ -295,9 +299,10 @@ impl CellOperator for PpeOperator<'_> {
                 ("mass", &b.mass),
                 ("row_class", &self.ppe.row_class),
                 ("vacuum", &self.ppe.vacuum),
+                ("ls", &self.ppe.ls),
                 ("couplings", out),
             ],
-            g.n_cells,
+            s.n,
         );
     }
 
