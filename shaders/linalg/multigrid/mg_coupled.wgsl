@@ -4,6 +4,8 @@
 // per-row couplings to the 3^d cells around the row's own (the operator
 // records them once per solve, e.g. `ppe_couplings`):
 //   t_i -= scale * sum_o C[i][o] x[cell(i) + o]
+// With the smoothed transfer, z += P_s x and C is A P_s, the 5^d
+// couplings of `ppe_smoothed` (lv.radius 2, scale 1).
 // One thread per cell over its sorted rows; rows with zero couplings
 // (fixed, halo) are left as they are.
 
@@ -24,9 +26,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let c = level_cell(lv, key);
-    var xs: array<f32, 27>;
+    // Radius 1 (A P) or 2 (A P_s, the smoothed transfer's rows).
+    var xs: array<f32, 125>;
     for (var k = 0u; k < lv.stencil; k++) {
-        let nb = c + stencil_offset(k);
+        let nb = c + offset_of(k, lv.radius);
         xs[k] = 0.0;
         if level_inside(lv, nb) {
             xs[k] = from_level[level_key(lv, nb)];

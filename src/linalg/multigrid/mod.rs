@@ -130,9 +130,10 @@ pub enum Transfer {
     Constant,
     /// Smoothed aggregation: P_s = (I - w D^-1 A) P with w = `SMOOTHING`,
     /// R = P_s^T. Its cell operator P_s^T A P_s couples each cell to the
-    /// 7^d within 3 (the next level 5^d, then 3^d), and the residual after
-    /// the correction takes an operator apply; in return the dam-break
-    /// systems take 9-11 CG iterations instead of 14-17
+    /// 7^d within 3 (the next level 5^d, then 3^d), built from the
+    /// operator's rows A P_s (5^d each, which also give the residual after
+    /// the correction); the dam-break systems take 9-11 CG iterations
+    /// instead of 14-17
     /// (benches/RESULTS.md). Needs the operator's row couplings
     /// (the Shao-Lo Laplacian) and one rank.
     Smoothed,
@@ -210,6 +211,8 @@ struct Smoothed {
     level: wgpu::Buffer,
     /// A P_s per row, 5^d each.
     rows: wgpu::Buffer,
+    /// The operator's cells with radius 2 and no scale (`mg_coupled` on `rows`).
+    coupled_level: wgpu::Buffer,
     galerkin: Kernel,
     restrict: Kernel,
     prolong: Kernel,
@@ -287,6 +290,7 @@ impl CellMultigrid {
                 Some(Smoothed {
                     level: gpu.params("mg smoothing", &LevelUniform::of(layout, SMOOTHING, 1.0, 1)),
                     rows: gpu.storage("mg smoothed rows", n as u64 * stencil_len(dim, 2) as u64 * 4)?,
+                    coupled_level: gpu.params("mg smoothed rows' cells", &LevelUniform::of(layout, opts.omega, 1.0, 2)),
                     galerkin: Kernel::new(gpu, "mg_smoothed_galerkin", "main", dim, 64, &[])?,
                     restrict: s("restrict_smoothed")?,
                     prolong: s("prolong_smoothed")?,
@@ -425,6 +429,7 @@ impl CellMultigrid {
 
     /// t -= scale A P x, x the coarse correction `coarse` just prolonged:
     /// the residual of the corrected z without an operator apply.
+    /// With the smoothed transfer, t -= A P_s x from the rows K P_s.
     fn coupled_update(
         &self,
         gpu: &Gpu,
@@ -436,11 +441,15 @@ impl CellMultigrid {
             None => &self.cells.levels[0].x,
             Some(l) => &l.x,
         };
+        let (lv, couplings) = match &self.smoothed {
+            Some(sm) => (&sm.coupled_level, &sm.rows),
+            None => (&self.layout_level, couplings),
+        };
         self.coupled.run(
             gpu,
             enc,
             &[
-                ("lv", &self.layout_level),
+                ("lv", lv),
                 ("cell_start", c.cell_start()),
                 ("couplings", couplings),
                 ("from_level", x),
@@ -532,8 +541,7 @@ impl Preconditioner for CellMultigrid {
             Form::Multiplicative => {
                 self.residual(gpu, enc, a, r, z)?;
                 self.coarse(gpu, enc, a, c, &self.t, z)?;
-                // A smoothed correction is not constant on a cell.
-                match self.couplings.get().filter(|_| c.has_particle_couplings() && self.smoothed.is_none()) {
+                match self.couplings.get().filter(|_| c.has_particle_couplings()) {
                     Some(couplings) => self.coupled_update(gpu, enc, c, couplings),
                     None => self.residual(gpu, enc, a, r, z)?,
                 }
