@@ -12,6 +12,7 @@
 #import dispatch
 #import stencil
 #import transfer
+#import smoothed_transfer
 
 @group(0) @binding(0) var<storage, read> tr: Transfer;
 @group(0) @binding(1) var<storage, read> lv: Level;
@@ -21,12 +22,6 @@
 @group(0) @binding(5) var<storage, read> inv_diag: array<f32>;
 @group(0) @binding(6) var<storage, read> from_vec: array<f32>;
 @group(0) @binding(7) var<storage, read_write> to_vec: array<f32>;
-
-// P_s[i][c(i) + o] for the coupling index k of o (centre: o = 0).
-fn smoothed_entry(i: u32, k: u32) -> f32 {
-    let p = -lv.omega * couplings[i * lv.stencil + k] * inv_diag[i];
-    return select(p, p + 1.0, k == lv.stencil / 2u);
-}
 
 @compute @workgroup_size(WG)
 fn restrict_smoothed(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,

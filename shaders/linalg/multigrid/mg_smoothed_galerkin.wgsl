@@ -12,6 +12,7 @@
 #import dispatch
 #import stencil
 #import transfer
+#import smoothed_transfer
 
 @group(0) @binding(0) var<storage, read> tr: Transfer;
 @group(0) @binding(1) var<storage, read> lv: Level;
@@ -55,10 +56,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if row_class[i] < tr.free_row {
                 continue;
             }
-            var p = -lv.omega * couplings[i * lv.stencil + back] * inv_diag[i];
-            if k == lv.stencil / 2u {
-                p += 1.0;
-            }
+            let p = smoothed_entry(i, back);
             for (var m = 0u; m < plane_rows; m++) {
                 var q = offset_of(m, 2u);
                 q[last] = q_last;
