@@ -343,14 +343,16 @@ fn cell_multigrid_matches_a_plain_rust_cycle() {
                     }
                 }
             };
-            let w = if form == Form::Additive { 1.0 } else { opts.omega as f64 };
+            let w = if form == Form::Additive { 1.0 } else { transfer.particle_omega(opts.omega) as f64 };
             let mut want: Vec<f64> = (0..n).map(|i| w * dinv[i] * r64[i]).collect();
             match form {
                 Form::Additive => coarse(&r64, &mut want),
                 Form::Multiplicative => {
-                    let az = apply_a(&want);
-                    let t: Vec<f64> = (0..n).map(|i| r64[i] - az[i]).collect();
-                    coarse(&t, &mut want);
+                    for _ in 0..transfer.particle_visits() {
+                        let az = apply_a(&want);
+                        let t: Vec<f64> = (0..n).map(|i| r64[i] - az[i]).collect();
+                        coarse(&t, &mut want);
+                    }
                     let az = apply_a(&want);
                     for i in 0..n {
                         want[i] += w * dinv[i] * (r64[i] - az[i]);

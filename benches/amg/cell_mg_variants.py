@@ -1,17 +1,18 @@
 """The cell multigrid's algebra in SciPy, with the variants issue 26 asks
 about, on the systems `wgsph bench --dump-systems` writes (A, b, row
-classes, each row's background cell). "engine" is what wgsph runs
-(piecewise-constant particle-to-cell and cell-to-cell transfers, damped
-Jacobi, W-cycle, corrections scaled by 1.5); the others smooth the
-particle-to-cell prolongator, P = (I - w D^-1 A) P0 with w = 4/(3 lmax)
-(smoothed aggregation), on the first level or on every level (there
-w = 0.67 of each level's Jacobi), and/or
-replace the particle Jacobi sweep by a Chebyshev polynomial of D^-1 A over
-[lmax/10, 1.05 lmax] (lmax by 20 power iterations). Prints PCG iterations
-to |r|/|b| < 1e-6 from zero, the first cell level's stencil width, and
-the fine-level operator applies per iteration (what a GPU iteration
-costs, see `applies`), for design work: the engine itself is measured by
-compare.sh.
+classes, each row's background cell). "engine" is wgsph's constant
+transfer (piecewise-constant particle-to-cell and cell-to-cell transfers,
+damped Jacobi, W-cycle, corrections scaled by 1.5); the others smooth the
+particle-to-cell prolongator, P = (I - w D^-1 A) P0 with the engine's
+w = 0.9 (smoothed aggregation), on the first level or on every level
+(there w = 0.67 of each level's Jacobi), change the particles' Jacobi
+damping and how often they are corrected from the cells, and/or replace
+the particle Jacobi sweep by a Chebyshev polynomial of D^-1 A over
+[lmax/10, 1.05 lmax] (lmax by 20 power iterations). The last variant is
+what `mg_transfer = "smoothed"` runs. Prints PCG iterations to
+|r|/|b| < 1e-6 from zero, the first cell level's stencil width, and the
+fine-level operator applies per iteration (what a GPU iteration costs, see
+`applies`), for design work: the engine itself is measured by compare.sh.
 
     python cell_mg_variants.py SYSTEM_STEM [SYSTEM_STEM ...]
 """
@@ -102,9 +103,12 @@ def cycle(As, Ps, l, b, opts):
     A = As[l]
     if l == len(As) - 1:
         return np.linalg.solve(A.toarray(), b)
-    # The particle level is corrected once (as the engine does), each cell
-    # level `visits` times but for the one above the bottom.
-    visits = opts["visits"] if 0 < l and l + 2 < len(As) else 1
+    # The particles are corrected `visits0` times, each cell level `visits`
+    # times but for the one above the bottom (once).
+    if l == 0:
+        visits, scale = opts["visits0"], opts["scale0"]
+    else:
+        visits, scale = (opts["visits"] if l + 2 < len(As) else 1), opts["scale"]
     if l == 0:
         x = smooth0(A, b, np.zeros_like(b), opts)
     else:
@@ -112,7 +116,7 @@ def cycle(As, Ps, l, b, opts):
     for _ in range(visits):
         r = b - A @ x
         xc = cycle(As, Ps, l + 1, Ps[l].T @ r, opts)
-        x = x + opts["scale"] * (Ps[l] @ xc)
+        x = x + scale * (Ps[l] @ xc)
     if l == 0:
         x = smooth0(A, b, x, opts)
     else:
@@ -122,7 +126,7 @@ def cycle(As, Ps, l, b, opts):
 def smooth0(A, b, x, opts):
     if opts.get("cheb"):
         return cheb(A, b, x, opts["cheb"], opts["lmax"], opts["ratio"])
-    return jacobi(A, b, x, opts["omega"], 1)
+    return jacobi(A, b, x, opts["omega0"], 1)
 
 def pcg(A, b, M, tol=1e-6, maxit=500):
     x = np.zeros_like(b); r = b.copy(); z = M(r); p = z.copy(); rz = r @ z
@@ -134,26 +138,32 @@ def pcg(A, b, M, tol=1e-6, maxit=500):
         z = M(r); rzn = r @ z; p = z + rzn / rz * p; rz = rzn
     return maxit
 
-def applies(cheb, smoothed_p0):
+def applies(cheb):
     """Fine-level operator applies per PCG iteration with the operator's
-    row couplings to the cells (K P) stored, as the engine keeps them: CG's
-    one, the pre-smoother's k (its last one the residual the coarse level
-    gets), the post-smoother's k - 1 (its first residual comes from K P, a
-    cell-level product); a smoothed prolongator's correction is not
-    cell-wise constant, so the residual after it costs one more apply."""
+    rows against the cells stored (A P, or A P_s for a smoothed
+    prolongator), as the engine keeps them: CG's one, the pre-smoother's k
+    (its last one the residual the coarse level gets), the post-smoother's
+    k - 1 (its first residual, and that between two coarse corrections of
+    the particles, come from the stored rows)."""
     k = cheb or 1
-    return 2 * k + (1 if smoothed_p0 else 0)
+    return 2 * k
 
 
+# name, smoothed P0, smoothed cell transfers, Chebyshev degree (0: Jacobi),
+# options beside the engine's defaults (W-cycle on the cells, damping 0.7,
+# cell corrections scaled by 1.5, the particles corrected once)
+SMOOTHED = {"scale0": 1.0}
 VARIANTS = [
-    # name, smoothed P0, smoothed cell transfers, Chebyshev degree (0: Jacobi), scale
-    ("engine", False, False, 0, 1.5),
-    ("chebyshev 2", False, False, 2, 1.5),
-    ("chebyshev 3", False, False, 3, 1.5),
-    ("smoothed P0", True, False, 0, 1.0),
-    ("smoothed P0 + chebyshev 2", True, False, 2, 1.0),
-    ("smoothed all", True, True, 0, 1.0),
-    ("smoothed all + chebyshev 2", True, True, 2, 1.0),
+    ("engine", False, False, 0, {}),
+    ("chebyshev 2", False, False, 2, {}),
+    ("chebyshev 3", False, False, 3, {}),
+    ("smoothed P0", True, False, 0, SMOOTHED),
+    ("smoothed P0 + chebyshev 2", True, False, 2, SMOOTHED),
+    ("smoothed all", True, True, 0, {"scale0": 1.0, "scale": 1.0}),
+    ("smoothed all + chebyshev 2", True, True, 2, {"scale0": 1.0, "scale": 1.0}),
+    ("smoothed P0, particles at 0.9", True, False, 0, {**SMOOTHED, "omega0": 0.9}),
+    ("smoothed P0, particles at 0.9, corrected twice, V (the engine's)", True, False, 0,
+     {**SMOOTHED, "omega0": 0.9, "visits0": 2, "visits": 1}),
 ]
 
 
@@ -164,12 +174,14 @@ def main():
         d = 3 if "_3d_" in stem else 2
         A, b, cell, dims, strides = load(stem)
         lmax = lmax_est(A)
-        w = 4.0 / (3.0 * lmax)
-        for name, sp0, spc, degree, scale in VARIANTS:
-            opts = dict(visits=2, omega=0.7, sweeps=2, scale=scale, lmax=1.05 * lmax, ratio=10, cheb=degree)
+        w = 0.9
+        for name, sp0, spc, degree, extra in VARIANTS:
+            opts = dict(visits=2, visits0=1, omega=0.7, omega0=0.7, sweeps=2, scale=1.5, scale0=1.5,
+                        lmax=1.05 * lmax, ratio=10, cheb=degree)
+            opts.update(extra)
             As, Ps = build(A, cell, dims, strides, d, w if sp0 else 0.0, 0.67 if spc else 0.0)
             it = pcg(A, b, lambda r: cycle(As, Ps, 0, r, opts))
-            per = applies(degree, sp0)
+            per = applies(degree)
             width = As[1].nnz / As[1].shape[0]
             print(f"| {stem.split('/')[-1]} | {A.shape[0]} | {name} | {it} | {width:.1f} | {per} | {it * per} |")
 

@@ -319,9 +319,10 @@ pub struct Solver {
     #[serde(default = "default_mg_scale")]
     pub mg_scale: f64,
     /// Coarse corrections per cell level: "w" (two, flat iteration counts)
-    /// or "v" (one).
+    /// or "v" (one); unset, "w" with the constant transfer and "v" with the
+    /// smoothed one (whose counts a W-cycle does not lower).
     #[serde(default)]
-    pub mg_cycle: MgCycle,
+    pub mg_cycle: Option<MgCycle>,
     /// Transfer between the particles and the cells: "constant"
     /// (piecewise constant) or "smoothed" (smoothed aggregation: fewer
     /// iterations; Shao-Lo Laplacian, ISPH, one rank).
@@ -337,11 +338,10 @@ pub enum MgTransfer {
     Smoothed,
 }
 
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MgCycle {
     V,
-    #[default]
     W,
 }
 

@@ -132,10 +132,10 @@ pub enum Transfer {
     /// R = P_s^T. Its cell operator P_s^T A P_s couples each cell to the
     /// 7^d within 3 (the next level 5^d, then 3^d), built from the
     /// operator's rows A P_s (5^d each, which also give the residual after
-    /// the correction); the dam-break systems take 9-11 CG iterations
-    /// instead of 14-17
-    /// (benches/RESULTS.md). Needs the operator's row couplings
-    /// (the Shao-Lo Laplacian) and one rank.
+    /// the correction). With `particle_omega`, `particle_visits` and a
+    /// V-cycle the dam-break systems take 8-9 CG iterations instead of
+    /// 14-17 (benches/RESULTS.md). Needs the operator's row couplings and
+    /// smoothed rows (the Shao-Lo Laplacian) and one rank.
     Smoothed,
 }
 
@@ -145,6 +145,38 @@ impl Transfer {
         match self {
             Transfer::Constant => 1,
             Transfer::Smoothed => 3,
+        }
+    }
+
+    /// The multiplicative form's Jacobi damping on the particles, given
+    /// the cell levels' `omega`. With the smoothed transfer 0.9 (counts
+    /// from the SciPy model, `benches/amg/cell_mg_variants.py`: 8-10
+    /// against 9-11 at 0.7; below 0.7 they rise).
+    pub fn particle_omega(self, omega: f32) -> f32 {
+        match self {
+            Transfer::Constant => omega,
+            Transfer::Smoothed => 0.9,
+        }
+    }
+
+    /// The cell cycle unless one is asked for: the smoothed transfer's
+    /// counts are the same with a V-cycle as with a W-cycle (8-9 on the
+    /// dam-break systems), at about half the cell work.
+    pub fn cycle(self) -> Cycle {
+        match self {
+            Transfer::Constant => Cycle::W,
+            Transfer::Smoothed => Cycle::V,
+        }
+    }
+
+    /// Coarse corrections of the particles per application (multiplicative
+    /// form). The smoothed transfer's second one costs no operator apply
+    /// (its residual comes from the stored rows A P_s) and flattens the
+    /// counts (8-9 over 25x the rows in the model, 1.13x).
+    pub fn particle_visits(self) -> u32 {
+        match self {
+            Transfer::Constant => 1,
+            Transfer::Smoothed => 2,
         }
     }
 }
@@ -307,7 +339,7 @@ impl CellMultigrid {
             transfer: gpu.params("mg particle transfer", &transfer),
             dinv: v("mg inverse diagonal")?,
             dinv_raw: v("mg raw inverse diagonal")?,
-            scalars: gpu.storage_init("mg scalars", &[opts.omega, 1.0])?,
+            scalars: gpu.storage_init("mg scalars", &[opts.transfer.particle_omega(opts.omega), 1.0])?,
             by_omega: ops.slot(gpu, 0),
             by_one: ops.slot(gpu, 1),
             az: v("mg A z")?,
@@ -540,10 +572,12 @@ impl Preconditioner for CellMultigrid {
             Form::Additive => self.coarse(gpu, enc, a, c, r, z),
             Form::Multiplicative => {
                 self.residual(gpu, enc, a, r, z)?;
-                self.coarse(gpu, enc, a, c, &self.t, z)?;
-                match self.couplings.get().filter(|_| c.has_particle_couplings()) {
-                    Some(couplings) => self.coupled_update(gpu, enc, c, couplings),
-                    None => self.residual(gpu, enc, a, r, z)?,
+                for _ in 0..self.opts.transfer.particle_visits() {
+                    self.coarse(gpu, enc, a, c, &self.t, z)?;
+                    match self.couplings.get().filter(|_| c.has_particle_couplings()) {
+                        Some(couplings) => self.coupled_update(gpu, enc, c, couplings),
+                        None => self.residual(gpu, enc, a, r, z)?,
+                    }
                 }
                 self.ops.diag_add(gpu, enc, &self.dinv, &self.t, z);
                 Ok(())

@@ -60,16 +60,18 @@ pub fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) ->
 
 /// The multigrid settings of a case's solver table.
 pub fn mg_options(s: &case::Solver) -> MgOptions {
+    let transfer = match s.mg_transfer {
+        case::MgTransfer::Constant => Transfer::Constant,
+        case::MgTransfer::Smoothed => Transfer::Smoothed,
+    };
     MgOptions {
         form: Form::Multiplicative,
         cycle: match s.mg_cycle {
-            case::MgCycle::V => Cycle::V,
-            case::MgCycle::W => Cycle::W,
+            Some(case::MgCycle::V) => Cycle::V,
+            Some(case::MgCycle::W) => Cycle::W,
+            None => transfer.cycle(),
         },
-        transfer: match s.mg_transfer {
-            case::MgTransfer::Constant => Transfer::Constant,
-            case::MgTransfer::Smoothed => Transfer::Smoothed,
-        },
+        transfer,
         sweeps: s.mg_sweeps,
         omega: s.mg_omega as f32,
         scale: s.mg_scale as f32,
