@@ -521,7 +521,9 @@ fn a_stuck_rank_ends_the_run_with_a_message_not_a_hang() {
             "--set",
             "time.end=5",
             "--set",
-            "parallel.collective_timeout=3",
+            // Long enough that a loaded machine's slow steps do not end
+            // the run before the rank is stopped.
+            "parallel.collective_timeout=10",
         ],
     );
     wait_until(&mut child, "10 probe rows", || probe_lines(&out) >= 10);
@@ -546,7 +548,7 @@ fn a_stuck_rank_ends_the_run_with_a_message_not_a_hang() {
     let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!status.success(), "{stderr}");
-    assert!(stderr.contains("for the other ranks, past parallel.collective_timeout = 3 s"), "{stderr}");
+    assert!(stderr.contains("for the other ranks, past parallel.collective_timeout = 10 s"), "{stderr}");
 }
 
 /// Both ranks killed outright (SIGKILL) after their second checkpoint: a

@@ -418,12 +418,12 @@ fn isph_hydrostatic_tank_holds_rho_g_h_minus_y() {
     isph_hydrostatic("isph_hydrostatic", &[], "mg");
 }
 
-/// The same with the smoothed cell transfer, in fewer iterations (9.8 a
+/// The same with the smoothed cell transfer, in fewer iterations (7.4 a
 /// solve where the piecewise-constant one takes 12.7).
 #[test]
 fn isph_hydrostatic_tank_with_the_smoothed_cell_transfer_holds_rho_g_h_minus_y() {
     let mean = isph_hydrostatic("isph_hydrostatic_smoothed", &["scheme.solver.mg_transfer=\"smoothed\""], "mg");
-    assert!(mean < 11.0, "{mean} iterations a solve");
+    assert!(mean < 10.0, "{mean} iterations a solve");
 }
 
 /// The same with the corrected Laplacian (BiCGStab, additive multigrid).

@@ -162,8 +162,10 @@ VARIANTS = [
     ("smoothed all", True, True, 0, {"scale0": 1.0, "scale": 1.0}),
     ("smoothed all + chebyshev 2", True, True, 2, {"scale0": 1.0, "scale": 1.0}),
     ("smoothed P0, particles at 0.9", True, False, 0, {**SMOOTHED, "omega0": 0.9}),
-    ("smoothed P0, particles at 0.9, corrected twice, V (the engine's)", True, False, 0,
+    ("smoothed P0, particles at 0.9, corrected twice, V-cycle", True, False, 0,
      {**SMOOTHED, "omega0": 0.9, "visits0": 2, "visits": 1}),
+    ("smoothed P0, particles at 0.9, corrected twice (the engine's)", True, False, 0,
+     {**SMOOTHED, "omega0": 0.9, "visits0": 2}),
 ]
 
 

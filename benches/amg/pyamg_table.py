@@ -75,7 +75,7 @@ def main():
     args = ap.parse_args()
     engine = engine_rows(args.report)
     stems = sorted(pathlib.Path(args.dir).glob("dam_break_*.A.mtx"), key=lambda p: tuple(map(int, p.name[10:-6].split("d_"))))
-    print("| dim | rows | free rows | wgsph MG-PCG (V, smoothed) | wgsph MG-PCG (W) | wgsph MG-PCG (V) | wgsph Jacobi-PCG | PyAMG SA + CG | PyAMG RS + CG | SciPy Jacobi-PCG |")
+    print("| dim | rows | free rows | wgsph MG-PCG (W, smoothed) | wgsph MG-PCG (W) | wgsph MG-PCG (V) | wgsph Jacobi-PCG | PyAMG SA + CG | PyAMG RS + CG | SciPy Jacobi-PCG |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for path in stems:
         stem = str(path)[: -len(".A.mtx")]
@@ -93,7 +93,7 @@ def main():
         rs = amg(a, b, args.tol, pyamg.ruge_stuben_solver)
         jac = jacobi_pcg(a, b, args.tol)
         theirs = [f"{it} ({res:.1e}, {s:.2f} s)" for it, res, s in (sa, rs, jac)]
-        print(f"| {dim}D | {rows} | {a.shape[0]} | {cell('mg (v) smoothed')} | {cell('mg (w)')} | {cell('mg (v)')} | {cell('jacobi')} | " + " | ".join(theirs) + " |")
+        print(f"| {dim}D | {rows} | {a.shape[0]} | {cell('mg (w) smoothed')} | {cell('mg (w)')} | {cell('mg (v)')} | {cell('jacobi')} | " + " | ".join(theirs) + " |")
 
 
 if __name__ == "__main__":

@@ -319,10 +319,9 @@ pub struct Solver {
     #[serde(default = "default_mg_scale")]
     pub mg_scale: f64,
     /// Coarse corrections per cell level: "w" (two, flat iteration counts)
-    /// or "v" (one); unset, "w" with the constant transfer and "v" with the
-    /// smoothed one (whose counts a W-cycle does not lower).
+    /// or "v" (one).
     #[serde(default)]
-    pub mg_cycle: Option<MgCycle>,
+    pub mg_cycle: MgCycle,
     /// Transfer between the particles and the cells: "constant"
     /// (piecewise constant) or "smoothed" (smoothed aggregation: fewer
     /// iterations; Shao-Lo Laplacian, ISPH, one rank).
@@ -338,10 +337,11 @@ pub enum MgTransfer {
     Smoothed,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MgCycle {
     V,
+    #[default]
     W,
 }
 

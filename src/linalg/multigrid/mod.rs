@@ -132,9 +132,8 @@ pub enum Transfer {
     /// R = P_s^T. Its cell operator P_s^T A P_s couples each cell to the
     /// 7^d within 3 (the next level 5^d, then 3^d), built from the
     /// operator's rows A P_s (5^d each, which also give the residual after
-    /// the correction). With `particle_omega`, `particle_visits` and a
-    /// V-cycle the dam-break systems take 8-9 CG iterations instead of
-    /// 14-17 (benches/RESULTS.md). Needs the operator's row couplings and
+    /// the correction). With `particle_omega` and `particle_visits` the
+    /// dam-break systems take 8-9 CG iterations instead of 14-17 (benches/RESULTS.md). Needs the operator's row couplings and
     /// smoothed rows (the Shao-Lo Laplacian) and one rank.
     Smoothed,
 }
@@ -156,16 +155,6 @@ impl Transfer {
         match self {
             Transfer::Constant => omega,
             Transfer::Smoothed => 0.9,
-        }
-    }
-
-    /// The cell cycle unless one is asked for: the smoothed transfer's
-    /// counts are the same with a V-cycle as with a W-cycle (8-9 on the
-    /// dam-break systems), at about half the cell work.
-    pub fn cycle(self) -> Cycle {
-        match self {
-            Transfer::Constant => Cycle::W,
-            Transfer::Smoothed => Cycle::V,
         }
     }
 

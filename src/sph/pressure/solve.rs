@@ -67,9 +67,8 @@ pub fn mg_options(s: &case::Solver) -> MgOptions {
     MgOptions {
         form: Form::Multiplicative,
         cycle: match s.mg_cycle {
-            Some(case::MgCycle::V) => Cycle::V,
-            Some(case::MgCycle::W) => Cycle::W,
-            None => transfer.cycle(),
+            case::MgCycle::V => Cycle::V,
+            case::MgCycle::W => Cycle::W,
         },
         transfer,
         sweeps: s.mg_sweeps,
