@@ -26,17 +26,21 @@ use crate::gpu::Gpu;
 pub(super) const SCALARS: usize = 16;
 const RR: u32 = 14;
 const ONE: u32 = 15;
-/// Checks without a new best recursive residual before a solve counts as stalled.
-const STALL_CHECKS: u32 = 20;
+/// Iterations without a new best recursive residual before a solve counts
+/// as stalled (counted in iterations, not checks: checking every iteration
+/// must not make a slow solve's plateau a stall).
+const STALL_ITERATIONS: u32 = 100;
 /// The recursive residual's fall, since the last true one, that triggers a
 /// reliable update.
 const RELIABLE: f32 = 0.01;
 /// Reliable updates in a row that do not lower the best true residual by
-/// `GAIN` before a solve is judged to be on its floor (updates come at
-/// least every `UPDATE_ITERATIONS`, so that is 40 iterations or more
-/// without a tenth of progress), where the true residual is below
-/// `FLOOR_MAX`: no f32 floor lies that high, a solve stuck there stalled.
+/// `GAIN`, over `FLOOR_ITERATIONS` or more, before a solve is judged to be
+/// on its floor, where the true residual is below `FLOOR_MAX`: no f32
+/// floor lies that high, a solve stuck there stalled. (Updates come close
+/// together just above `tol`, where the recursion keeps dipping below it:
+/// two of them a few iterations apart say nothing of a floor.)
 const FLOOR_UPDATES: u32 = 2;
+const FLOOR_ITERATIONS: u32 = 2 * UPDATE_ITERATIONS;
 const GAIN: f32 = 0.9;
 const FLOOR_MAX: f32 = 1e-3;
 /// Iterations after which a reliable update comes anyway (so a solve on
@@ -331,7 +335,7 @@ impl Workspace {
     /// and reads the recursive residual; replaces it by the true one when it
     /// has fallen by `RELIABLE` or below `tol`, or after `UPDATE_ITERATIONS`.
     /// Stops when the true residual is below `tol`, at `max_iter`, after
-    /// `STALL_CHECKS` checks without a new best, or on the floor
+    /// `STALL_ITERATIONS` without a new best, or on the floor
     /// (`FLOOR_UPDATES` reliable updates in a row without a gain). A solve
     /// that ends above the best true residual its reliable updates saw (past
     /// the floor, or after an f32 breakdown) returns that iterate instead.
@@ -352,10 +356,15 @@ impl Workspace {
         // iterate has not moved since.
         let (mut truth, mut best_truth, mut fresh) = (residual, residual, true);
         let (mut best, mut stalled, mut flat, mut it, mut since) = (residual, 0, 0, 0, 0);
+        // The iteration of the last reliable update that gained.
+        let mut gained_at = 0;
+        let on_its_floor =
+            |flat: u32, it: u32, gained_at: u32| flat >= FLOOR_UPDATES && it - gained_at >= FLOOR_ITERATIONS;
         self.save_best(gpu, x);
-        while truth >= tol && it < max_iter && stalled < STALL_CHECKS && flat < FLOOR_UPDATES {
+        while truth >= tol && it < max_iter && stalled < STALL_ITERATIONS && !on_its_floor(flat, it, gained_at) {
             let mut enc = gpu.encoder("krylov iterations");
-            for _ in 0..check_every.max(1).min(max_iter - it) {
+            let step = check_every.max(1).min(max_iter - it);
+            for _ in 0..step {
                 iteration(&mut enc)?;
                 it += 1;
             }
@@ -368,7 +377,11 @@ impl Workspace {
             if residual < tol || residual < RELIABLE * truth || since >= UPDATE_ITERATIONS {
                 truth = self.reliable_update(gpu, sys, r)? / b_norm;
                 (fresh, since) = (true, 0);
-                flat = if truth >= GAIN * best_truth && truth < FLOOR_MAX { flat + 1 } else { 0 };
+                if truth >= GAIN * best_truth && truth < FLOOR_MAX {
+                    flat += 1;
+                } else {
+                    (flat, gained_at) = (0, it);
+                }
                 if truth < best_truth {
                     best_truth = truth;
                     self.save_best(gpu, x);
@@ -378,7 +391,7 @@ impl Workspace {
             if residual < best {
                 (best, stalled) = (residual, 0);
             } else {
-                stalled += 1;
+                stalled += step;
             }
         }
         let mut true_residual = if fresh {
@@ -396,9 +409,11 @@ impl Workspace {
             true_residual = best_truth;
         }
         let converged = true_residual < tol;
-        // A stall (no new best in `STALL_CHECKS`) is the same limit seen
+        // A stall (no new best in `STALL_ITERATIONS`) is the same limit seen
         // from the recursion.
-        let on_floor = !converged && true_residual.is_finite() && (flat >= FLOOR_UPDATES || stalled >= STALL_CHECKS);
+        let on_floor = !converged
+            && true_residual.is_finite()
+            && (on_its_floor(flat, it, gained_at) || stalled >= STALL_ITERATIONS);
         Ok(SolveStats { iterations: it, residual, true_residual, on_floor, converged })
     }
 
