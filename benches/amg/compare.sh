@@ -12,7 +12,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 out=$(mkdir -p "${1:-target/amg}" && cd "${1:-target/amg}" && pwd)
-sizes=${2:-1000,4000,15000,30000}
+sizes=${2:-1000,4000,15000,30000,45000}
 sizes_3d=${3:-40000}
 venv=$(pwd)/target/amg-venv
 if ! "$venv/bin/python" -c "import pyamg" 2>/dev/null; then
