@@ -133,7 +133,8 @@ pub enum Transfer {
     /// 7^d within 3 (the next level 5^d, then 3^d), built from the
     /// operator's rows A P_s (5^d each, which also give the residual after
     /// the correction). With `particle_omega` and `particle_visits` the
-    /// dam-break systems take 8-9 CG iterations instead of 14-17 (benches/RESULTS.md). Needs the operator's row couplings and
+    /// dam-break systems take 8-9 CG iterations instead of 14-17
+    /// (benches/RESULTS.md). Needs the operator's row couplings and
     /// smoothed rows (the Shao-Lo Laplacian) and one rank.
     Smoothed,
 }
@@ -148,9 +149,9 @@ impl Transfer {
     }
 
     /// The multiplicative form's Jacobi damping on the particles, given
-    /// the cell levels' `omega`. With the smoothed transfer 0.9 (counts
-    /// from the SciPy model, `benches/amg/cell_mg_variants.py`: 8-10
-    /// against 9-11 at 0.7; below 0.7 they rise).
+    /// the cell levels' `omega`. With the smoothed transfer 0.9 (the SciPy
+    /// model, `benches/amg/cell_mg_variants.py`: 9-10 iterations against
+    /// 10-11 at 0.7; below 0.7 they rise).
     pub fn particle_omega(self, omega: f32) -> f32 {
         match self {
             Transfer::Constant => omega,
@@ -161,7 +162,7 @@ impl Transfer {
     /// Coarse corrections of the particles per application (multiplicative
     /// form). The smoothed transfer's second one costs no operator apply
     /// (its residual comes from the stored rows A P_s) and flattens the
-    /// counts (8-9 over 25x the rows in the model, 1.13x).
+    /// counts (8-9 over 37x the free rows of the dam-break systems).
     pub fn particle_visits(self) -> u32 {
         match self {
             Transfer::Constant => 1,
