@@ -291,6 +291,51 @@ fn isph_tank_on_two_ranks_matches_one_rank() {
     assert!(ranks.iter().all(|r| r["particles"].as_u64().unwrap() > 0), "{ranks:?}");
 }
 
+/// The ISPH dam break's pressure solves take the same iterations, solve by
+/// solve in count, on 1, 2, 4 and 8 ranks (oversubscribed): with the cell
+/// multigrid's levels split over the ranks as far as they go
+/// (`parallel.mg_gather_cells = 0`: each rank smooths, restricts and
+/// prolongs its own cells of every level it owns a layer of, one halo layer
+/// exchanged with each neighbour) and, on 2 ranks, with the default, which
+/// gathers level 0 of a grid this small. Every solve meets the tolerance.
+#[test]
+fn mg_iteration_counts_are_the_same_on_1_2_4_and_8_ranks() {
+    let case = concat!(env!("CARGO_MANIFEST_DIR"), "/configs/dam_break_lobovsky_isph_2d.toml");
+    let tmp = scratch("mg-ranks");
+    let run = |ranks: usize, gather: Option<u64>| {
+        let dir = tmp.join(format!("r{ranks}-{gather:?}"));
+        let mut a = ["run", case, "--out", dir.to_str().unwrap(), "--quiet"].map(String::from).to_vec();
+        for set in ["dx=0.02".to_string(), "time.end=0.05".into()]
+            .into_iter()
+            .chain(gather.map(|g| format!("parallel.mg_gather_cells={g}")))
+        {
+            a.extend(["--set".to_string(), set]);
+        }
+        let a: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
+        ok(&if ranks == 1 { wgsph(&a) } else { mpirun(ranks, &a) });
+        summary(&dir)
+    };
+    let one = run(1, None);
+    let counts = |s: &serde_json::Value| s["solver"]["iterations"]["histogram"].clone();
+    assert!(one["solver"]["solves"].as_u64().unwrap() >= 5, "{}", one["solver"]);
+    for (ranks, gather) in [(2, Some(0)), (4, Some(0)), (8, Some(0)), (2, None)] {
+        let s = run(ranks, gather);
+        assert_eq!(s["steps"], one["steps"], "{ranks} ranks");
+        assert_eq!(counts(&s), counts(&one), "{ranks} ranks, mg_gather_cells {gather:?}");
+        let tol = s["solver"]["tol"].as_f64().unwrap();
+        assert!(s["solver"]["residual"]["true_max"].as_f64().unwrap() <= tol, "{}", s["solver"]);
+        let applications =
+            s["solver"]["iterations"]["total"].as_u64().unwrap() + s["solver"]["solves"].as_u64().unwrap();
+        for r in s["ranks"].as_array().unwrap() {
+            // Split levels: halo exchanges on each level visit; gathered
+            // level 0: one gather an application (and the setup's).
+            let per_application = r["halo"]["cell_exchanges"].as_u64().unwrap() as f64 / applications as f64;
+            let split = gather == Some(0);
+            assert!(if split { per_application > 4.0 } else { per_application < 1.5 }, "{ranks} ranks: {r}");
+        }
+    }
+}
+
 /// The VMS constriction tank on 2 ranks (slices along y, through the
 /// neck): the same pressures and pressure error as on one rank, each solve
 /// within a few iterations of the one-rank count.

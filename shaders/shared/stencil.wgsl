@@ -3,11 +3,19 @@
 // cells within `radius` along every axis, index k = sum (o[a] + radius)
 // w^a for offset o, w = 2 radius + 1 (3^d couplings for radius 1, the
 // index `stencil_offset` and `stencil_index` use).
+// The box may be a window (a rank's layers and their halo) of the whole
+// level: cells are named by their coordinates in the whole level, keyed
+// within the window. Kernels that build a `Level` of their own leave
+// `origin` zero and `whole` unset (a box that is the whole level).
 // Mirrors `linalg::multigrid::LevelUniform`.
 
 struct Level {
+    // The window's cells along each axis, and its first cell in the whole level.
     dims: vec4<i32>,
     strides: vec4<u32>,
+    origin: vec4<i32>,
+    // The whole level's cells along each axis.
+    whole: vec4<i32>,
     n: u32,
     // Jacobi damping on this level.
     omega: f32,
@@ -53,19 +61,29 @@ fn stencil_index(o: ivecd) -> u32 {
     return index_of(o, 1u);
 }
 
+// Whether the cell at whole-level coordinates c lies in the window.
 fn level_inside(lv: Level, c: ivecd) -> bool {
-    return all(c >= ivecd(0)) && all(c < ivecd_of(lv.dims));
+    let w = c - ivecd_of(lv.origin);
+    return all(w >= ivecd(0)) && all(w < ivecd_of(lv.dims));
 }
 
+// Whether the cell at c lies in the whole level.
+fn level_in_whole(lv: Level, c: ivecd) -> bool {
+    return all(c >= ivecd(0)) && all(c < ivecd_of(lv.whole));
+}
+
+// The window key of the cell at whole-level coordinates c (inside it).
 fn level_key(lv: Level, c: ivecd) -> u32 {
     let s = uvecd_of(lv.strides);
+    let w = c - ivecd_of(lv.origin);
     var k = 0u;
     for (var a = 0u; a < DIM; a++) {
-        k += u32(c[a]) * s[a];
+        k += u32(w[a]) * s[a];
     }
     return k;
 }
 
+// The whole-level coordinates of the window's cell `key`.
 fn level_cell(lv: Level, key: u32) -> ivecd {
     let s = uvecd_of(lv.strides);
     let d = ivecd_of(lv.dims);
@@ -73,5 +91,5 @@ fn level_cell(lv: Level, key: u32) -> ivecd {
     for (var a = 0u; a < DIM; a++) {
         c[a] = i32(key / s[a]) % d[a];
     }
-    return c;
+    return c + ivecd_of(lv.origin);
 }

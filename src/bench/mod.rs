@@ -418,12 +418,16 @@ pub fn table(report: &Report) -> String {
     }
     if !report.ranks.is_empty() {
         s.push_str(
-            "\n| case | ranks | particles | steps | ms/step | halo ms | reductions ms | compute ms | bytes/step | iterations |\n",
+            "\n| case | ranks | particles | steps | ms/step | halo ms | reductions ms | compute ms | bytes/step | iterations \
+             | MG exchanges/apply | MG bytes sent/apply | MG bytes received/apply |\n",
         );
-        s.push_str("|---|---|---|---|---|---|---|---|---|---|\n");
+        s.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
         for r in &report.ranks {
+            let cells = r.cells.as_ref().map_or("– | – | –".into(), |c| {
+                format!("{:.1} | {:.0} | {:.0}", c.exchanges, c.bytes_sent, c.bytes_received)
+            });
             s.push_str(&format!(
-                "| {} | {}{} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} | {} |\n",
+                "| {} | {}{} | {} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.0} | {} | {cells} |\n",
                 r.case,
                 r.ranks,
                 if r.oversubscribed { " (oversubscribed)" } else { "" },

@@ -4,7 +4,11 @@
 //! split into the halo exchange (staging copies, swaps and cell gathers),
 //! the global reductions (time step, dot products, probes) and the rest
 //! (GPU work and host scheduling), each the slowest rank's; the bytes all
-//! ranks send per step; the pressure solves' mean iterations. Ranks beyond
+//! ranks send per step; the pressure solves' mean iterations and, per
+//! preconditioner application, the cell multigrid's halo exchanges and
+//! gathers and the bytes the busiest rank sent and received in them (the
+//! ISPH case twice: level 0 gathered, as the default does at this size, and
+//! every level split that can be, `parallel.mg_gather_cells = 0`). Ranks beyond
 //! the cores share them (oversubscribed): the split then says what the
 //! exchange costs, not what a rank per GPU would gain.
 use std::path::Path;
@@ -26,13 +30,45 @@ pub struct RankRow {
     pub compute_ms: f64,
     pub bytes_per_step: f64,
     pub iterations_mean: Option<f64>,
+    pub cells: Option<CellTraffic>,
     pub oversubscribed: bool,
 }
 
+/// The cell multigrid's traffic per preconditioner application (an
+/// application per iteration and one per solve), the busiest rank's.
+#[derive(Debug, Clone, Serialize)]
+pub struct CellTraffic {
+    pub exchanges: f64,
+    pub bytes_sent: f64,
+    pub bytes_received: f64,
+}
+
+impl CellTraffic {
+    fn of(summary: &serde_json::Value) -> Option<Self> {
+        let solver = &summary["solver"];
+        let applications = solver["iterations"]["total"].as_u64()? + solver["solves"].as_u64()?;
+        let ranks = summary["ranks"].as_array()?;
+        let busiest = |key: &str| {
+            ranks.iter().map(|r| r["halo"][key].as_f64().unwrap_or(0.0)).fold(0.0, f64::max)
+                / applications.max(1) as f64
+        };
+        Some(Self {
+            exchanges: busiest("cell_exchanges"),
+            bytes_sent: busiest("cell_bytes_sent"),
+            bytes_received: busiest("cell_bytes_received"),
+        })
+    }
+}
+
 /// The cases the table runs: (label, config, settings).
-const CASES: [(&str, &str, &[&str]); 2] = [
+const CASES: [(&str, &str, &[&str]); 3] = [
     ("dam break WCSPH", "dam_break_lobovsky_2d.toml", &["dx=0.01", "time.end=0.05"]),
     ("dam break ISPH (MG-PCG)", "dam_break_lobovsky_isph_2d.toml", &["dx=0.01", "time.end=0.1"]),
+    (
+        "dam break ISPH (MG-PCG, levels split)",
+        "dam_break_lobovsky_isph_2d.toml",
+        &["dx=0.01", "time.end=0.1", "parallel.mg_gather_cells=0"],
+    ),
 ];
 
 pub fn ranks_table(ranks: &[usize], scratch: &Path) -> Result<Vec<RankRow>> {
@@ -42,7 +78,7 @@ pub fn ranks_table(ranks: &[usize], scratch: &Path) -> Result<Vec<RankRow>> {
     let mut rows = Vec::new();
     for (label, file, sets) in CASES {
         for &r in ranks {
-            let out = scratch.join(format!("{}-{r}", file.trim_end_matches(".toml")));
+            let out = scratch.join(format!("{}-{}-{r}", file.trim_end_matches(".toml"), sets.len()));
             let mut cmd = if r == 1 {
                 Command::new(&exe)
             } else {
@@ -88,6 +124,7 @@ pub fn ranks_table(ranks: &[usize], scratch: &Path) -> Result<Vec<RankRow>> {
                     .map(|x| x["bytes_per_step"].as_f64().unwrap_or(0.0))
                     .fold(0.0, |a, b| a + b),
                 iterations_mean: s["solver"]["iterations"]["mean"].as_f64(),
+                cells: CellTraffic::of(&s),
                 oversubscribed: r > cores,
             });
         }

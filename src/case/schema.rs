@@ -440,6 +440,12 @@ pub struct Parallel {
     /// for lost and ends the run (`ranks::watchdog`).
     #[serde(default = "default_collective_timeout")]
     pub collective_timeout: f64,
+    /// The cell multigrid's levels of more cells than this are split over
+    /// the ranks (halo exchange of one cell layer); the first level of at
+    /// most this many (or the first a rank would own no layer of) is
+    /// gathered whole onto every rank and the coarser ones run redundantly.
+    #[serde(default = "default_mg_gather_cells")]
+    pub mg_gather_cells: u64,
 }
 
 impl Default for Parallel {
@@ -448,12 +454,17 @@ impl Default for Parallel {
             rebalance_every: default_rebalance_every(),
             rebalance_threshold: default_rebalance_threshold(),
             collective_timeout: default_collective_timeout(),
+            mg_gather_cells: default_mg_gather_cells(),
         }
     }
 }
 
 fn default_collective_timeout() -> f64 {
     crate::ranks::watchdog::DEFAULT_TIMEOUT.as_secs_f64()
+}
+
+fn default_mg_gather_cells() -> u64 {
+    crate::linalg::multigrid::GATHER_CELLS
 }
 
 fn default_rebalance_every() -> u64 {

@@ -1,14 +1,17 @@
 //! What a solve on several ranks needs of them, and no more: sums and
 //! minima of scalars, the owners' entries of a vector copied over its halo
-//! copies before an operator reads neighbours, and cell arrays gathered
-//! for the cell multigrid's levels (held whole on every rank). An operator
-//! on one rank offers none of it, and the solvers then never wait.
+//! copies before an operator reads neighbours, and the cell multigrid's
+//! halo layers and gathered coarse level. An operator on one rank offers
+//! none of it, and the solvers then never wait.
 //!
 //! The solvers keep every vector's halo entries where a dot product needs
 //! them: operators write 0 on halo rows and right-hand sides are 0 there,
 //! so each rank's partial dot product sums its own rows only.
+use std::ops::Range;
+
 use anyhow::Result;
 
+use super::multigrid::HaloRanges;
 use super::Operator;
 use crate::gpu::Gpu;
 
@@ -19,12 +22,11 @@ pub trait Ranks {
     /// Copies the owners' entries of the particle vector `v` (one f32 per
     /// particle) over this rank's halo copies.
     fn refresh(&self, gpu: &Gpu, v: &wgpu::Buffer) -> Result<()>;
-    /// Every rank's own cells of the local cell array `local` (`words`
-    /// f32 per cell) into the whole domain's cell array `global`, on every
-    /// rank.
-    fn gather_cells(&self, gpu: &Gpu, local: &wgpu::Buffer, global: &wgpu::Buffer, words: u32) -> Result<()>;
-    /// The whole domain's cell key of this rank's local cell 0.
-    fn cell_offset(&self) -> u32;
+    /// Swaps cell layers of `buf` with the neighbours: `h.send` (byte
+    /// ranges) to rank - 1 and rank + 1, what they send into `h.recv`.
+    fn swap_cells(&self, gpu: &Gpu, buf: &wgpu::Buffer, h: &HaloRanges) -> Result<()>;
+    /// Rank r's byte range `parts[r]` of `buf` from rank r onto every rank.
+    fn gather_cells(&self, gpu: &Gpu, buf: &wgpu::Buffer, parts: &[Range<u64>]) -> Result<()>;
 }
 
 /// Before `a` reads `x` at neighbours: on several ranks, submits what `enc`

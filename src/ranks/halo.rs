@@ -23,6 +23,7 @@ use super::slices::{rebalanced, Domain, Slices};
 use super::Comm;
 use crate::gpu::{Gpu, Staging};
 use crate::grid::{CellSort, Grid};
+use crate::linalg::multigrid::HaloRanges;
 use crate::linalg::Ranks;
 use crate::particles::{CountUniform, Field, ParticleSet};
 
@@ -42,6 +43,14 @@ pub struct HaloStats {
     /// Particles this rank sent to a neighbour as theirs (not halo copies).
     pub migrated_out: u64,
     pub rebalances: u64,
+    /// The cell multigrid's halo swaps and gathers of cell arrays, and the
+    /// bytes this rank sent and received in them (also in `bytes_sent`).
+    #[serde(default)]
+    pub cell_exchanges: u64,
+    #[serde(default)]
+    pub cell_bytes_sent: u64,
+    #[serde(default)]
+    pub cell_bytes_received: u64,
 }
 
 pub struct Halo<'c> {
@@ -52,6 +61,8 @@ pub struct Halo<'c> {
     align: u32,
     every: u64,
     threshold: f64,
+    /// `parallel.mg_gather_cells`.
+    pub mg_gather_cells: u64,
     steps: u64,
     /// After the last exchange: own first/last layer (sent as halo) and the
     /// halo layers (received), as particle index ranges.
@@ -92,6 +103,7 @@ impl<'c> Halo<'c> {
             align,
             every: parallel.rebalance_every,
             threshold: parallel.rebalance_threshold,
+            mg_gather_cells: parallel.mg_gather_cells,
             steps: 0,
             send_lo: 0..0,
             send_hi: 0..0,
@@ -294,33 +306,54 @@ impl<'c> Halo<'c> {
         Ok(got)
     }
 
-    /// Every rank's own cells of the local cell array `local` (`words` f32
-    /// each; local cells are `grid`'s) into the whole domain's `global`.
-    pub fn gather_cells(
-        &self,
-        gpu: &Gpu,
-        grid: &Grid,
-        local: &wgpu::Buffer,
-        global: &wgpu::Buffer,
-        words: u32,
-    ) -> Result<()> {
+    /// The multigrid's halo swap of cell layers (`Ranks::swap_cells`).
+    pub fn swap_cells(&self, gpu: &Gpu, buf: &wgpu::Buffer, h: &HaloRanges) -> Result<()> {
         let started = Instant::now();
-        let per = grid.layer_cells() as u64 * words as u64 * 4;
-        let own = self.slices.layers(self.rank());
-        let first = (own.start - grid.layers.start) as u64;
-        let mine = gpu.read_ranges_via(&[(local, first * per, own.len() as u64 * per)], &self.staging)?;
-        let all = self.comm.all_gather_bytes(&mine);
-        for (r, bytes) in all.iter().enumerate() {
-            let at = self.slices.bounds[r] as u64 * per;
-            ensure!(bytes.len() as u64 == self.slices.layers(r).len() as u64 * per, "rank {r} sent a wrong cell count");
-            if !bytes.is_empty() {
-                gpu.queue.write_buffer(global, at, bytes);
+        let ranges: Vec<_> = h.send.iter().map(|r| (buf, r.start, r.end - r.start)).collect();
+        let bytes = gpu.read_ranges_via(&ranges, &self.staging)?;
+        let (lower, upper) = bytes.split_at((h.send[0].end - h.send[0].start) as usize);
+        let got = self.comm.swap(lower, upper);
+        for (got, want, side) in [(&got.0, &h.recv[0], "lower"), (&got.1, &h.recv[1], "upper")] {
+            ensure!(
+                got.len() as u64 == want.end - want.start,
+                "cell halo mismatch on rank {}: the {side} neighbour sent {} bytes for {}",
+                self.rank(),
+                got.len(),
+                want.end - want.start
+            );
+            if !got.is_empty() {
+                gpu.queue.write_buffer(buf, want.start, got);
             }
         }
-        let mut st = self.stats.borrow_mut();
-        st.bytes_sent += mine.len() as u64;
-        st.comm_s += started.elapsed().as_secs_f64();
+        self.count_cells(started, bytes.len(), got.0.len() + got.1.len());
         Ok(())
+    }
+
+    /// The multigrid's gather of a cell level (`Ranks::gather_cells`).
+    pub fn gather_cells(&self, gpu: &Gpu, buf: &wgpu::Buffer, parts: &[Range<u64>]) -> Result<()> {
+        let started = Instant::now();
+        let me = &parts[self.rank()];
+        let mine = gpu.read_ranges_via(&[(buf, me.start, me.end - me.start)], &self.staging)?;
+        let all = self.comm.all_gather_bytes(&mine);
+        let mut received = 0;
+        for (r, (bytes, at)) in all.iter().zip(parts).enumerate() {
+            ensure!(bytes.len() as u64 == at.end - at.start, "rank {r} sent a wrong cell count");
+            if r != self.rank() && !bytes.is_empty() {
+                gpu.queue.write_buffer(buf, at.start, bytes);
+                received += bytes.len();
+            }
+        }
+        self.count_cells(started, mine.len(), received);
+        Ok(())
+    }
+
+    fn count_cells(&self, started: Instant, sent: usize, received: usize) {
+        let mut st = self.stats.borrow_mut();
+        st.cell_exchanges += 1;
+        st.cell_bytes_sent += sent as u64;
+        st.cell_bytes_received += received as u64;
+        st.bytes_sent += sent as u64;
+        st.comm_s += started.elapsed().as_secs_f64();
     }
 
     /// New slices when the load has drifted past the threshold: particles
@@ -381,7 +414,6 @@ fn write(gpu: &Gpu, arrays: &Arrays, bytes: &[u8], first: u32) {
 /// The ranks as a solve on one rank's slice needs them (`linalg::Ranks`).
 pub struct SliceRanks<'a> {
     pub halo: &'a Halo<'a>,
-    pub grid: &'a Grid,
     /// The solver's unknowns per particle (a block system's several).
     pub words: u32,
 }
@@ -399,11 +431,11 @@ impl Ranks for SliceRanks<'_> {
         self.halo.refresh_arrays(gpu, &[(v, self.words)])
     }
 
-    fn gather_cells(&self, gpu: &Gpu, local: &wgpu::Buffer, global: &wgpu::Buffer, words: u32) -> Result<()> {
-        self.halo.gather_cells(gpu, self.grid, local, global, words)
+    fn swap_cells(&self, gpu: &Gpu, buf: &wgpu::Buffer, h: &HaloRanges) -> Result<()> {
+        self.halo.swap_cells(gpu, buf, h)
     }
 
-    fn cell_offset(&self) -> u32 {
-        self.grid.layers.start * self.grid.layer_cells()
+    fn gather_cells(&self, gpu: &Gpu, buf: &wgpu::Buffer, parts: &[Range<u64>]) -> Result<()> {
+        self.halo.gather_cells(gpu, buf, parts)
     }
 }

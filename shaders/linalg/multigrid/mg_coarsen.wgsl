@@ -2,7 +2,9 @@
 // transfers: A_coarse = R A_fine P, where a coarse cell aggregates the 2^d
 // fine cells under it. A coarse stencil entry sums the fine couplings from
 // the children to the fine cells under the neighbouring coarse cell; the
-// sums run in a fixed order (deterministic). One thread per coarse cell.
+// sums run in a fixed order (deterministic). One thread per coarse cell;
+// on a window, the coarse cells whose children all lie in the fine window
+// (a rank's own cells) are exact, the others are the halo's to overwrite.
 
 #import dispatch
 #import stencil
@@ -36,8 +38,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         }
         let fk = level_key(fine, f);
         for (var k = 0u; k < fine.stencil; k++) {
+            // A child in the window's halo may couple to cells past it.
             let nb = f + offset_of(k, fine.radius);
-            if !level_inside(fine, nb) {
+            if !level_in_whole(fine, nb) {
                 continue;
             }
             // Floor division of a non-negative cell index by 2.

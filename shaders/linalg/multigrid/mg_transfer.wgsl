@@ -1,7 +1,10 @@
 // Transfers between two cell levels (piecewise constant, R = P^T):
 //   restrict: coarse[C] = sum of fine[c] over the 2^d children c of C
 //   prolong:  fine[c] += fine_level.scale * coarse[parent(c)]
-// One thread per destination cell, so neither needs atomics.
+// One thread per destination cell, so neither needs atomics. On windows of
+// the levels (a rank's cells and halo) a rank's own cells find their
+// children and parents within the windows; halo cells may not, and are
+// overwritten by the halo exchange.
 
 #import dispatch
 #import stencil
@@ -40,5 +43,7 @@ fn prolong(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: 
         return;
     }
     let parent = level_cell(fine, i) >> uvecd(1u);
-    to_level[i] += fine.scale * from_level[level_key(coarse, parent)];
+    if level_inside(coarse, parent) {
+        to_level[i] += fine.scale * from_level[level_key(coarse, parent)];
+    }
 }

@@ -6,11 +6,15 @@
 //! (`level_radii`). `cycle` approximates A_0^-1 b with damped Jacobi smoothing and
 //! one (V) or two (W) coarse corrections per level; with equal pre- and
 //! post-sweeps it is a symmetric operator, so CG may use it.
-use anyhow::{ensure, Result};
+use std::ops::Range;
+
+use anyhow::{ensure, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
-use super::{CellLayout, MgOptions};
+use super::split::Split;
+use super::{CellLayout, MgOptions, Spread};
 use crate::gpu::{Gpu, Kernel};
+use crate::linalg::Ranks;
 
 const WG: u32 = 64;
 /// Cells of the coarsest level, solved by a dense inverse.
@@ -22,6 +26,8 @@ pub const DENSE_MAX: u32 = 16;
 pub struct LevelUniform {
     pub dims: [i32; 4],
     pub strides: [u32; 4],
+    pub origin: [i32; 4],
+    pub whole: [i32; 4],
     pub n: u32,
     pub omega: f32,
     pub scale: f32,
@@ -34,15 +40,26 @@ impl LevelUniform {
     /// The uniform of a level on `layout` whose stencils reach `radius`
     /// cells along every axis.
     pub fn of(layout: CellLayout, omega: f32, scale: f32, radius: u32) -> Self {
-        let d = layout.dim.n();
-        let mut dims = [1i32; 4];
+        Self::window(layout, 0..layout.dims[layout.slowest()], omega, scale, radius)
+    }
+
+    /// As `of`, for the window of `whole` that holds its `layers` along
+    /// the slowest key axis (a rank's part of the level and its halo).
+    pub fn window(whole: CellLayout, layers: Range<u32>, omega: f32, scale: f32, radius: u32) -> Self {
+        let local = whole.layers(layers.clone());
+        let d = whole.dim.n();
+        let (mut dims, mut all) = ([1i32; 4], [1i32; 4]);
         let mut strides = [0u32; 4];
         for a in 0..d {
-            dims[a] = layout.dims[a] as i32;
-            strides[a] = layout.strides[a];
+            dims[a] = local.dims[a] as i32;
+            all[a] = whole.dims[a] as i32;
+            strides[a] = whole.strides[a];
         }
-        let n = layout.cells() as u32;
-        Self { dims, strides, n, omega, scale, stencil: stencil_len(layout.dim, radius), radius, _pad: [0; 3] }
+        let mut origin = [0i32; 4];
+        origin[whole.slowest()] = layers.start as i32;
+        let n = local.cells() as u32;
+        let stencil = stencil_len(whole.dim, radius);
+        Self { dims, strides, origin, whole: all, n, omega, scale, stencil, radius, _pad: [0; 3] }
     }
 }
 
@@ -80,6 +97,7 @@ pub fn level_layouts(base: CellLayout) -> Vec<CellLayout> {
     levels
 }
 
+/// A level's arrays: on a split level this rank's window of it.
 pub struct Level {
     pub n: u32,
     pub uniform: wgpu::Buffer,
@@ -89,11 +107,26 @@ pub struct Level {
     pub x: wgpu::Buffer,
     /// Residual / Jacobi target.
     pub tmp: wgpu::Buffer,
+    /// Stencil entries a cell.
+    len: u32,
+}
+
+/// The operator's cells on this rank where level 0 is gathered whole: its
+/// window of level 0, whose own layers are copied into the level before
+/// the gather and the whole window back after the cycle.
+struct Window {
+    b: wgpu::Buffer,
+    x: wgpu::Buffer,
+    stencil: wgpu::Buffer,
 }
 
 pub struct Hierarchy {
     pub levels: Vec<Level>,
-    stencil_len: u32,
+    /// Level 0's cells on this rank.
+    top: CellLayout,
+    window: Option<Window>,
+    /// On several ranks: which levels are windows (`split`).
+    split: Option<Split>,
     sweeps: u32,
     visits: u32,
     jacobi: Kernel,
@@ -106,35 +139,65 @@ pub struct Hierarchy {
     inverse: wgpu::Buffer,
 }
 
+/// What the cycle moves between ranks on the split levels.
+#[derive(Clone, Copy)]
+enum Words {
+    One,
+    Stencil,
+}
+
 impl Hierarchy {
-    pub fn new(gpu: &Gpu, base: CellLayout, opts: &MgOptions) -> Result<Self> {
+    /// The hierarchy of the cells `base` (the whole domain's), split over
+    /// the ranks with slice bounds `spread` = (rank, bounds) if given.
+    pub fn new(gpu: &Gpu, base: CellLayout, opts: &MgOptions, spread: Option<&Spread>) -> Result<Self> {
         let (omega, scale) = (opts.omega, opts.scale);
         let dim = base.dim;
         let layouts = level_layouts(base);
+        let split = spread.map(|s| Split::new(&layouts, s.rank, s.bounds, s.gather_cells)).transpose()?;
+        let top = match &split {
+            Some(s) => layouts[0].layers(s.window(0)),
+            None => layouts[0],
+        };
         let radii = level_radii(opts.transfer.cell_radius(), layouts.len());
         let mut levels = Vec::new();
-        for (l, radius) in layouts.into_iter().zip(radii) {
-            let cells = l.cells();
-            let len = stencil_len(dim, radius) as u64;
-            ensure!(cells < u32::MAX as u64 / len, "{cells} cells are too many for the multigrid");
-            let n = cells as u32;
-            let u = LevelUniform::of(l, omega, scale, radius);
+        for (l, (layout, radius)) in layouts.into_iter().zip(radii).enumerate() {
+            let u = match &split {
+                Some(s) if s.is_split(l) => LevelUniform::window(layout, s.window(l), omega, scale, radius),
+                _ => LevelUniform::of(layout, omega, scale, radius),
+            };
+            let len = stencil_len(dim, radius);
+            let n = u.n;
+            ensure!((n as u64) < u32::MAX as u64 / len as u64, "{n} cells are too many for the multigrid");
             let v = |label: &str| gpu.storage(label, n as u64 * 4);
             levels.push(Level {
                 n,
                 uniform: gpu.params("mg level", &u),
-                stencil: gpu.storage("mg stencil", n as u64 * len * 4)?,
+                stencil: gpu.storage("mg stencil", n as u64 * len as u64 * 4)?,
                 b: v("mg b")?,
                 x: v("mg x")?,
                 tmp: v("mg tmp")?,
+                len,
             });
         }
-        let stencil_len = stencil_len(dim, opts.transfer.cell_radius());
+        let window = match &split {
+            Some(s) if s.gathered() == 0 => {
+                let n = top.cells();
+                let len = levels[0].len as u64;
+                Some(Window {
+                    b: gpu.storage("mg window b", n * 4)?,
+                    x: gpu.storage("mg window x", n * 4)?,
+                    stencil: gpu.storage("mg window stencil", n * len * 4)?,
+                })
+            }
+            _ => None,
+        };
         let bottom = levels.last().unwrap().n as u64;
         let k = |file: &str, entry: &str, wg: u32| Kernel::new(gpu, file, entry, dim, wg, &[]);
         Ok(Self {
             levels,
-            stencil_len,
+            top,
+            window,
+            split,
             sweeps: opts.sweeps,
             visits: opts.cycle.visits(),
             jacobi: k("mg_smooth", "jacobi", WG)?,
@@ -148,15 +211,130 @@ impl Hierarchy {
         })
     }
 
-    /// Entries of a level-0 stencil.
-    pub fn stencil_len(&self) -> u32 {
-        self.stencil_len
+    pub fn top(&self) -> CellLayout {
+        self.top
     }
 
-    /// Records the coarse operators and the bottom inverse from level 0's
-    /// stencils (already written).
-    pub fn record_setup(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder) {
-        for w in self.levels.windows(2) {
+    /// The operator's cells' right-hand side, correction and stencils on
+    /// this rank (level 0's arrays, or its window of the gathered level 0).
+    pub fn top_b(&self) -> &wgpu::Buffer {
+        self.window.as_ref().map_or(&self.levels[0].b, |w| &w.b)
+    }
+
+    pub fn top_x(&self) -> &wgpu::Buffer {
+        self.window.as_ref().map_or(&self.levels[0].x, |w| &w.x)
+    }
+
+    pub fn top_stencil(&self) -> &wgpu::Buffer {
+        self.window.as_ref().map_or(&self.levels[0].stencil, |w| &w.stencil)
+    }
+
+    /// Records the correction `top_x` of the residual `top_b`, right on
+    /// the operator's cells and their halo.
+    pub fn solve_top(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, ranks: Option<&dyn Ranks>) -> Result<()> {
+        let top = &self.levels[0];
+        self.window_to_level(gpu, enc, ranks, self.top_b(), &top.b, Words::One)?;
+        self.cycle(gpu, enc, ranks, 0)?;
+        // The coupled residual reads the cells around a rank's own.
+        self.exchange(gpu, enc, ranks, 0, &top.x)?;
+        self.level_to_window(enc, &top.x, self.top_x(), 1);
+        Ok(())
+    }
+
+    /// On a gathered level 0: this rank's own cells of the window array
+    /// `from` into the level array `to`, then gathered. Elsewhere nothing.
+    fn window_to_level(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        ranks: Option<&dyn Ranks>,
+        from: &wgpu::Buffer,
+        to: &wgpu::Buffer,
+        words: Words,
+    ) -> Result<()> {
+        let (Some(s), Some(_)) = (&self.split, &self.window) else { return Ok(()) };
+        let per = s.layer_cells(0) * self.words(0, words) as u64 * 4;
+        let (own, window) = (s.own(0), s.window(0));
+        let len = own.len() as u64 * per;
+        enc.copy_buffer_to_buffer(from, (own.start - window.start) as u64 * per, to, own.start as u64 * per, len);
+        self.move_cells(gpu, enc, ranks, 0, to, words, true)
+    }
+
+    /// On a gathered level 0: this rank's window of the level array `from`
+    /// into the window array `to` (`words` f32 a cell). Elsewhere nothing.
+    fn level_to_window(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer, words: u32) {
+        let (Some(s), Some(_)) = (&self.split, &self.window) else { return };
+        let per = s.layer_cells(0) * words as u64 * 4;
+        let window = s.window(0);
+        enc.copy_buffer_to_buffer(from, window.start as u64 * per, to, 0, window.len() as u64 * per);
+    }
+
+    fn words(&self, l: usize, words: Words) -> u32 {
+        match words {
+            Words::One => 1,
+            Words::Stencil => self.levels[l].len,
+        }
+    }
+
+    pub fn is_split(&self) -> bool {
+        self.split.is_some()
+    }
+
+    /// Entries of a level-0 stencil.
+    pub fn stencil_len(&self) -> u32 {
+        self.levels[0].len
+    }
+
+    /// On a split level `l`: submits `enc`, copies the neighbours' own
+    /// layers of `buf` over this rank's halo layers and leaves a fresh
+    /// encoder. Elsewhere nothing.
+    pub fn exchange(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        ranks: Option<&dyn Ranks>,
+        l: usize,
+        buf: &wgpu::Buffer,
+    ) -> Result<()> {
+        self.move_cells(gpu, enc, ranks, l, buf, Words::One, false)
+    }
+
+    /// `exchange` of `words` a cell, or with `gather`, on the gathered
+    /// level only: every rank's own layers of `buf` onto every rank.
+    #[allow(clippy::too_many_arguments)]
+    fn move_cells(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        ranks: Option<&dyn Ranks>,
+        l: usize,
+        buf: &wgpu::Buffer,
+        words: Words,
+        gather: bool,
+    ) -> Result<()> {
+        let Some(split) = &self.split else { return Ok(()) };
+        let gathering = l == split.gathered();
+        if gather != gathering || !gathering && !split.is_split(l) {
+            return Ok(());
+        }
+        let ranks = ranks.context("a cell multigrid split over the ranks was given an operator on one rank")?;
+        let words = self.words(l, words);
+        gpu.submit(std::mem::replace(enc, gpu.encoder("mg after exchange")));
+        if gathering {
+            ranks.gather_cells(gpu, buf, &split.parts(words))
+        } else {
+            ranks.swap_cells(gpu, buf, &split.halo(l, words))
+        }
+    }
+
+    /// Records the coarse operators and the bottom inverse from the
+    /// operator's cells' stencils (in `top_stencil`; on several ranks
+    /// right on this rank's own cells).
+    pub fn setup(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, ranks: Option<&dyn Ranks>) -> Result<()> {
+        let top = &self.levels[0].stencil;
+        self.window_to_level(gpu, enc, ranks, self.top_stencil(), top, Words::Stencil)?;
+        self.move_cells(gpu, enc, ranks, 0, top, Words::Stencil, false)?;
+        for (l, w) in self.levels.windows(2).enumerate() {
             self.coarsen.run(
                 gpu,
                 enc,
@@ -168,6 +346,9 @@ impl Hierarchy {
                 ],
                 w[1].n,
             );
+            for gather in [false, true] {
+                self.move_cells(gpu, enc, ranks, l + 1, &w[1].stencil, Words::Stencil, gather)?;
+            }
         }
         let last = self.levels.last().unwrap();
         self.factor.run_groups(
@@ -176,35 +357,40 @@ impl Hierarchy {
             &[("lv", &last.uniform), ("stencil", &last.stencil), ("inv", &self.inverse)],
             1,
         );
+        Ok(())
     }
 
     /// Records x_l ~= A_l^-1 b_l for level `l` (b in `levels[l].b`, result
-    /// in `levels[l].x`).
-    pub fn cycle(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, l: usize) {
+    /// in `levels[l].x`; on a split level, right on this rank's own cells).
+    pub fn cycle(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, ranks: Option<&dyn Ranks>, l: usize) -> Result<()> {
         let lv = &self.levels[l];
         if l + 1 == self.levels.len() {
             self.solve.run(gpu, enc, &[("lv", &lv.uniform), ("inv", &self.inverse), ("b", &lv.b), ("x", &lv.x)], lv.n);
-            return;
+            return Ok(());
         }
         enc.clear_buffer(&lv.x, 0, None);
-        self.smooth(gpu, enc, lv);
+        self.smooth(gpu, enc, ranks, l, true)?;
         let next = &self.levels[l + 1];
         // A second exact solve of the bottom would change nothing.
         let visits = if l + 2 == self.levels.len() { 1 } else { self.visits };
         for _ in 0..visits {
+            self.exchange(gpu, enc, ranks, l, &lv.x)?;
             self.residual.run(
                 gpu,
                 enc,
                 &[("lv", &lv.uniform), ("stencil", &lv.stencil), ("b", &lv.b), ("x", &lv.x), ("out", &lv.tmp)],
                 lv.n,
             );
+            self.exchange(gpu, enc, ranks, l, &lv.tmp)?;
             self.restrict.run(
                 gpu,
                 enc,
                 &[("fine", &lv.uniform), ("coarse", &next.uniform), ("from_level", &lv.tmp), ("to_level", &next.b)],
                 next.n,
             );
-            self.cycle(gpu, enc, l + 1);
+            self.move_cells(gpu, enc, ranks, l + 1, &next.b, Words::One, true)?;
+            self.cycle(gpu, enc, ranks, l + 1)?;
+            self.exchange(gpu, enc, ranks, l + 1, &next.x)?;
             self.prolong.run(
                 gpu,
                 enc,
@@ -212,11 +398,24 @@ impl Hierarchy {
                 lv.n,
             );
         }
-        self.smooth(gpu, enc, lv);
+        self.smooth(gpu, enc, ranks, l, false)
     }
 
-    fn smooth(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, lv: &Level) {
-        for _ in 0..self.sweeps {
+    /// Jacobi sweeps on level `l`, the halo of x refreshed before each
+    /// (but the first from a cleared x).
+    fn smooth(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        ranks: Option<&dyn Ranks>,
+        l: usize,
+        from_zero: bool,
+    ) -> Result<()> {
+        let lv = &self.levels[l];
+        for sweep in 0..self.sweeps {
+            if sweep > 0 || !from_zero {
+                self.exchange(gpu, enc, ranks, l, &lv.x)?;
+            }
             self.jacobi.run(
                 gpu,
                 enc,
@@ -225,6 +424,7 @@ impl Hierarchy {
             );
             enc.copy_buffer_to_buffer(&lv.tmp, 0, &lv.x, 0, lv.n as u64 * 4);
         }
+        Ok(())
     }
 }
 

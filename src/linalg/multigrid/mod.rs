@@ -13,19 +13,23 @@
 //! `CellOperator` (rows sorted by cell, which rows are free, its Galerkin
 //! product on the cells).
 //!
-//! On several ranks every rank holds the whole cell hierarchy: each rank's
-//! own cells of the Galerkin stencils (once per solve) and of the restricted
-//! residual (once per application) are gathered onto all ranks, which then
-//! run the same cycle redundantly, so the preconditioner is the one-rank one
-//! and the iteration counts do not depend on the rank count. It costs one
-//! gather of the finest cell level (about 1/9 of the particles in 2D, 1/27
-//! in 3D) per application.
+//! On several ranks each rank smooths, restricts and prolongs its own cells
+//! of the finer levels, with one halo layer of cells exchanged with each
+//! neighbour (`split`); the first level a rank would own no layer of is
+//! gathered whole onto every rank, and the coarser ones run redundantly.
+//! Every cell value is the one-rank value, so the preconditioner is the
+//! one-rank one and the iteration counts do not depend on the rank count
+//! (the dot products' partial sums aside).
 mod hierarchy;
+mod split;
+
+use std::ops::Range;
 
 use anyhow::{ensure, Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
 pub use hierarchy::{level_layouts, level_radii, stencil_len, LevelUniform, DENSE_MAX};
+pub use split::HaloRanges;
 
 use super::ranks::sync_halo;
 use super::vec_ops::VecOps;
@@ -49,6 +53,24 @@ pub struct CellLayout {
 impl CellLayout {
     pub fn cells(&self) -> u64 {
         self.dims[..self.dim.n()].iter().map(|&d| d as u64).product()
+    }
+
+    /// The axis of the largest stride (of the longer axis where a
+    /// one-cell axis ties it): its layers are contiguous runs of keys.
+    pub fn slowest(&self) -> usize {
+        (0..self.dim.n()).max_by_key(|&a| (self.strides[a], self.dims[a])).unwrap_or(0)
+    }
+
+    /// Cells of one layer along the slowest axis.
+    pub fn layer_cells(&self) -> u64 {
+        self.cells() / self.dims[self.slowest()].max(1) as u64
+    }
+
+    /// The box of `layers` along the slowest axis (same strides).
+    pub fn layers(&self, layers: Range<u32>) -> CellLayout {
+        let mut out = *self;
+        out.dims[self.slowest()] = layers.len() as u32;
+        out
     }
 }
 
@@ -218,14 +240,23 @@ struct TransferUniform {
     _pad: u32,
 }
 
-/// The finest level as one rank's operator sees it: its slice of the
-/// cells (own layers and halo), apart from the whole hierarchy's level 0.
-struct LocalCells {
-    n: u32,
-    b: wgpu::Buffer,
-    x: wgpu::Buffer,
-    stencil: wgpu::Buffer,
+/// Where one rank's operator sits among the ranks'.
+pub struct Spread<'a> {
+    /// The whole domain's cells.
+    pub whole: CellLayout,
+    pub rank: usize,
+    /// The slices: rank r owns layers `bounds[r]..bounds[r + 1]` of
+    /// `whole` along its slowest key axis.
+    pub bounds: &'a [u32],
+    /// Levels of more cells are split over the ranks (`split`).
+    pub gather_cells: u64,
 }
+
+/// The default `parallel.mg_gather_cells`: a split level costs about nine
+/// halo exchanges a visit (each a GPU-host round trip and a message), a
+/// gathered one an all-gather of its cells per visit of the level above
+/// and none below, so levels are gathered from 2^18 cells (1 MB) down.
+pub const GATHER_CELLS: u64 = 1 << 18;
 
 /// The smoothed transfer's buffers and kernels (`Transfer::Smoothed`).
 struct Smoothed {
@@ -251,7 +282,6 @@ pub struct CellMultigrid {
     couplings: std::cell::OnceCell<wgpu::Buffer>,
     smoothed: Option<Smoothed>,
     coupled: Kernel,
-    local: Option<LocalCells>,
     ops: VecOps,
     cells: Hierarchy,
     restrict: Kernel,
@@ -274,33 +304,27 @@ impl CellMultigrid {
         Self::spread(gpu, n, layout, None, opts)
     }
 
-    /// As `new`, for an operator on a rank's slice `layout` of the cells
-    /// `whole` (the hierarchy is built on `whole`), or on all of them (None).
-    pub fn spread(gpu: &Gpu, n: u32, layout: CellLayout, whole: Option<CellLayout>, opts: MgOptions) -> Result<Self> {
+    /// As `new`, for an operator on a rank's slice `layout` (its layers
+    /// and their halo) of the cells `spread.whole`, or on all of them (None).
+    pub fn spread(gpu: &Gpu, n: u32, layout: CellLayout, spread: Option<Spread>, opts: MgOptions) -> Result<Self> {
         ensure!(opts.sweeps >= 1, "the cell multigrid needs at least one smoothing sweep");
         ensure!(
-            whole.is_none() || opts.transfer == Transfer::Constant,
+            spread.is_none() || opts.transfer == Transfer::Constant,
             "the smoothed cell transfer (scheme.solver.mg_transfer = \"smoothed\") runs on one rank only; \
              set mg_transfer = \"constant\" to run on several"
         );
         let dim = layout.dim;
-        let cells = Hierarchy::new(gpu, whole.unwrap_or(layout), &opts).context("building the cell multigrid")?;
+        let base = spread.as_ref().map_or(layout, |s| s.whole);
+        let cells = Hierarchy::new(gpu, base, &opts, spread.as_ref()).context("building the cell multigrid")?;
+        ensure!(
+            cells.top() == layout,
+            "the operator's cells {layout:?} are not the multigrid's finest level {:?} on this rank",
+            cells.top()
+        );
         let k = |entry: &str| Kernel::new(gpu, "mg_particles", entry, dim, 64, &[]);
         let ops = VecOps::new(gpu, n)?;
         let v = |label: &str| gpu.storage(label, n as u64 * 4);
-        let local = match whole {
-            None => None,
-            Some(_) => {
-                let m = layout.cells();
-                Some(LocalCells {
-                    n: m as u32,
-                    b: gpu.storage("mg slice residual", m * 4)?,
-                    x: gpu.storage("mg slice correction", m * 4)?,
-                    stencil: gpu.storage("mg slice stencils", m * cells.stencil_len() as u64 * 4)?,
-                })
-            }
-        };
-        let n_cells = local.as_ref().map_or(cells.levels[0].n, |l| l.n);
+        let n_cells = layout.cells() as u32;
         // A smoothed prolongator is no stiffer than the operator: no scale.
         let scale = if opts.transfer == Transfer::Smoothed { 1.0 } else { opts.scale };
         let transfer = TransferUniform { n_cells, free_row: FREE_ROW, scale, _pad: 0 };
@@ -337,7 +361,6 @@ impl CellMultigrid {
             ops,
             cells,
             layout,
-            local,
             opts,
         })
     }
@@ -371,21 +394,10 @@ impl CellMultigrid {
         v: &wgpu::Buffer,
         z: &wgpu::Buffer,
     ) -> Result<()> {
-        let top = &self.cells.levels[0];
-        let (cells, b, x) = match &self.local {
-            None => (top.n, &top.b, &top.x),
-            Some(l) => (l.n, &l.b, &l.x),
-        };
-        self.transfer_kernel(gpu, enc, c, true, v, b, cells);
-        if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
-            gpu.submit(std::mem::replace(enc, gpu.encoder("mg after gather")));
-            r.gather_cells(gpu, &l.b, &top.b, 1)?;
-        }
-        self.cells.cycle(gpu, enc, 0);
-        if let (Some(l), Some(r)) = (&self.local, a.ranks()) {
-            enc.copy_buffer_to_buffer(&top.x, r.cell_offset() as u64 * 4, &l.x, 0, l.n as u64 * 4);
-        }
-        self.transfer_kernel(gpu, enc, c, false, x, z, cells);
+        let cells = self.layout.cells() as u32;
+        self.transfer_kernel(gpu, enc, c, true, v, self.cells.top_b(), cells);
+        self.cells.solve_top(gpu, enc, a.ranks())?;
+        self.transfer_kernel(gpu, enc, c, false, self.cells.top_x(), z, cells);
         Ok(())
     }
 
@@ -459,10 +471,7 @@ impl CellMultigrid {
         c: &dyn CellOperator,
         couplings: &wgpu::Buffer,
     ) {
-        let x = match &self.local {
-            None => &self.cells.levels[0].x,
-            Some(l) => &l.x,
-        };
+        let x = self.cells.top_x();
         let (lv, couplings) = match &self.smoothed {
             Some(sm) => (&sm.coupled_level, &sm.rows),
             None => (&self.layout_level, couplings),
@@ -533,17 +542,15 @@ impl Preconditioner for CellMultigrid {
             };
             c.particle_couplings(gpu, &mut enc, out);
         }
-        match (&self.smoothed, &self.local, a.ranks()) {
-            (Some(sm), None, None) => self.smoothed_galerkin(gpu, &mut enc, c, sm),
-            (None, Some(l), Some(r)) => {
-                c.galerkin(gpu, &mut enc, &l.stencil);
-                gpu.submit(std::mem::replace(&mut enc, gpu.encoder("mg setup after gather")));
-                r.gather_cells(gpu, &l.stencil, &self.cells.levels[0].stencil, self.cells.stencil_len())?;
-            }
-            (None, None, None) => c.galerkin(gpu, &mut enc, &self.cells.levels[0].stencil),
-            _ => anyhow::bail!("the cell multigrid was built for another distribution of the operator's rows"),
+        ensure!(
+            self.cells.is_split() == a.ranks().is_some(),
+            "the cell multigrid was built for another distribution of the operator's rows"
+        );
+        match &self.smoothed {
+            Some(sm) => self.smoothed_galerkin(gpu, &mut enc, c, sm),
+            None => c.galerkin(gpu, &mut enc, self.cells.top_stencil()),
         }
-        self.cells.record_setup(gpu, &mut enc);
+        self.cells.setup(gpu, &mut enc, a.ranks())?;
         gpu.submit(enc);
         Ok(())
     }

@@ -180,7 +180,7 @@ impl Ppe {
 
     /// The operator of the assembled system.
     pub fn operator<'a>(&'a self, state: &'a SphState<'a>, params: &'a wgpu::Buffer) -> PpeOperator<'a> {
-        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, grid: &state.grid, words: 1 });
+        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, words: 1 });
         PpeOperator { ppe: self, state, params, ranks }
     }
 }

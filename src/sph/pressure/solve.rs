@@ -6,6 +6,7 @@ use serde::Serialize;
 use super::{cell_layout, whole_layout};
 use crate::case;
 use crate::gpu::Gpu;
+use crate::linalg::multigrid::Spread;
 use crate::linalg::{
     BiCgStab, CellMultigrid, Cg, Cycle, Form, Identity, Jacobi, MgOptions, Preconditioner, SolveOptions, SolveStats,
     Transfer,
@@ -44,11 +45,15 @@ impl Krylov {
 }
 
 /// A preconditioner by its case-file name for the PPE of `state` (on
-/// several ranks, the multigrid holds the whole domain's cell hierarchy).
+/// several ranks, the multigrid's levels split over the ranks' slices).
 pub fn preconditioner(gpu: &Gpu, name: &str, state: &SphState, mg: MgOptions) -> Result<Box<dyn Preconditioner>> {
     let n = state.set.capacity;
     let whole = whole_layout(state)?;
-    let cell_mg = |form| CellMultigrid::spread(gpu, n, cell_layout(state), whole, MgOptions { form, ..mg });
+    let spread = || {
+        let (h, whole) = state.halo.as_ref().zip(whole)?;
+        Some(Spread { whole, rank: h.comm.rank(), bounds: &h.slices.bounds, gather_cells: h.mg_gather_cells })
+    };
+    let cell_mg = |form| CellMultigrid::spread(gpu, n, cell_layout(state), spread(), MgOptions { form, ..mg });
     Ok(match name {
         "none" => Box::new(Identity::new(n)),
         "jacobi" => Box::new(Jacobi::new(gpu, n)?),
@@ -179,6 +184,9 @@ pub struct IterationStats {
     pub mean: f64,
     pub max: u32,
     pub total: u64,
+    /// Solves by their iteration count.
+    #[serde(default)]
+    pub histogram: std::collections::BTreeMap<u32, u64>,
 }
 
 #[derive(Debug, Clone, Default, Serialize, serde::Deserialize)]
@@ -195,6 +203,7 @@ impl SolverReport {
         self.iterations.total += s.iterations as u64;
         self.iterations.max = self.iterations.max.max(s.iterations);
         self.iterations.mean = self.iterations.total as f64 / self.solves as f64;
+        *self.iterations.histogram.entry(s.iterations).or_default() += 1;
         self.residual.max = self.residual.max.max(s.residual as f64);
         self.residual.true_max = self.residual.true_max.max(s.true_residual as f64);
         if !s.converged {

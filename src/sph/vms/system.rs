@@ -243,7 +243,7 @@ impl BlockSystem {
     /// The operator of the assembled system.
     pub fn operator<'a>(&'a self, state: &'a SphState<'a>, u: Uniforms<'a>) -> BlockOperator<'a> {
         let words = stride(state.set.dim);
-        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, grid: &state.grid, words });
+        let ranks = state.halo.as_ref().map(|halo| SliceRanks { halo, words });
         BlockOperator { sys: self, state, u, pressure: self.ppe.operator(state, u.isph), ranks }
     }
 }
