@@ -5,7 +5,10 @@
 //! smoothed particle transfer, 3 (7^d); coarsening shrinks the reach
 //! (`level_radii`). `cycle` approximates A_0^-1 b with damped Jacobi smoothing and
 //! one (V) or two (W) coarse corrections per level; with equal pre- and
-//! post-sweeps it is a symmetric operator, so CG may use it.
+//! post-sweeps it is a symmetric operator, so CG may use it. On several
+//! ranks the finer levels are this rank's windows of them, their halo
+//! layers exchanged before each step that reads them, and the coarser ones
+//! whole (`split`).
 use std::ops::Range;
 
 use anyhow::{ensure, Context as _, Result};
