@@ -554,6 +554,12 @@ fn terrain_profile_holds_water_at_rest() {
     let s = wgsph::run::run(gpu(), &c, "valley", &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0);
     assert!(s.particles.fluid > 700, "{}", s.particles.fluid);
+    // The shallows the banks leave out (a column shallower than dx/2 each
+    // side at most) are reported, in summary.json too.
+    let written: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(written["dropped_water"].as_array().map(|d| d.len()), Some(s.dropped_water.len()));
+    assert!(s.dropped_water.iter().all(|d| d.columns <= 2 && d.fraction < 0.01), "{:?}", s.dropped_water);
     let profile = [[0.0, 0.3], [0.3, 0.0], [0.5, 0.0], [0.8, 0.3]];
     let parts = fluid_over_ground(&out, 1, |p| wgsph::case::terrain::profile_height(&profile, p[0]));
     assert_eq!(parts.len(), s.particles.fluid);
@@ -637,7 +643,8 @@ fn water_over_missing_terrain_is_refused() {
     std::fs::write(&grid, "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\nNODATA_value -1\n0 0\n0 -1\n")
         .unwrap();
     let mut c = config("terrain_bowl_3d.toml", &[]);
-    c.wall = vec![wgsph::case::Wall::Terrain { profile: None, grid: Some(grid), layers: None }];
+    c.wall =
+        vec![wgsph::case::Wall::Terrain { profile: None, grid: Some(grid), layers: None, values: None, offset: 0.0 }];
     c.fluid[0].hi = vec![1.0, 1.0, 0.1];
     c.domain.hi = vec![1.0, 1.0, 0.5];
     let e = format!("{:#}", wgsph::run::run(gpu(), &c, "hole", &dir, false).unwrap_err());

@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 
 use super::shapes::{cells, lattice};
 use super::walls::WallParticles;
-use super::Case;
+use super::{Case, Wall};
 use crate::particles::{HostParticles, Kind};
 
 /// Tait exponent.
@@ -93,16 +93,56 @@ fn refuse_too_large(case: &Case, max_particles: u64, bytes_per_particle: u64) ->
 /// Builds the case's particles, refusing more than `max_particles` with the
 /// estimate in bytes (`bytes_per_particle` on the device) and the fix.
 pub fn build_particles(case: &Case, max_particles: u64, bytes_per_particle: u64) -> Result<HostParticles> {
-    Ok(build_with_pistons(case, max_particles, bytes_per_particle)?.0)
+    Ok(build_with_pistons(case, max_particles, bytes_per_particle)?.host)
 }
 
-/// As `build_particles`, with the particle ids of each piston wall (in
-/// wall order): its particles are built one after another.
-pub fn build_with_pistons(
-    case: &Case,
-    max_particles: u64,
-    bytes_per_particle: u64,
-) -> Result<(HostParticles, Vec<std::ops::Range<u32>>)> {
+/// A case's particles and what building them left out.
+pub struct Built {
+    pub host: HostParticles,
+    /// Each piston wall's particle ids (in wall order): its particles are
+    /// built one after another.
+    pub pistons: Vec<std::ops::Range<u32>>,
+    /// Per fluid block over terrain that lost water to the rule below.
+    pub dropped: Vec<Dropped>,
+}
+
+/// Water a fluid block over terrain leaves out: columns of water (ground
+/// to surface) shallower than dx/2 round to no particle.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Dropped {
+    pub fluid: usize,
+    pub columns: u64,
+    /// Their wet area (m²; m in 2D) and water volume (m³; m² in 2D).
+    pub area: f64,
+    pub volume: f64,
+    /// Of the block's water over the terrain, kept and left out.
+    pub fraction: f64,
+}
+
+impl Dropped {
+    /// The log line of a case in `dim` dimensions at spacing `dx`.
+    pub fn message(&self, dim: usize, dx: f64) -> String {
+        let (area, volume) = if dim == 2 { ("m", "m²") } else { ("m²", "m³") };
+        format!(
+            "`fluid[{}]`: water shallower than dx/2 = {} m is left out over {} columns ({:.4} {area} wet, {:.3e} \
+             {volume} of water, {:.2} % of the block's): refine dx to resolve the shallows",
+            self.fluid,
+            0.5 * dx,
+            self.columns,
+            self.area,
+            self.volume,
+            100.0 * self.fraction
+        )
+    }
+}
+
+/// A fluid block over terrain whose `values` are not given, keeping less
+/// of its box than this, is refused: a terrain read upside down (depths as
+/// elevations) leaves its water mostly under the ground.
+const MIN_KEPT: f64 = 0.25;
+
+/// As `build_particles`, with the pistons' ids and what was left out.
+pub fn build_with_pistons(case: &Case, max_particles: u64, bytes_per_particle: u64) -> Result<Built> {
     refuse_too_large(case, max_particles, bytes_per_particle)?;
     let n = case.dim;
     let dx = case.dx;
@@ -115,9 +155,14 @@ pub fn build_with_pistons(
     let gv = -case.physics.gravity[v];
     let WallParticles { mut host, pistons, solid, ground, clear, .. } = case.build_walls()?;
     let g = case.g();
+    let mut dropped = Vec::new();
+    let column_area = dx.powi(n as i32 - 1);
     for (k, block) in case.fluid.iter().enumerate() {
         let mut overlap = None;
         let mut no_data = None;
+        // Over terrain: water kept and left out, by volume; the block's box.
+        let (mut kept, mut cut) = (0.0, Dropped { fluid: k, columns: 0, area: 0.0, volume: 0.0, fraction: 0.0 });
+        let boxed: f64 = (0..n).map(|a| block.hi[a] - block.lo[a]).product();
         let depth = block.hi[v] - block.lo[v];
         let surface = |p: &[f64; 3]| block.hi[v] + block.solitary.as_ref().map_or(0.0, |s| s.eta(p[0], depth));
         // One fluid particle at p standing for `volume` lattice cells.
@@ -161,6 +206,13 @@ pub fn build_with_pistons(
                 }
                 let column = surface(&p) - bottom;
                 let count = (column / dx).round();
+                if count >= 1.0 {
+                    kept += column * column_area;
+                } else if column > 0.0 {
+                    cut.columns += 1;
+                    cut.area += column_area;
+                    cut.volume += column * column_area;
+                }
                 let spacing = column / count;
                 for k in 0..count as usize {
                     p[v] = bottom + (k as f64 + 0.5) * spacing;
@@ -175,6 +227,24 @@ pub fn build_with_pistons(
                 &p[..n - 1]
             );
         }
+        if !ground.is_empty() {
+            let over = ground.iter().map(|(w, _)| format!("`wall[{w}]`")).collect::<Vec<_>>().join(", ");
+            let unsaid = ground.iter().any(|(w, _)| matches!(case.wall[*w], Wall::Terrain { values: None, .. }));
+            if unsaid && kept < MIN_KEPT * boxed {
+                bail!(
+                    "`fluid[{k}]` keeps {:.1} % of its box as water above the terrain of {over}: the ground lies \
+                     above most of the block. If the terrain's numbers are depths (positive down, as bathymetry \
+                     files give), set `values = \"depth\"` on the terrain wall (and `offset` to the still-water \
+                     level); if the ground is right, set `values = \"elevation\"` there to say so, or move the \
+                     block's `lo`/`hi` to where the water is",
+                    100.0 * kept / boxed
+                );
+            }
+            if cut.columns > 0 {
+                cut.fraction = cut.volume / (kept + cut.volume);
+                dropped.push(cut);
+            }
+        }
         if let Some((w, p)) = overlap {
             bail!(
                 "`fluid[{k}]` overlaps `wall[{w}]` (fluid particle at {:?} lies inside the wall): \
@@ -183,7 +253,7 @@ pub fn build_with_pistons(
             );
         }
     }
-    Ok((host, pistons))
+    Ok(Built { host, pistons, dropped })
 }
 
 #[cfg(test)]
@@ -308,5 +378,70 @@ mod tests {
         let err = format!("{:#}", build(-0.04).unwrap_err());
         assert!(err.contains("cuts the wall layers") && err.contains("below -0.0600"), "{err}");
         build(-0.08).unwrap();
+    }
+
+    /// A 3D case over a point-file terrain `file` (its `values` line if any).
+    fn over_points(file: &std::path::Path, values: &str) -> String {
+        format!(
+            "dim = 3\ndx = 0.05\n[domain]\nlo = [0.0, 0.0, -0.4]\nhi = [1.0, 0.5, 0.3]\n[physics]\nrho0 = 1000.0\n\
+             nu = 1e-6\ngravity = [0.0, 0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n\
+             [[fluid]]\nlo = [0.0, 0.0, -0.1]\nhi = [1.0, 0.5, 0.0]\n\
+             [[wall]]\ntype = \"terrain\"\ngrid = {:?}\n{values}\n",
+            file.display().to_string()
+        )
+    }
+
+    /// A bathymetry file of depths (positive down, 0.1 m offshore rising to
+    /// 0.05 m above the water) builds with `values = "depth"` the particles
+    /// the same ground as elevations builds; read as elevations (no
+    /// `values`) it keeps 5.8 % of the block and is refused, naming the key.
+    #[test]
+    fn depths_build_the_ground_their_elevations_do() {
+        let dir = std::env::temp_dir().join("wgsph-geometry-depths");
+        std::fs::create_dir_all(&dir).unwrap();
+        let (depth, elevation) = (dir.join("depth.xyz"), dir.join("elevation.xyz"));
+        let (mut d, mut e) = (String::from("x y depth\n"), String::from("x y z\n"));
+        for j in 0..=5 {
+            for i in 0..=10 {
+                let (x, y) = (i as f64 * 0.1, j as f64 * 0.1);
+                let h = (1000 - 150 * i) as f64 / 10000.0;
+                d.push_str(&format!("{x} {y} {h}\n"));
+                e.push_str(&format!("{x} {y} {}\n", -h));
+            }
+        }
+        std::fs::write(&depth, d).unwrap();
+        std::fs::write(&elevation, e).unwrap();
+        let build = |file: &std::path::Path, values: &str| {
+            let case = crate::case::parse::<Case>(&over_points(file, values), &[]).unwrap();
+            case.validate().unwrap();
+            build_particles(&case, u64::MAX, 0)
+        };
+        let from_depths = build(&depth, "values = \"depth\"\noffset = 0.0").unwrap();
+        let from_heights = build(&elevation, "").unwrap();
+        assert!(from_depths.len() > 500, "{} particles", from_depths.len());
+        assert_eq!(from_depths.pos, from_heights.pos);
+        assert_eq!(from_depths.kind, from_heights.kind);
+        let err = format!("{:#}", build(&depth, "").unwrap_err());
+        assert!(err.contains("`fluid[0]` keeps 5.8 %") && err.contains("values = \"depth\""), "{err}");
+        // Said to be elevations, it builds (the block is the user's to fix).
+        build(&depth, "values = \"elevation\"").unwrap();
+    }
+
+    /// Water columns shallower than dx/2 on a beach z = -0.1 + 0.1 x are
+    /// left out and reported: x in (0.9, 1) at dx = 0.02, 0.1 m wet and
+    /// 0.1 · 0.1² / 2 = 5e-4 m² of water.
+    #[test]
+    fn shallows_left_out_are_reported() {
+        let text = "dim = 2\ndx = 0.02\n[domain]\nlo = [0.0, -0.3]\nhi = [1.2, 0.3]\n[physics]\nrho0 = 1000.0\n\
+                    nu = 1e-6\ngravity = [0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n\
+                    [[fluid]]\nlo = [0.0, -0.1]\nhi = [1.2, 0.0]\n\
+                    [[wall]]\ntype = \"terrain\"\nprofile = [[0.0, -0.1], [1.2, 0.02]]\n";
+        let case = crate::case::parse::<Case>(text, &[]).unwrap();
+        let built = build_with_pistons(&case, u64::MAX, 0).unwrap();
+        let [d] = &built.dropped[..] else { panic!("{:?}", built.dropped) };
+        assert_eq!((d.fluid, d.columns), (0, 5));
+        assert!((d.area - 0.1).abs() < 1e-9 && (d.volume - 5e-4).abs() < 1e-6, "{d:?}");
+        assert!((d.fraction - 5e-4 / 0.05).abs() < 1e-3, "{d:?}");
+        assert!(d.message(2, case.dx).contains("over 5 columns (0.1000 m wet"), "{}", d.message(2, case.dx));
     }
 }

@@ -14,6 +14,6 @@ pub mod terrain;
 mod toml_file;
 mod walls;
 
-pub use geometry::{build_particles, build_with_pistons, GAMMA};
+pub use geometry::{build_particles, build_with_pistons, Built, Dropped, GAMMA};
 pub use schema::*;
 pub use toml_file::{load, parse};

@@ -513,8 +513,21 @@ pub enum Wall {
     /// Ground: wall particles `layers` thick (default as for tanks) below a
     /// surface, a 2D `profile` of [x, z] points (x increasing) or a 3D ESRI
     /// ASCII `grid` (`.asc`, relative to the case file). Fluid blocks fill
-    /// down to it: their particles below the ground are left out.
-    Terrain { profile: Option<Vec<[f64; 2]>>, grid: Option<std::path::PathBuf>, layers: Option<u32> },
+    /// down to it: their particles below the ground are left out. The
+    /// values are elevations (z up) or, with `values = "depth"`, depths
+    /// (positive down, what bathymetry files give), either from the datum
+    /// z = `offset` (default 0): z = offset + value or offset - value.
+    /// Unless `values` is given, a fluid block that keeps less than a
+    /// quarter of its box above the ground is refused (what a depth file
+    /// read as elevations gives).
+    Terrain {
+        profile: Option<Vec<[f64; 2]>>,
+        grid: Option<std::path::PathBuf>,
+        layers: Option<u32>,
+        values: Option<super::terrain::Values>,
+        #[serde(default)]
+        offset: f64,
+    },
     /// A piston wave maker: a box of wall particles moving along +x, either
     /// as Goring's method says for a solitary wave of `height` in water
     /// `depth` deep (default: the tallest fluid block's height), from rest
@@ -816,12 +829,9 @@ impl Case {
     /// The ground of the first terrain wall, if any.
     pub fn ground(&self) -> Result<Option<super::terrain::Ground>> {
         for w in &self.wall {
-            if let Wall::Terrain { profile, grid, .. } = w {
-                return Ok(Some(match (profile, grid) {
-                    (Some(points), _) => super::terrain::Ground::Profile(points.clone()),
-                    (_, Some(path)) => super::terrain::Ground::Grid(super::terrain::Dem::load(path)?),
-                    _ => anyhow::bail!("a terrain wall needs a `profile` or a `grid`"),
-                }));
+            if let Wall::Terrain { profile, grid, values, offset, .. } = w {
+                let values = values.unwrap_or_default();
+                return super::terrain::Ground::load(profile.as_deref(), grid.as_deref(), values, *offset).map(Some);
             }
         }
         Ok(None)

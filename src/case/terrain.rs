@@ -231,7 +231,29 @@ impl Dem {
     }
 }
 
-/// The ground a case stands on, for what is measured over it.
+/// What a terrain's numbers are (`values` of a terrain wall).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Values {
+    /// Heights, z up.
+    #[default]
+    Elevation,
+    /// Depths below a datum, positive down (negative above it): what
+    /// bathymetry files give.
+    Depth,
+}
+
+impl Values {
+    /// The elevation of `value` with the datum at z = `offset`.
+    pub fn elevation(self, value: f64, offset: f64) -> f64 {
+        match self {
+            Values::Elevation => offset + value,
+            Values::Depth => offset - value,
+        }
+    }
+}
+
+/// The ground a case stands on, as elevations.
 #[derive(Debug, Clone)]
 pub enum Ground {
     Profile(Vec<[f64; 2]>),
@@ -239,6 +261,22 @@ pub enum Ground {
 }
 
 impl Ground {
+    /// A terrain wall's ground: its profile or grid file, its values
+    /// turned into elevations.
+    pub fn load(profile: Option<&[[f64; 2]]>, grid: Option<&Path>, values: Values, offset: f64) -> Result<Self> {
+        let z = |v: f64| values.elevation(v, offset);
+        Ok(match (profile, grid) {
+            (Some(points), _) => Ground::Profile(points.iter().map(|p| [p[0], z(p[1])]).collect()),
+            (_, Some(path)) => {
+                let mut dem = Dem::load(path)?;
+                // NODATA stays NaN.
+                dem.z.iter_mut().for_each(|h| *h = z(*h));
+                Ground::Grid(dem)
+            }
+            _ => bail!("a terrain wall needs a `profile` or a `grid`"),
+        })
+    }
+
     /// Height at horizontal position `at` (x in 2D, x and y in 3D).
     pub fn height(&self, at: &[f64]) -> f64 {
         match self {

@@ -11,7 +11,7 @@ use super::checkpoint::{self, Resume};
 use super::outputs::Outputs;
 use super::summary::{Counts, RunSummary};
 use super::{device_bytes_per_particle, Run, RunOptions};
-use crate::case::{build_with_pistons, Case, Scheme as SchemeKind};
+use crate::case::{build_with_pistons, Built, Case, Scheme as SchemeKind};
 use crate::gpu::Gpu;
 use crate::particles::{HostParticles, Kind};
 use crate::ranks::halo::Halo;
@@ -44,8 +44,13 @@ impl<'a> Run<'a> {
         // The largest single array is a vector array; it must fit one binding.
         let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
         let max_particles = (max_binding / (case.dimension().vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
-        let (host, piston_ids) =
+        let Built { host, pistons: piston_ids, dropped } =
             build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
+        if comm.rank() == 0 {
+            for d in &dropped {
+                tracing::warn!("{}", d.message(case.dim, case.dx));
+            }
+        }
         let built = checkpoint::built(&host);
         let centre0 = super::hydrostatic::fluid_centre(case.dim, &host);
         if let Some(r) = &resume {
@@ -82,7 +87,9 @@ impl<'a> Run<'a> {
             resume.as_ref().map(|r| r.outputs()),
         )?;
         let bytes = per * state.set.capacity as u64 * ranks as u64;
-        let summary = RunSummary::start(case_name.to_string(), scheme.name(), gpu.report(), case.dim, counts, bytes);
+        let mut summary =
+            RunSummary::start(case_name.to_string(), scheme.name(), gpu.report(), case.dim, counts, bytes);
+        summary.dropped_water = dropped;
         let bar = if opts.progress && comm.rank() == 0 { ProgressBar::new(1000) } else { ProgressBar::hidden() };
         bar.set_style(
             ProgressStyle::with_template("{bar:40} {percent:>3}% t={msg} eta {eta}").expect("valid template"),

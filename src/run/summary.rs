@@ -38,6 +38,9 @@ pub struct RunSummary {
     pub frames: usize,
     pub probe_samples: usize,
     pub out_of_domain: u32,
+    /// Water the builder left out over terrain (columns shallower than
+    /// dx/2), per fluid block that lost any.
+    pub dropped_water: Vec<crate::case::Dropped>,
     /// The pressure solves of an implicit scheme: iterations (mean, max),
     /// the largest final residual, how many did not converge.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -89,6 +92,7 @@ impl RunSummary {
             frames: 0,
             probe_samples: 0,
             out_of_domain: 0,
+            dropped_water: Vec::new(),
             solver: None,
             ranks: None,
             inundation: None,

@@ -90,9 +90,20 @@ impl Wall {
             Wall::Stl { path, layers } => stl::check(case, field, path, *layers),
             Wall::Polygon { points } => polygon::check(case, field, points),
             Wall::Line { points, closed } => line::check(case, field, points, *closed),
-            Wall::Terrain { profile, grid, layers } => {
-                terrain::check(case, field, profile.as_deref(), grid.as_deref(), *layers)
-            }
+            Wall::Terrain { .. } => terrain::check(case, field, &self.terrain().expect("a terrain wall")),
+        }
+    }
+
+    fn terrain(&self) -> Option<terrain::Spec<'_>> {
+        match self {
+            Wall::Terrain { profile, grid, layers, values, offset } => Some(terrain::Spec {
+                profile: profile.as_deref(),
+                grid: grid.as_deref(),
+                layers: *layers,
+                values: values.unwrap_or_default(),
+                offset: *offset,
+            }),
+            _ => None,
         }
     }
 
@@ -122,9 +133,7 @@ impl Wall {
             Wall::Line { points, closed } => line::build(case, points, *closed, out),
             Wall::Stl { path, layers } => stl::build(case, path, *layers, out)?,
             Wall::Polygon { points } => polygon::build(case, points, out),
-            Wall::Terrain { profile, grid, layers } => {
-                terrain::build(case, profile.as_deref(), grid.as_deref(), *layers, index, out)?
-            }
+            Wall::Terrain { .. } => terrain::build(case, &self.terrain().expect("a terrain wall"), index, out)?,
         }
         Ok(())
     }

@@ -7,18 +7,28 @@ use anyhow::{bail, ensure, Context as _, Result};
 
 use super::{Height, WallParticles};
 use crate::case::shapes::{cells, in_box, lattice};
-use crate::case::terrain::{profile_height, Dem};
+use crate::case::terrain::{Ground, Values};
 use crate::case::Case;
 
-pub(super) fn check(
-    case: &Case,
-    field: &str,
-    profile: Option<&[[f64; 2]]>,
-    grid: Option<&Path>,
-    layers: Option<u32>,
-) -> Result<()> {
-    ensure!(layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
-    match (profile, grid) {
+/// A terrain wall's settings.
+pub(super) struct Spec<'a> {
+    pub profile: Option<&'a [[f64; 2]]>,
+    pub grid: Option<&'a Path>,
+    pub layers: Option<u32>,
+    pub values: Values,
+    pub offset: f64,
+}
+
+impl Spec<'_> {
+    fn ground(&self) -> Result<Ground> {
+        Ground::load(self.profile, self.grid, self.values, self.offset)
+    }
+}
+
+pub(super) fn check(case: &Case, field: &str, spec: &Spec) -> Result<()> {
+    ensure!(spec.layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
+    ensure!(spec.offset.is_finite(), "`{field}.offset` must be a finite height (m)");
+    match (spec.profile, spec.grid) {
         (Some(points), None) => {
             ensure!(case.dim == 2, "`{field}.profile` is a 2D ground line; in 3D give a `grid` (.asc)");
             ensure!(points.len() >= 2, "`{field}.profile` needs at least 2 points");
@@ -27,12 +37,15 @@ pub(super) fn check(
             }
             for (k, p) in points.iter().enumerate() {
                 ensure!(p[0].is_finite(), "`{field}.profile`: point {k} has x = {}", p[0]);
-                check_height(case, &format!("`{field}.profile` point {k}"), p[1])?;
+                let z = spec.values.elevation(p[1], spec.offset);
+                check_height(case, &format!("`{field}.profile` point {k}"), z)?;
             }
         }
         (None, Some(path)) => {
             ensure!(case.dim == 3, "`{field}.grid` is a 3D terrain; in 2D give a `profile`");
-            let dem = Dem::load(path).with_context(|| format!("`{field}.grid`"))?;
+            let Ground::Grid(dem) = spec.ground().with_context(|| format!("`{field}.grid`"))? else {
+                unreachable!("a grid's ground")
+            };
             for (k, z) in dem.z.iter().enumerate().filter(|(_, z)| !z.is_nan()) {
                 let (row, col) = (k / dem.ncols, k % dem.ncols);
                 check_height(
@@ -74,22 +87,10 @@ pub(super) fn estimate(case: &Case, layers: Option<u32>, dx: f64) -> f64 {
 /// thick across the ground, not just downwards: on a slope s that is
 /// sqrt(1 + s^2) times deeper, or steep banks would be too thin for the
 /// kernel's support.
-pub(super) fn build<'a>(
-    case: &Case,
-    profile: Option<&'a [[f64; 2]]>,
-    grid: Option<&Path>,
-    layers: Option<u32>,
-    index: usize,
-    out: &mut WallParticles<'a>,
-) -> Result<()> {
-    let height: Height = match (profile, grid) {
-        (Some(points), _) => Box::new(move |p| profile_height(points, p[0])),
-        (_, Some(path)) => {
-            let dem = Dem::load(path)?;
-            Box::new(move |p| dem.height(p[0], p[1]))
-        }
-        _ => bail!("a terrain wall needs a `profile` or a `grid`"),
-    };
+pub(super) fn build(case: &Case, spec: &Spec, index: usize, out: &mut WallParticles) -> Result<()> {
+    let ground = spec.ground()?;
+    let height: Height = Box::new(move |p| ground.height(&p[..2]));
+    let layers = spec.layers;
     let (n, dx) = (case.dim, case.dx);
     let v = n - 1;
     let depth = case.tank_layers(layers) as f64 * dx;
