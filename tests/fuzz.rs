@@ -355,14 +355,17 @@ proptest! {
         }
         let series = apply("t X\n0 0\n0.5 0.1\n1.0 0.2\n1.5 0.25\n", &edits, cut);
         let offshore = apply("t eta u\n0 0 0\n1 0.02 0.2\n2 0 0\n", &edits, cut);
+        let eta_only = apply("t eta\n0 0\n1 0.02\n2 0\n", &edits, cut);
         let what = format!("the cube at {at:?} edited by {edits:?}, {flips:?}, cut at {cut:?}");
         let errors = guarded(&what, move || {
             let p = Path::new("fuzz");
             [
                 wgsph::case::stl::Mesh::parse(p, ascii.as_bytes()).err(),
                 wgsph::case::stl::Mesh::parse(p, &binary).err(),
-                wgsph::case::drive::Series::parse(p, &series).err(),
+                wgsph::case::drive::Series::parse(p, &series, wgsph::case::drive::SeriesValues::Displacement).err(),
+                wgsph::case::drive::Series::parse(p, &series, wgsph::case::drive::SeriesValues::Velocity).err(),
                 wgsph::case::drive::Offshore::parse(p, &offshore).err(),
+                wgsph::case::drive::Offshore::parse(p, &eta_only).err(),
             ]
             .map(|e| e.map(|e| format!("{e:#}")))
         })?;

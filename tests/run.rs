@@ -1069,7 +1069,8 @@ fn piston_from_a_paddle_series_moves_and_makes_the_wave() {
     }
     let file = dir.join("paddle.csv");
     std::fs::write(&file, text).unwrap();
-    piston_flume("piston_series", &format!("series = {:?}", file.display().to_string()), GORING_STROKE, 0.01);
+    let drive = format!("series = {:?}\nvalues = \"displacement\"", file.display().to_string());
+    piston_flume("piston_series", &drive, GORING_STROKE, 0.01);
 }
 
 /// The same flume fed through an inflow boundary: offshore series of the
@@ -1117,8 +1118,14 @@ fn piston_drive_rules_name_the_fix() {
         let drive = format!("{key} = {:?}", file.display().to_string());
         format!("{:#}", case(&FLUME.replace("DRIVE", &drive), &[]).unwrap_err())
     };
-    let e = refusal("series", "bad.csv", "0 0\n0.5 0.1\n0.4 0.2\n");
+    let e = refusal("values = \"displacement\"\nseries", "bad.csv", "0 0\n0.5 0.1\n0.4 0.2\n");
     assert!(e.contains("bad.csv:3") && e.contains("times must increase"), "{e}");
+    // A series must say what it holds: an η record given as one is not
+    // taken for the paddle's path.
+    let e = refusal("series", "eta.csv", "t eta\n0 0\n0.5 0.01\n");
+    assert!(e.contains(".series`") && e.contains("values = \"displacement\"") && e.contains("`inflow`"), "{e}");
+    let e = refusal("values = \"velocity\"\ninflow", "q.csv", "t eta\n0 0\n0.5 0.01\n");
+    assert!(e.contains(".values` says what a `series` holds"), "{e}");
     // An inflow series needs t, eta and u on every row, times increasing.
     let e = refusal("inflow", "bad_inflow.csv", "t eta u\n0 0 0\n0.5 0.01\n");
     assert!(e.contains("bad_inflow.csv:3") && e.contains("inflow"), "{e}");

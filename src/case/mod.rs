@@ -14,6 +14,8 @@ pub mod terrain;
 mod toml_file;
 mod walls;
 
+pub use walls::Drive;
+
 pub use geometry::{build_particles, build_with_pistons, Built, Dropped, GAMMA};
 pub use schema::*;
 pub use toml_file::{load, parse};

@@ -533,18 +533,23 @@ pub enum Wall {
     /// `depth` deep (default: the tallest fluid block's height), from rest
     /// at t = 0, or along a time series of its displacement (`series`, a
     /// file of `t X` rows relative to the case file: what a lab's paddle
-    /// log or a wave-maker transfer function gives), or as an inflow
-    /// boundary (`inflow`, a file of `t eta u` rows: the offshore surface
-    /// elevation and depth-averaged velocity along +x, what a propagation
-    /// model gives): the paddle carries that discharge in and absorbs the
-    /// waves that come back to it (see `sph::piston::Inflow`).
+    /// log or a wave-maker transfer function gives; `values =
+    /// "velocity"`: `t U` rows of its velocity, which `values` must say),
+    /// or as an inflow boundary (`inflow`, a file of `t eta u` rows: the
+    /// offshore surface elevation and depth-averaged velocity along +x,
+    /// what a propagation model gives, or `t eta` rows, u then from the
+    /// long-wave relation): the paddle carries that discharge in and
+    /// absorbs the waves that come back to it (see `sph::piston::Inflow`).
+    /// `start`: the file's time played at t = 0 (default 0).
     Piston {
         lo: Vec<f64>,
         hi: Vec<f64>,
         height: Option<f64>,
         depth: Option<f64>,
         series: Option<std::path::PathBuf>,
+        values: Option<super::drive::SeriesValues>,
         inflow: Option<std::path::PathBuf>,
+        start: Option<f64>,
     },
     /// A solid from an STL file (3D; ASCII or binary, a closed mesh, path
     /// relative to the case file): a shell of wall particles `layers` thick

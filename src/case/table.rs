@@ -10,7 +10,15 @@ use anyhow::{bail, ensure, Context as _, Result};
 /// The (line number, values) of each data row, each `names.len()` wide
 /// (`names` says what a row holds, for the message: e.g. "x y z").
 pub fn rows(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<(usize, Vec<f64>)>> {
-    let width = names.split_whitespace().count();
+    rows_of(path, text, &[names], what)
+}
+
+/// As `rows`, for a table whose rows are all as wide as one of `forms`
+/// (the first data row says which).
+pub fn rows_of(path: &Path, text: &str, forms: &[&str], what: &str) -> Result<Vec<(usize, Vec<f64>)>> {
+    let widths: Vec<usize> = forms.iter().map(|f| f.split_whitespace().count()).collect();
+    let names = forms.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(" or ");
+    let mut width = None;
     let mut out: Vec<(usize, Vec<f64>)> = Vec::new();
     for (i, line) in text.lines().enumerate() {
         let no = i + 1;
@@ -21,10 +29,19 @@ pub fn rows(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<(usi
         {
             continue;
         }
-        if words.len() != width {
-            bail!("{}:{no}: {} values on this line: {what} has `{names}` per line", path.display(), words.len());
+        let fits = match width {
+            None => widths.contains(&words.len()),
+            Some(w) => words.len() == w,
+        };
+        if !fits {
+            let per = match width {
+                Some(w) => format!("`{}`", forms[widths.iter().position(|&x| x == w).unwrap_or(0)]),
+                None => names.clone(),
+            };
+            bail!("{}:{no}: {} values on this line: {what} has {per} per line", path.display(), words.len());
         }
-        let mut row = Vec::with_capacity(width);
+        width = Some(words.len());
+        let mut row = Vec::with_capacity(words.len());
         for (k, w) in words.iter().enumerate() {
             match w.parse::<f64>() {
                 Ok(v) if v.is_finite() => row.push(v),
@@ -36,22 +53,28 @@ pub fn rows(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<(usi
     Ok(out)
 }
 
-/// A time series file: the columns of its rows (`names` wide, the first
-/// the time, strictly increasing, at least two rows).
-pub fn series(path: &Path, names: &str, what: &str) -> Result<Vec<Vec<f64>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {what} {}", path.display()))?;
-    series_text(path, &text, names, what)
+/// The text of `what` (a file a case names).
+pub fn read(path: &Path, what: &str) -> Result<String> {
+    std::fs::read_to_string(path).with_context(|| format!("cannot read {what} {}", path.display()))
 }
 
-/// As `series`, from the file's text.
+/// A time series file's text: the columns of its rows (`names` wide, the
+/// first the time, strictly increasing, at least two rows).
 pub fn series_text(path: &Path, text: &str, names: &str, what: &str) -> Result<Vec<Vec<f64>>> {
-    let rows = rows(path, text, names, what)?;
+    series_of(path, text, &[names], what)
+}
+
+/// As `series_text`, for rows as wide as one of `forms` (the columns of
+/// the form the file has).
+pub fn series_of(path: &Path, text: &str, forms: &[&str], what: &str) -> Result<Vec<Vec<f64>>> {
+    let rows = rows_of(path, text, forms, what)?;
     for pair in rows.windows(2) {
         let ((_, a), (no, b)) = (&pair[0], &pair[1]);
         ensure!(b[0] > a[0], "{}:{no}: t = {} after t = {}: times must increase", path.display(), b[0], a[0]);
     }
-    ensure!(rows.len() >= 2, "{}: {} rows: {what} needs at least two `{names}` rows", path.display(), rows.len());
-    let width = names.split_whitespace().count();
+    let names = forms.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(" or ");
+    ensure!(rows.len() >= 2, "{}: {} rows: {what} needs at least two {names} rows", path.display(), rows.len());
+    let width = rows[0].1.len();
     Ok((0..width).map(|c| rows.iter().map(|(_, r)| r[c]).collect()).collect())
 }
 

@@ -10,12 +10,14 @@
 //! (`shaders/sph/piston.wgsl`) after every step.
 use std::ops::Range;
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
 use super::{Probes, SphState};
+#[cfg(test)]
+use crate::case::drive::SeriesValues;
 use crate::case::drive::{Offshore, Series};
-use crate::case::{Case, Probe, Wall};
+use crate::case::{Case, Drive, Probe, Wall};
 use crate::gpu::{Gpu, Kernel};
 
 /// Goring's solitary-wave paddle path.
@@ -74,16 +76,22 @@ impl Goring {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Inflow {
     pub offshore: Offshore,
+    /// u at the offshore series' rows (`Offshore::velocities`).
+    pub u: Vec<f64>,
     pub depth: f64,
     pub celerity: f64,
     pub facing: f64,
 }
 
 impl Inflow {
+    pub fn new(offshore: Offshore, depth: f64, celerity: f64, facing: f64) -> Self {
+        Self { u: offshore.velocities(depth, celerity), offshore, depth, celerity, facing }
+    }
+
     /// The paddle's velocity at `t` with `eta_m` measured in front of it.
     pub fn speed(&self, t: f64, eta_m: f64) -> f64 {
-        let (eta, u) = self.offshore.at(t);
         let d = self.depth;
+        let (eta, u) = self.offshore.at(&self.u, t);
         (u * (d + eta) - self.facing * self.celerity * (eta_m - eta)) / (d + eta_m).max(0.1 * d)
     }
 }
@@ -160,11 +168,11 @@ impl Pistons {
         // The water's side: where the fluid blocks' centre lies.
         let centre = case.fluid.iter().map(|b| 0.5 * (b.lo[0] + b.hi[0])).sum::<f64>() / case.fluid.len().max(1) as f64;
         for w in &case.wall {
-            if let Wall::Piston { lo, hi, height, depth, series, inflow } = w {
+            if let (Wall::Piston { lo, hi, depth, .. }, Some(drive)) = (w, w.drive()) {
                 let d = depth.unwrap_or_else(|| case.fluid_height());
-                walls.push(match (height, series, inflow) {
-                    (_, Some(path), _) => PaddlePath::Series(Series::load(path)?),
-                    (_, _, Some(path)) => {
+                walls.push(match drive? {
+                    Drive::Series(s) => PaddlePath::Series(s),
+                    Drive::Inflow(offshore) => {
                         let facing = if centre > 0.5 * (lo[0] + hi[0]) { 1.0 } else { -1.0 };
                         // The gauge stands a support off the face: the paddle's
                         // own particles do not reach it.
@@ -184,15 +192,9 @@ impl Pistons {
                             bottom,
                             depth: d,
                         });
-                        PaddlePath::Inflow(Inflow {
-                            offshore: Offshore::load(path)?,
-                            depth: d,
-                            celerity: (case.g() * d).sqrt(),
-                            facing,
-                        })
+                        PaddlePath::Inflow(Inflow::new(offshore, d, (case.g() * d).sqrt(), facing))
                     }
-                    (Some(h), None, None) => PaddlePath::Goring(Goring::new(*h, d, case.g())),
-                    (None, None, None) => bail!("a piston needs `height`, `series` or `inflow`"),
+                    Drive::Goring(h) => PaddlePath::Goring(Goring::new(h, d, case.g())),
                 });
             }
         }
@@ -320,13 +322,14 @@ mod tests {
     #[test]
     fn inflow_feeds_the_offshore_flow_and_follows_returning_waves() {
         let offshore = Offshore::parse(Path::new("o.txt"), "t eta u\n0 0 0\n1 0.02 0.2\n2 0 0\n").unwrap();
-        assert_eq!(offshore.at(-1.0), (0.0, 0.0));
-        let (eta, u) = offshore.at(0.5);
-        assert!((eta - 0.01).abs() < 1e-12 && (u - 0.1).abs() < 1e-12);
-        assert_eq!(offshore.at(5.0), (0.0, 0.0));
         let (d, c) = (0.1, (9.81f64 * 0.1).sqrt());
+        let u = offshore.velocities(d, c);
+        assert_eq!(offshore.at(&u, -1.0), (0.0, 0.0));
+        let (eta, u_half) = offshore.at(&u, 0.5);
+        assert!((eta - 0.01).abs() < 1e-12 && (u_half - 0.1).abs() < 1e-12);
+        assert_eq!(offshore.at(&u, 5.0), (0.0, 0.0));
         for facing in [1.0, -1.0] {
-            let inflow = Inflow { offshore: offshore.clone(), depth: d, celerity: c, facing };
+            let inflow = Inflow::new(offshore.clone(), d, c, facing);
             assert!((inflow.speed(1.0, 0.02) - 0.2).abs() < 1e-12, "nothing comes back: U = u");
             // Offshore still, a wave 5 mm high at the gauge running towards
             // the paddle (towards -x when the water is on its +x side).
@@ -337,9 +340,54 @@ mod tests {
         assert!(format!("{e:#}").contains("at least two"), "{e:#}");
     }
 
+    /// An η-only offshore record moves the paddle as the `t eta u` file
+    /// built from it with the long-wave u = √(g d) η / (d + η) does, at
+    /// every time and whatever the gauge measures; rows of three after rows
+    /// of two are refused.
+    #[test]
+    fn eta_only_inflow_moves_as_its_long_wave_velocity_file() {
+        let (d, c) = (0.13535, (9.81f64 * 0.13535).sqrt());
+        let rows: Vec<(f64, f64)> = (0..50).map(|k| (0.05 * k as f64, 0.01 * (0.3 * k as f64).sin())).collect();
+        let eta_only: String = rows.iter().map(|(t, e)| format!("{t} {e}\n")).collect();
+        let with_u: String = rows.iter().map(|(t, e)| format!("{t} {e} {}\n", c * e / (d + e))).collect();
+        let inflow = |text: &str| Inflow::new(Offshore::parse(Path::new("o.txt"), text).unwrap(), d, c, 1.0);
+        let (a, b) = (inflow(&eta_only), inflow(&with_u));
+        assert!(a.offshore.u.is_none() && b.offshore.u.is_some());
+        for k in 0..100 {
+            let t = 0.0247 * k as f64;
+            for eta_m in [-0.004, 0.0, 0.007] {
+                let (ua, ub) = (a.speed(t, eta_m), b.speed(t, eta_m));
+                assert!((ua - ub).abs() < 1e-12 * c, "t = {t}, eta_m = {eta_m}: {ua} vs {ub}");
+            }
+        }
+        let e = format!("{:#}", Offshore::parse(Path::new("o.txt"), "0 0\n1 0.01 0.1\n").unwrap_err());
+        assert!(e.contains("o.txt:2") && e.contains("3 values") && e.contains("`t eta`"), "{e}");
+    }
+
+    /// A velocity series moves the paddle by the integral of U (a trapezoid
+    /// a segment, exact for U linear in t): U = 0.2 t for 1 s is X = 0.1 t²;
+    /// `start` plays the file's time 0.5 at t = 0, X measured from there.
+    #[test]
+    fn velocity_series_integrate_and_start_shifts() {
+        let text: String = (0..=10).map(|k| format!("{} {}\n", 0.1 * k as f64, 0.02 * k as f64)).collect();
+        let s = Series::parse(Path::new("u.txt"), &text, SeriesValues::Velocity).unwrap();
+        // Exact at the rows; between them X is linear, off the parabola by
+        // at most U' dt² / 8 = 2.5e-4.
+        for t in [0.3f64, 0.55, 1.0, 4.0] {
+            let exact = 0.1 * t.min(1.0).powi(2);
+            let tol = if (10.0 * t).fract().abs() < 1e-9 { 1e-12 } else { 2.5e-4 + 1e-12 };
+            assert!((s.displacement(t) - exact).abs() < tol, "t = {t}: {}", s.displacement(t));
+        }
+        let late = s.clone().starting_at(0.5);
+        assert!(late.displacement(0.0).abs() < 1e-15);
+        assert!((late.displacement(0.5) - (s.displacement(1.0) - s.displacement(0.5))).abs() < 1e-12);
+        assert!((late.speed(0.25) - s.speed(0.75)).abs() < 1e-12);
+    }
+
     #[test]
     fn series_interpolates_and_rests_outside() {
-        let s = Series::parse(Path::new("p.csv"), "# paddle\nt, X\n0.5, 0.1\n1.5, 0.3\n2.5, 0.2\n").unwrap();
+        let text = "# paddle\nt, X\n0.5, 0.1\n1.5, 0.3\n2.5, 0.2\n";
+        let s = Series::parse(Path::new("p.csv"), text, SeriesValues::Displacement).unwrap();
         assert_eq!(s.displacement(0.0), 0.0);
         assert!((s.displacement(1.0) - 0.1).abs() < 1e-12);
         assert!((s.displacement(2.0) - 0.15).abs() < 1e-12);
@@ -352,7 +400,9 @@ mod tests {
 
     #[test]
     fn bad_series_are_refused_with_line_and_fix() {
-        let err = |text: &str| format!("{:#}", Series::parse(Path::new("p.txt"), text).unwrap_err());
+        let err = |text: &str| {
+            format!("{:#}", Series::parse(Path::new("p.txt"), text, SeriesValues::Displacement).unwrap_err())
+        };
         let e = err("0 0\n1 0.1\n1 0.2\n");
         assert!(e.contains("p.txt:3") && e.contains("times must increase"), "{e}");
         let e = err("0 0\n1 x\n");

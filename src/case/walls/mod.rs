@@ -10,6 +10,8 @@ mod stl;
 mod tank;
 mod terrain;
 
+pub use piston::Drive;
+
 use std::ops::Range;
 
 use anyhow::{bail, Result};
@@ -82,9 +84,9 @@ impl Wall {
         }
         match self {
             Wall::Box { lo, hi } => boxes::check(case, field, lo, hi),
-            Wall::Piston { lo, hi, height, depth, series, inflow } => {
+            Wall::Piston { lo, hi, .. } => {
                 boxes::check(case, field, lo, hi)?;
-                piston::check(case, field, *height, *depth, series.as_deref(), inflow.as_deref())
+                piston::check(case, field, self)
             }
             Wall::Tank { lo, hi, layers, open_top } => tank::check(case, field, lo, hi, *layers, *open_top),
             Wall::Stl { path, layers } => stl::check(case, field, path, *layers),
