@@ -11,6 +11,7 @@ mod checkpoint;
 pub mod hydrostatic;
 mod outputs;
 mod setup;
+pub mod sites;
 mod steps;
 mod summary;
 

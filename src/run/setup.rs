@@ -46,9 +46,13 @@ impl<'a> Run<'a> {
         let max_particles = (max_binding / (case.dimension().vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
         let Built { host, pistons: piston_ids, dropped } =
             build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
+        let sites = super::sites::sites(case, &host);
         if comm.rank() == 0 {
             for d in &dropped {
                 tracing::warn!("{}", d.message(case.dim, case.dx));
+            }
+            for line in sites.iter().filter_map(|s| s.warning()) {
+                tracing::warn!("{line}");
             }
         }
         let built = checkpoint::built(&host);
@@ -90,6 +94,7 @@ impl<'a> Run<'a> {
         let mut summary =
             RunSummary::start(case_name.to_string(), scheme.name(), gpu.report(), case.dim, counts, bytes);
         summary.dropped_water = dropped;
+        summary.probes_at_start = sites;
         let bar = if opts.progress && comm.rank() == 0 { ProgressBar::new(1000) } else { ProgressBar::hidden() };
         bar.set_style(
             ProgressStyle::with_template("{bar:40} {percent:>3}% t={msg} eta {eta}").expect("valid template"),

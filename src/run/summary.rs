@@ -41,6 +41,9 @@ pub struct RunSummary {
     /// Water the builder left out over terrain (columns shallower than
     /// dx/2), per fluid block that lost any.
     pub dropped_water: Vec<crate::case::Dropped>,
+    /// Where each point probe and level gauge sits at the start: wet, dry
+    /// or in a wall.
+    pub probes_at_start: Vec<super::sites::Site>,
     /// The pressure solves of an implicit scheme: iterations (mean, max),
     /// the largest final residual, how many did not converge.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -93,6 +96,7 @@ impl RunSummary {
             probe_samples: 0,
             out_of_domain: 0,
             dropped_water: Vec::new(),
+            probes_at_start: Vec::new(),
             solver: None,
             ranks: None,
             inundation: None,

@@ -1,0 +1,169 @@
+//! Where the probes sit in the particles a case built, reported at the
+//! start (log and `summary.json`), so that a gauge that cannot read is known
+//! before the run: point probes in the water, in the dry (no fluid
+//! particle within the kernel support) or inside a wall (wall particles
+//! fill at least half the kernel around it: it reads nothing useful), and
+//! level gauges over water or dry (no fluid particle within dx of their
+//! vertical line: they read the ground until water comes).
+use std::collections::HashMap;
+
+use serde::Serialize;
+
+use crate::case::{Case, Probe};
+use crate::particles::{HostParticles, Kind};
+use crate::sph::wendland;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Place {
+    Wet,
+    Dry,
+    InWall,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Site {
+    pub probe: String,
+    pub at: Vec<f64>,
+    pub place: Place,
+}
+
+impl Site {
+    /// The log line of a probe that is not in the water.
+    pub fn warning(&self) -> Option<String> {
+        let at = format!("{:?}", self.at);
+        match self.place {
+            Place::Wet => None,
+            Place::Dry => Some(format!(
+                "probe `{}` at {at} starts dry: no water within reach of it (a level gauge reads the ground, a \
+                 point probe nothing, until water comes)",
+                self.probe
+            )),
+            Place::InWall => Some(format!(
+                "probe `{}` at {at} lies inside a wall: it reads no water there; move it into the fluid",
+                self.probe
+            )),
+        }
+    }
+}
+
+/// The sites of the case's point probes and level gauges (transects
+/// expanded) among `host`.
+pub fn sites(case: &Case, host: &HostParticles) -> Vec<Site> {
+    let (n, h, dx) = (case.dim, case.h(), case.dx);
+    let v = n - 1;
+    let mut points = Vec::new();
+    let mut columns = Vec::new();
+    for p in case.probe.iter().flat_map(|p| p.expand()) {
+        match p {
+            Probe::Pressure { name, at } | Probe::Velocity { name, at, .. } => points.push((name, at)),
+            Probe::Level { name, at, .. } => columns.push((name, at)),
+            _ => {}
+        }
+    }
+    // Per point: the wall volume fraction and whether fluid is within 2h;
+    // per column: whether fluid is within dx of its vertical line.
+    let mut wall = vec![0.0; points.len()];
+    let mut wet = vec![false; points.len()];
+    let mut wet_column = vec![false; columns.len()];
+    let cell = |x: &[f64], axes: usize, edge: f64| -> [i64; 3] {
+        std::array::from_fn(|a| if a < axes { (x[a] / edge).floor() as i64 } else { 0 })
+    };
+    let by_cell = |sites: &[(String, Vec<f64>)], axes: usize, edge: f64| {
+        let mut map: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+        for (k, (_, at)) in sites.iter().enumerate() {
+            map.entry(cell(at, axes, edge)).or_default().push(k);
+        }
+        map
+    };
+    let (point_cells, column_cells) = (by_cell(&points, n, 2.0 * h), by_cell(&columns, v, dx));
+    let rest = case.physics.rho0;
+    for j in 0..host.len() {
+        let (q, fluid) = (&host.pos[j], host.kind[j] == Kind::Fluid as u32);
+        let near = |map: &HashMap<[i64; 3], Vec<usize>>, axes: usize, edge: f64| {
+            let c = cell(q, axes, edge);
+            let reach = if axes == 3 {
+                27
+            } else if axes == 2 {
+                9
+            } else {
+                3
+            };
+            (0..reach)
+                .filter_map(move |o| {
+                    let off = [o % 3 - 1, o / 3 % 3 - 1, o / 9 - 1];
+                    let k: [i64; 3] = std::array::from_fn(|a| if a < axes { c[a] + off[a] as i64 } else { 0 });
+                    map.get(&k)
+                })
+                .flatten()
+                .copied()
+                .collect::<Vec<usize>>()
+        };
+        for k in near(&point_cells, n, 2.0 * h) {
+            let r = (0..n).map(|a| (q[a] - points[k].1[a]).powi(2)).sum::<f64>().sqrt();
+            if fluid {
+                wet[k] |= r < 2.0 * h;
+            } else if host.kind[j] == Kind::Wall as u32 {
+                wall[k] += wendland(case.dimension(), r, h) * host.mass[j] as f64 / rest;
+            }
+        }
+        if fluid {
+            for k in near(&column_cells, v, dx) {
+                let r = (0..v).map(|a| (q[a] - columns[k].1[a]).powi(2)).sum::<f64>().sqrt();
+                wet_column[k] |= r < dx;
+            }
+        }
+    }
+    let point_sites = points.into_iter().enumerate().map(|(k, (probe, at))| {
+        let place = if wall[k] >= 0.5 {
+            Place::InWall
+        } else if wet[k] {
+            Place::Wet
+        } else {
+            Place::Dry
+        };
+        Site { probe, at, place }
+    });
+    let column_sites = columns.into_iter().enumerate().map(|(k, (probe, at))| Site {
+        probe,
+        at,
+        place: if wet_column[k] { Place::Wet } else { Place::Dry },
+    });
+    point_sites.chain(column_sites).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Water 0.2 m deep on x < 0.5 beside a wall box on 0.6..0.8: probes in
+    /// the water, over it, in the box; gauges over the water, the dry
+    /// floor and the box.
+    #[test]
+    fn probes_are_placed_wet_dry_or_in_a_wall() {
+        let text = "dim = 2\ndx = 0.02\n[domain]\nlo = [-0.1, -0.1]\nhi = [1.0, 0.6]\n[physics]\nrho0 = 1000.0\n\
+                    nu = 1e-6\ngravity = [0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n\
+                    [[fluid]]\nlo = [0.0, 0.0]\nhi = [0.5, 0.2]\n\
+                    [[wall]]\ntype = \"box\"\nlo = [0.6, 0.0]\nhi = [0.8, 0.4]\n\
+                    [[probe]]\ntype = \"pressure\"\nname = \"deep\"\nat = [0.25, 0.1]\n\
+                    [[probe]]\ntype = \"pressure\"\nname = \"air\"\nat = [0.25, 0.4]\n\
+                    [[probe]]\ntype = \"pressure\"\nname = \"box\"\nat = [0.7, 0.2]\n\
+                    [[probe]]\ntype = \"levels\"\nname = \"h\"\nlo = [0.1]\nhi = [0.9]\ncount = 3\n";
+        let case = crate::case::parse::<Case>(text, &[]).unwrap();
+        let host = crate::case::build_particles(&case, u64::MAX, 0).unwrap();
+        let placed: Vec<(String, Place)> = sites(&case, &host).into_iter().map(|s| (s.probe, s.place)).collect();
+        let want = [
+            ("deep", Place::Wet),
+            ("air", Place::Dry),
+            ("box", Place::InWall),
+            ("h@0.1000", Place::Wet),
+            ("h@0.5000", Place::Wet),
+            ("h@0.9000", Place::Dry),
+        ];
+        assert_eq!(placed, want.map(|(n, p)| (n.to_string(), p)).to_vec());
+        let s = sites(&case, &host);
+        assert!(s[1].warning().unwrap().contains("probe `air` at [0.25, 0.4] starts dry"), "{:?}", s[1].warning());
+        assert!(s[2].warning().unwrap().contains("inside a wall"));
+        assert!(s[0].warning().is_none());
+    }
+}
