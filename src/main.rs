@@ -72,6 +72,22 @@ enum Command {
         #[arg(long, value_name = "FILE", num_args = 0..=1)]
         restart: Option<Option<PathBuf>>,
     },
+    /// Build a case and time a few steps of it, without running it: particle
+    /// counts, bytes on the device, where the probes sit, the water left
+    /// out, the time step and the estimated wall time to the end.
+    Check {
+        /// Case file (configs/*.toml).
+        case: PathBuf,
+        /// Override a case field (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        sets: Vec<String>,
+        /// Steps of the timed trial (0: build only).
+        #[arg(long, default_value_t = 10)]
+        steps: u64,
+        /// Also write the report as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Build a water block in a tank, sort it into cells, compute density and
     /// print neighbour statistics.
     Demo {
@@ -220,7 +236,14 @@ fn run(command: Command) -> Result<()> {
                 let gpu = Gpu::new()?;
                 let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
                 let restart = restart.map(|f| f.map_or(wgsph::run::Restart::Newest, wgsph::run::Restart::File));
-                let opts = wgsph::run::RunOptions { progress: !quiet, dump_ppe, steps_per_submit, overwrite, restart };
+                let opts = wgsph::run::RunOptions {
+                    progress: !quiet,
+                    dump_ppe,
+                    steps_per_submit,
+                    overwrite,
+                    restart,
+                    max_steps: None,
+                };
                 let s = wgsph::run::run_on(&gpu, comm, &parsed, &name, &out, opts)?;
                 if comm.rank() != 0 {
                     return Ok(());
@@ -251,6 +274,13 @@ fn run(command: Command) -> Result<()> {
                 }
                 Ok(())
             })
+        }
+        Command::Check { case, sets, steps, json } => {
+            let parsed = wgsph::case::load_case(&case, &sets)?;
+            let gpu = Gpu::new()?;
+            let name = case.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            print!("{}", wgsph::run::check::check_to(&gpu, &parsed, &name, steps, json.as_deref())?);
+            Ok(())
         }
         Command::Render { snapshot, out, field, colormap, range, size, radius, camera } => {
             render(&snapshot, &out, field, colormap, range, &size, radius, camera)

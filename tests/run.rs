@@ -947,6 +947,12 @@ fn bp4_breaking_runup_at_a_coarse_resolution() {
     let out = out_dir("bp4_coarse");
     let s = wgsph::run::run(gpu(), &c, "bp4", &out, false).unwrap();
     assert_eq!(s.out_of_domain, 0, "{} of {} fluid particles left", s.out_of_domain, s.particles.fluid);
+    // summary.json's runup maximum is the runup column's, with its time.
+    let (header, rows) = read_csv(&out.join("probes.csv"));
+    let col = header.iter().position(|h| h == "runup").unwrap();
+    let best = rows.iter().filter(|r| r[col].is_finite()).max_by(|a, b| a[col].total_cmp(&b[col])).unwrap();
+    let [m] = &s.runup[..] else { panic!("{:?}", s.runup) };
+    assert_eq!((m.probe.as_str(), m.max, m.time), ("runup", Some(best[col]), Some(best[0])));
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("validation/data/nthmp_bp4");
     let f = wgsph::validate::validate_bp4(&out, &data, 0.3, 0.3).unwrap();
     let [lo, hi] = f.target;
@@ -1368,4 +1374,51 @@ fn merge_tables(text: &str) -> String {
         }
     }
     tables.into_iter().map(|(h, body)| format!("{h}\n{}\n", body.join("\n"))).collect()
+}
+
+/// `wgsph check` on every shipped case (`demo_*` are the demo's own
+/// format), coarsened to at most 10^5 particles: it builds, counts every
+/// particle by kind, places every point probe and level gauge, and times
+/// a two-step trial whose estimate reaches the case's end; the trial leaves
+/// nothing behind and a case that does not build is an error.
+#[test]
+fn check_builds_and_times_every_shipped_case() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
+    let mut names: Vec<_> = std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()).collect();
+    names.retain(|p| {
+        p.extension().is_some_and(|e| e == "toml") && !p.file_stem().unwrap().to_str().unwrap().starts_with("demo_")
+    });
+    names.sort();
+    assert!(names.len() >= 10, "{names:?}");
+    for path in names {
+        let mut c = wgsph::case::load_case(&path, &[]).unwrap();
+        while c.estimate_particles() > 1e5 {
+            c = wgsph::case::load_case(&path, &[format!("dx={}", 1.5 * c.dx)]).unwrap();
+        }
+        let name = path.file_stem().unwrap().to_str().unwrap();
+        let r = wgsph::run::check::check(gpu(), &c, name, 2).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
+        assert_eq!(r.fluid + r.wall, host.len(), "{name}");
+        assert!(r.fluid > 0 && r.bytes_on_device > 0, "{name}: {r:?}");
+        let gauges: usize = c
+            .probe
+            .iter()
+            .flat_map(|p| p.expand())
+            .filter(|p| {
+                use wgsph::case::Probe;
+                matches!(p, Probe::Pressure { .. } | Probe::Velocity { .. } | Probe::Level { .. })
+            })
+            .count();
+        assert_eq!(r.probes.len(), gauges, "{name}");
+        let t = r.trial.as_ref().unwrap();
+        assert_eq!(t.steps, 2, "{name}");
+        assert!(t.dt_mean > 0.0 && t.wall_per_step_s > 0.0, "{name}: {t:?}");
+        assert!((t.steps_to_end * t.dt_mean - c.time.end).abs() < 1e-9 * c.time.end, "{name}: {t:?}");
+        assert!(r.to_string().contains("estimate"), "{name}: {r}");
+    }
+    let scratch = std::env::temp_dir().join(format!("wgsph-check-{}", std::process::id()));
+    assert!(!scratch.exists(), "the trial left {}", scratch.display());
+    let huge = config("hydrostatic_2d.toml", &["dx=1e-6"]);
+    let e = format!("{:#}", wgsph::run::check::check(gpu(), &huge, "huge", 0).unwrap_err());
+    assert!(e.contains("use a larger spacing"), "{e}");
 }

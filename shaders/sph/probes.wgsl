@@ -21,7 +21,8 @@
 //    at output intervals only), NaN when there is none: the wet/dry front,
 //    the farthest first-axis coordinate of a fluid particle inside it in
 //    the wave's direction; the runup, the highest wall particle inside it
-//    that is wet — a fluid particle within 1.2 dx (water resting on the
+//    that is wet — a fluid particle within 1.2 dx, itself within 1.5 dx of
+//    another (a lone drop is not the shoreline; water resting on the
 //    ground is a spacing off its top wall layer, the next wall column up a
 //    slope is 1.4 spacings off) — whose ground the host places half a
 //    spacing above it. Not the highest fluid particle: a runup tongue one
@@ -161,14 +162,34 @@ fn discharge(x0: f32, y0: f32, y1: f32, t: u32) -> f32 {
     return q / prm.dx;
 }
 
+// Whether a fluid particle other than `own` lies within 1.5 dx of q (the
+// next one in a film or the water body: the lattice's diagonal is 1.41 dx).
+fn has_fluid_neighbour(q: vecd, own: u32) -> bool {
+    let c = cell_of(q);
+    let r2max = 2.25 * prm.dx * prm.dx;
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var k = r.x; k < r.y; k++) {
+            let d = q - pos_hi[k] - pos_lo[k];
+            if k != own && kind[k] == KIND_FLUID && dot(d, d) < r2max {
+                return true;
+            }
+        }
+    }
+    return false;
+}
+
+// A wall particle with water on it: a fluid particle within 1.2 dx that is
+// not alone (a lone drop run up the slope does not mark the shoreline).
 fn wet(p: vecd) -> bool {
     let c = cell_of(p);
     let r2max = 1.44 * prm.dx * prm.dx;
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
-            let d = p - pos_hi[j] - pos_lo[j];
-            if kind[j] == KIND_FLUID && dot(d, d) < r2max {
+            let q = pos_hi[j] + pos_lo[j];
+            let d = p - q;
+            if kind[j] == KIND_FLUID && dot(d, d) < r2max && has_fluid_neighbour(q, j) {
                 return true;
             }
         }

@@ -734,8 +734,8 @@ pub enum Probe {
     /// Runup: the highest elevation the water reaches over the horizontal
     /// region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach landward
     /// of the initial shoreline: the ground of the highest wet wall particle
-    /// (a fluid particle within 1.2 dx; its centre plus dx/2); NaN while the
-    /// region is dry.
+    /// (a fluid particle within 1.2 dx, not alone: another within 1.5 dx; its
+    /// centre plus dx/2); NaN while the region is dry.
     Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
     /// Wet/dry front: the farthest first-axis coordinate a fluid particle
     /// reaches over the region, towards `toward` ("-x", the default, or

@@ -7,6 +7,7 @@
 //! On several ranks each rank advances its slice; rank 0 writes the
 //! probes, the frames (from the gathered particles), the `.pvtu`/`.pvd`
 //! files over the ranks' `.vtu` pieces and the summary.
+pub mod check;
 mod checkpoint;
 pub mod hydrostatic;
 mod outputs;
@@ -61,6 +62,9 @@ pub struct RunOptions {
     pub overwrite: bool,
     /// Resume from a checkpoint in (or named for) the output folder.
     pub restart: Option<Restart>,
+    /// Stop after this many steps, before the end (a trial, `wgsph check`:
+    /// the summary's status is then `trial`).
+    pub max_steps: Option<u64>,
 }
 
 pub fn run(gpu: &Gpu, case: &Case, case_name: &str, out: &Path, progress: bool) -> Result<RunSummary> {

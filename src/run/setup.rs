@@ -47,13 +47,12 @@ impl<'a> Run<'a> {
         let Built { host, pistons: piston_ids, dropped } =
             build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
         let sites = super::sites::sites(case, &host);
-        if comm.rank() == 0 {
+        // A trial's (`wgsph check`) are the check's to report.
+        if comm.rank() == 0 && opts.max_steps.is_none() {
             for d in &dropped {
                 tracing::warn!("{}", d.message(case.dim, case.dx));
             }
-            for line in sites.iter().filter_map(|s| s.warning()) {
-                tracing::warn!("{line}");
-            }
+            super::sites::log(&sites);
         }
         let built = checkpoint::built(&host);
         let centre0 = super::hydrostatic::fluid_centre(case.dim, &host);

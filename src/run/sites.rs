@@ -2,9 +2,12 @@
 //! start (log and `summary.json`), so that a gauge that cannot read is known
 //! before the run: point probes in the water, in the dry (no fluid
 //! particle within the kernel support) or inside a wall (wall particles
-//! fill at least half the kernel around it: it reads nothing useful), and
-//! level gauges over water or dry (no fluid particle within dx of their
-//! vertical line: they read the ground until water comes).
+//! fill at least `IN_WALL` of the kernel around it: deeper than a sensor
+//! on a wall's face or in a corner, it reads nothing useful), and level
+//! gauges over water or dry (no fluid particle within dx of their vertical
+//! line: they read the ground until water comes). Starting dry is normal
+//! for a gauge the flood reaches later (logged as information); inside a
+//! wall is a warning.
 use std::collections::HashMap;
 
 use serde::Serialize;
@@ -12,6 +15,9 @@ use serde::Serialize;
 use crate::case::{Case, Probe};
 use crate::particles::{HostParticles, Kind};
 use crate::sph::wendland;
+
+/// A wall face fills half the kernel, a corner three quarters.
+const IN_WALL: f64 = 0.9;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -29,21 +35,25 @@ pub struct Site {
 }
 
 impl Site {
-    /// The log line of a probe that is not in the water.
+    /// The warning of a probe inside a wall.
     pub fn warning(&self) -> Option<String> {
-        let at = format!("{:?}", self.at);
-        match self.place {
-            Place::Wet => None,
-            Place::Dry => Some(format!(
-                "probe `{}` at {at} starts dry: no water within reach of it (a level gauge reads the ground, a \
-                 point probe nothing, until water comes)",
-                self.probe
-            )),
-            Place::InWall => Some(format!(
-                "probe `{}` at {at} lies inside a wall: it reads no water there; move it into the fluid",
-                self.probe
-            )),
-        }
+        (self.place == Place::InWall).then(|| {
+            format!(
+                "probe `{}` at {:?} lies inside a wall: it reads no water there; move it into the fluid",
+                self.probe, self.at
+            )
+        })
+    }
+}
+
+/// Logs the probes that start dry (information) or inside a wall (warnings).
+pub fn log(sites: &[Site]) {
+    let dry: Vec<&str> = sites.iter().filter(|s| s.place == Place::Dry).map(|s| s.probe.as_str()).collect();
+    if !dry.is_empty() {
+        tracing::info!("probes starting dry (they read the ground, or nothing, until water comes): {}", dry.join(", "));
+    }
+    for line in sites.iter().filter_map(Site::warning) {
+        tracing::warn!("{line}");
     }
 }
 
@@ -115,7 +125,7 @@ pub fn sites(case: &Case, host: &HostParticles) -> Vec<Site> {
         }
     }
     let point_sites = points.into_iter().enumerate().map(|(k, (probe, at))| {
-        let place = if wall[k] >= 0.5 {
+        let place = if wall[k] >= IN_WALL {
             Place::InWall
         } else if wet[k] {
             Place::Wet
@@ -162,8 +172,8 @@ mod tests {
         ];
         assert_eq!(placed, want.map(|(n, p)| (n.to_string(), p)).to_vec());
         let s = sites(&case, &host);
-        assert!(s[1].warning().unwrap().contains("probe `air` at [0.25, 0.4] starts dry"), "{:?}", s[1].warning());
-        assert!(s[2].warning().unwrap().contains("inside a wall"));
+        assert!(s[1].warning().is_none());
+        assert!(s[2].warning().unwrap().contains("probe `box` at [0.7, 0.2] lies inside a wall"));
         assert!(s[0].warning().is_none());
     }
 }

@@ -18,7 +18,7 @@ impl Run<'_> {
     /// Times within this of an output or the end count as reached: t
     /// accumulates rounding, and a step that lands on the end is an f32
     /// (a few 1e-8 of it short).
-    fn eps(&self) -> f64 {
+    pub(super) fn eps(&self) -> f64 {
         (1e-9 * self.case.time.end).max(1e-6 * self.summary.dt_max)
     }
 
@@ -36,6 +36,9 @@ impl Run<'_> {
             self.write_due_outputs()?;
             if self.t >= end - self.eps() {
                 return self.checkpoint_at_end();
+            }
+            if self.trial_done() {
+                return Ok(());
             }
             self.checkpoint_if_due()?;
             self.record_batch()?;
@@ -120,6 +123,11 @@ impl Run<'_> {
     /// checkpoint or the end when the scheme bounds its dt and nothing
     /// between two steps needs the host (a piston's path, the ranks'
     /// halos); else one.
+    /// A trial (`RunOptions::max_steps`) that has taken its steps.
+    pub(super) fn trial_done(&self) -> bool {
+        self.opts.max_steps.is_some_and(|m| self.summary.steps >= m)
+    }
+
     fn batch(&self) -> u32 {
         let ceiling = self.scheme.dt_ceiling().filter(|_| self.comm.size() == 1 && self.pistons.is_none());
         let Some(c) = ceiling else { return 1 };
@@ -129,7 +137,8 @@ impl Run<'_> {
             .steps_per_submit
             .unwrap_or(MAX_BATCH)
             .clamp(1, MAX_BATCH)
-            .min(to_checkpoint.min(MAX_BATCH as u64) as u32);
+            .min(to_checkpoint.min(MAX_BATCH as u64) as u32)
+            .min(self.opts.max_steps.map_or(MAX_BATCH, |m| m.saturating_sub(self.summary.steps).max(1) as u32));
         let cadences = [&self.outputs.snapshots, &self.outputs.frames];
         let next = cadences.into_iter().flatten().map(|c| c.next()).fold(self.case.time.end, f64::min);
         (((next - self.eps() - self.t) / c).floor() as u32).clamp(1, max_batch)

@@ -44,6 +44,9 @@ pub struct RunSummary {
     /// Where each point probe and level gauge sits at the start: wet, dry
     /// or in a wall.
     pub probes_at_start: Vec<super::sites::Site>,
+    /// Per runup probe: the highest runup over the run's samples and when
+    /// (None while the region stayed dry).
+    pub runup: Vec<RunupMax>,
     /// The pressure solves of an implicit scheme: iterations (mean, max),
     /// the largest final residual, how many did not converge.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -97,6 +100,7 @@ impl RunSummary {
             out_of_domain: 0,
             dropped_water: Vec::new(),
             probes_at_start: Vec::new(),
+            runup: Vec::new(),
             solver: None,
             ranks: None,
             inundation: None,
@@ -104,6 +108,41 @@ impl RunSummary {
             hydrostatic: None,
         }
     }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct RunupMax {
+    pub probe: String,
+    pub max: Option<f64>,
+    pub time: Option<f64>,
+}
+
+/// The runup probes' maxima over the rows of `probes.csv` in `out` (all of
+/// the run's, a resumed one's too); NaN rows (a dry region) are skipped.
+fn runup_maxima(case: &crate::case::Case, out: &std::path::Path) -> Vec<RunupMax> {
+    let names: Vec<&str> =
+        case.probe.iter().filter(|p| matches!(p, crate::case::Probe::Runup { .. })).map(|p| p.name()).collect();
+    if names.is_empty() {
+        return Vec::new();
+    }
+    let text = std::fs::read_to_string(out.join("probes.csv")).unwrap_or_default();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let rows: Vec<Vec<f64>> =
+        lines.map(|l| l.split(',').map(|v| v.trim().parse().unwrap_or(f64::NAN)).collect()).collect();
+    names
+        .into_iter()
+        .map(|name| {
+            let col = header.iter().position(|h| *h == name);
+            let best = col.and_then(|c| {
+                rows.iter()
+                    .filter(|r| r.get(c).is_some_and(|v| v.is_finite()))
+                    .max_by(|a, b| a[c].total_cmp(&b[c]))
+                    .map(|r| (r[c], r[0]))
+            });
+            RunupMax { probe: name.to_string(), max: best.map(|b| b.0), time: best.map(|b| b.1) }
+        })
+        .collect()
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -143,6 +182,7 @@ impl Run<'_> {
             (self.case.validation.as_deref() == Some("hydrostatic")).then(|| hydrostatic(&self, owned.as_ref().ok()));
         let inundation = self.inundation_maps()?;
         self.note_progress();
+        let cut_short = self.trial_done() && self.t < self.case.time.end - self.eps();
         let s = &mut self.summary;
         s.out_of_domain = out_of_domain;
         s.ranks = ranks;
@@ -153,11 +193,15 @@ impl Run<'_> {
             .map(|(first, (end, peak))| HostMemory { after_first_step: first, end, peak });
         s.hydrostatic = hydrostatic;
         s.inundation = inundation;
+        if comm.rank() == 0 {
+            s.runup = runup_maxima(self.case, self.out);
+        }
         let t = self.t;
         let result = result
             .and_then(|()| finite_at_the_end(broken, t))
             .and_then(|()| kept_in_the_domain(out_of_domain, s.particles.fluid, t));
         match &result {
+            Ok(()) if cut_short => s.status = "trial".into(),
             Ok(()) => s.status = "completed".into(),
             Err(e) => {
                 let stopped = e.downcast_ref::<super::Interrupted>().is_some();
