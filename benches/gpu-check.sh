@@ -74,16 +74,22 @@ if [ $small = 1 ]; then
   main=(--set time.end=0.05)
   vms=(--set dx=0.02 --set time.dt_max=1e-3 --set time.end=0.02)
   bp4=(--set dx=0.04 --set time.end=0.1)
+  bp7=(--set dx=0.06 --steps 4)
 else
   # The solver rows calibrate docs/solver-scaling.md (apply and M^-1 ms).
   bench=(--sizes 1000000 10000000 --repeats 5 --solver-sizes 4000,24000,100000 --solver-sizes-3d 40000,300000)
   main=()
   vms=(--set time.end=1.0)
   bp4=(--set dx=0.005 --set fluid.0.solitary.height=0.00555 --set time.end=8.0)
+  # BP7 at twice the spacing that puts 3 particles in ch5's 11.6 mm
+  # (about 3 million particles): the time a step, for docs/tsunami.md's
+  # estimate at dx = 3.9 mm.
+  bp7=(--set dx=0.0078 --steps 20)
 fi
 
 step info 30 "$bin" info
 step lobovsky 90 "$bin" run configs/dam_break_lobovsky_2d.toml --out "$out/runs/lobovsky" --quiet --overwrite "${main[@]}"
+step bp7_check 90 "$bin" check configs/nthmp_bp7_monai_3d.toml --json "$out/runs/bp7_check.json" "${bp7[@]}"
 step bench 200 "$bin" bench --json "$out/bench.json" "${bench[@]}"
 step vms_dam_break 150 "$bin" run configs/dam_break_lobovsky_vms_2d.toml --out "$out/runs/vms" --quiet --overwrite "${vms[@]}"
 step bp4_non_breaking 120 "$bin" run configs/nthmp_bp4_runup_2d.toml --out "$out/runs/bp4" --quiet --overwrite "${bp4[@]}"

@@ -125,21 +125,22 @@ fn probes_match_the_twin() {
             }
         }
         // Over the runup strip's highest water, a wall particle one spacing
-        // up (wet: the runup's top) and one 2.5 spacings up with a lone drop
-        // a spacing over it (wet by a lone particle only: not it).
+        // up (wet: the runup's top) and one 3.5 spacings up with a lone drop
+        // a spacing over it, 4.5 spacings (past 2h) over the water (wet by a
+        // lone particle only: not it).
         let (rlo, rhi) = if d == 2 { ([0.1, 0.0], [0.17, 0.0]) } else { ([0.1, 0.05], [0.17, 0.2]) };
         let in_strip = |p: &[f64; 3]| (0..v).all(|a| p[a] >= rlo[a] && p[a] <= rhi[a]);
         let top = (0..host.len())
             .filter(|&j| host.kind[j] == Kind::Fluid as u32 && in_strip(&host.pos[j]))
             .max_by(|&a, &b| host.pos[a][v].total_cmp(&host.pos[b][v]))
             .unwrap();
-        for up in [1.0, 2.5] {
+        for up in [1.0, 3.5] {
             let mut p = host.pos[top];
             p[v] += up * dx;
             host.push(p, [0.0; 3], 1000.0, (1000.0 * dx.powi(d as i32)) as f32, Kind::Wall);
         }
         let mut drop = host.pos[top];
-        drop[v] += 3.5 * dx;
+        drop[v] += 4.5 * dx;
         host.push(drop, [0.0; 3], 1000.0, (1000.0 * dx.powi(d as i32)) as f32, Kind::Fluid);
         let state = SphState::new(gpu(), &c, &host).unwrap();
         let probes = Probes::new(gpu(), &c, &state).unwrap();
@@ -184,9 +185,9 @@ fn probes_match_the_twin() {
         };
         let inside = of_kind(Kind::Fluid);
         // The ground (dx/2 up) of the highest wall particle with water within
-        // 1.2 dx that has other water within 1.5 dx.
+        // 1.2 dx that has other water within the support 2h.
         let fluid: Vec<usize> = (0..host.len()).filter(|&j| host.kind[j] == Kind::Fluid as u32).collect();
-        let not_alone = |j: usize| fluid.iter().any(|&k| k != j && dist(&host.pos[k], &host.pos[j]) < 1.5 * dx);
+        let not_alone = |j: usize| fluid.iter().any(|&k| k != j && dist(&host.pos[k], &host.pos[j]) < 2.0 * h);
         let wet = |w: usize| fluid.iter().any(|&j| dist(&host.pos[w], &host.pos[j]) < 1.2 * dx && not_alone(j));
         let want = of_kind(Kind::Wall).into_iter().filter(|&w| wet(w)).map(|w| host.pos[w][v]).fold(f64::MIN, f64::max)
             + 0.5 * dx;

@@ -81,8 +81,8 @@ enum Command {
         /// Override a case field (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         sets: Vec<String>,
-        /// Steps of the timed trial (0: build only).
-        #[arg(long, default_value_t = 10)]
+        /// Steps of the timed trial (0: build only), in four submissions.
+        #[arg(long, default_value_t = 20)]
         steps: u64,
         /// Also write the report as JSON here.
         #[arg(long)]

@@ -643,8 +643,16 @@ fn water_over_missing_terrain_is_refused() {
     std::fs::write(&grid, "ncols 2\nnrows 2\nxllcorner 0\nyllcorner 0\ncellsize 0.5\nNODATA_value -1\n0 0\n0 -1\n")
         .unwrap();
     let mut c = config("terrain_bowl_3d.toml", &[]);
-    c.wall =
-        vec![wgsph::case::Wall::Terrain { profile: None, grid: Some(grid), layers: None, values: None, offset: 0.0 }];
+    c.wall = vec![wgsph::case::Wall::Terrain {
+        profile: None,
+        grid: Some(grid),
+        layers: None,
+        values: None,
+        offset: 0.0,
+        top: None,
+        sides: Vec::new(),
+        side_top: None,
+    }];
     c.fluid[0].hi = vec![1.0, 1.0, 0.1];
     c.domain.hi = vec![1.0, 1.0, 0.5];
     let e = format!("{:#}", wgsph::run::run(gpu(), &c, "hole", &dir, false).unwrap_err());
@@ -1377,10 +1385,10 @@ fn merge_tables(text: &str) -> String {
 }
 
 /// `wgsph check` on every shipped case (`demo_*` are the demo's own
-/// format), coarsened to at most 10^5 particles: it builds, counts every
-/// particle by kind, places every point probe and level gauge, and times
-/// a two-step trial whose estimate reaches the case's end; the trial leaves
-/// nothing behind and a case that does not build is an error.
+/// format) at its own spacing: it builds, counts every particle by kind,
+/// places every point probe and level gauge, and times a four-step trial
+/// whose estimate reaches the case's end; the trial leaves nothing behind
+/// and a case that does not build is an error.
 #[test]
 fn check_builds_and_times_every_shipped_case() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
@@ -1391,12 +1399,9 @@ fn check_builds_and_times_every_shipped_case() {
     names.sort();
     assert!(names.len() >= 10, "{names:?}");
     for path in names {
-        let mut c = wgsph::case::load_case(&path, &[]).unwrap();
-        while c.estimate_particles() > 1e5 {
-            c = wgsph::case::load_case(&path, &[format!("dx={}", 1.5 * c.dx)]).unwrap();
-        }
+        let c = wgsph::case::load_case(&path, &[]).unwrap();
         let name = path.file_stem().unwrap().to_str().unwrap();
-        let r = wgsph::run::check::check(gpu(), &c, name, 2).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let r = wgsph::run::check::check(gpu(), &c, name, 4).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
         assert_eq!(r.fluid + r.wall, host.len(), "{name}");
         assert!(r.fluid > 0 && r.bytes_on_device > 0, "{name}: {r:?}");
@@ -1411,7 +1416,7 @@ fn check_builds_and_times_every_shipped_case() {
             .count();
         assert_eq!(r.probes.len(), gauges, "{name}");
         let t = r.trial.as_ref().unwrap();
-        assert_eq!(t.steps, 2, "{name}");
+        assert_eq!(t.steps, 4, "{name}");
         assert!(t.dt_mean > 0.0 && t.wall_per_step_s > 0.0, "{name}: {t:?}");
         assert!((t.steps_to_end * t.dt_mean - c.time.end).abs() < 1e-9 * c.time.end, "{name}: {t:?}");
         assert!(r.to_string().contains("estimate"), "{name}: {r}");
@@ -1421,4 +1426,65 @@ fn check_builds_and_times_every_shipped_case() {
     let huge = config("hydrostatic_2d.toml", &["dx=1e-6"]);
     let e = format!("{:#}", wgsph::run::check::check(gpu(), &huge, "huge", 0).unwrap_err());
     assert!(e.contains("use a larger spacing"), "{e}");
+}
+
+/// Side walls that follow the terrain (`sides` on the terrain wall): water
+/// at rest on uneven ground up to both ends of the domain, held by
+/// vertical walls standing on the ground there (no gaps to jet through, no
+/// overlap with the ground's layers), stays at rest: after 0.5 s no fluid
+/// particle moves faster than 1 % of √(g d), and none has left.
+#[test]
+fn side_walls_on_the_terrain_hold_water_at_rest() {
+    let text = r#"
+dim = 2
+dx = 0.02
+[domain]
+lo = [0.0, -0.15]
+hi = [1.0, 0.45]
+[physics]
+rho0 = 1000.0
+nu = 1e-6
+gravity = [0.0, -9.81]
+[scheme]
+type = "wcsph"
+[time]
+end = 0.5
+[[fluid]]
+lo = [0.0, -0.1]
+hi = [1.0, 0.2]
+[[wall]]
+type = "terrain"
+profile = [[0.0, 0.05], [0.3, 0.0], [0.6, 0.08], [1.0, 0.02]]
+sides = ["-x", "+x"]
+side_top = 0.35
+[output]
+vtk_interval = 0.5
+"#;
+    let c = case(text, &[]).unwrap();
+    let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
+    // The side walls' columns stand on the ground's layers, a spacing apart
+    // from the bottom layer to the top: no gap, no overlap.
+    let wall_at = |x: f64| {
+        let mut z: Vec<f64> = (0..host.len())
+            .filter(|&j| host.kind[j] == wgsph::particles::Kind::Wall as u32 && (host.pos[j][0] - x).abs() < 1e-9)
+            .map(|j| host.pos[j][1])
+            .collect();
+        z.sort_by(f64::total_cmp);
+        z
+    };
+    for x in [0.01, 0.05, 0.95, 0.99] {
+        let z = wall_at(x);
+        assert!(z.windows(2).all(|w| (w[1] - w[0] - c.dx).abs() < 1e-9), "column at {x}: {z:?}");
+        assert!(*z.last().unwrap() > 0.33, "column at {x} ends at {:?}", z.last());
+    }
+    let out = out_dir("terrain_sides");
+    let s = wgsph::run::run(gpu(), &c, "sides", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let v = read_vtu(&out.join("vtk/00001.vtu"));
+    let fastest = (0..v.points.len())
+        .filter(|&j| v.kind[j] == 0)
+        .map(|j| (v.velocity[3 * j].powi(2) + v.velocity[3 * j + 1].powi(2)).sqrt() as f64)
+        .fold(0.0, f64::max);
+    let limit = 0.01 * (9.81f64 * 0.2).sqrt();
+    assert!(fastest < limit, "the fastest fluid particle moves at {fastest:.4} m/s after 0.5 s (limit {limit:.4})");
 }

@@ -21,8 +21,9 @@
 //    at output intervals only), NaN when there is none: the wet/dry front,
 //    the farthest first-axis coordinate of a fluid particle inside it in
 //    the wave's direction; the runup, the highest wall particle inside it
-//    that is wet — a fluid particle within 1.2 dx, itself within 1.5 dx of
-//    another (a lone drop is not the shoreline; water resting on the
+//    that is wet — a fluid particle within 1.2 dx, itself within the
+//    kernel support 2h of another (a lone drop, which interacts with no
+//    other water, is not the shoreline; water resting on the
 //    ground is a spacing off its top wall layer, the next wall column up a
 //    slope is 1.4 spacings off) — whose ground the host places half a
 //    spacing above it. Not the highest fluid particle: a runup tongue one
@@ -162,11 +163,11 @@ fn discharge(x0: f32, y0: f32, y1: f32, t: u32) -> f32 {
     return q / prm.dx;
 }
 
-// Whether a fluid particle other than `own` lies within 1.5 dx of q (the
-// next one in a film or the water body: the lattice's diagonal is 1.41 dx).
+// Whether a fluid particle other than `own` lies within the kernel's
+// support of q: one that interacts with no other fluid is a lone drop.
 fn has_fluid_neighbour(q: vecd, own: u32) -> bool {
     let c = cell_of(q);
-    let r2max = 2.25 * prm.dx * prm.dx;
+    let r2max = prm.support2;
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
         for (var k = r.x; k < r.y; k++) {

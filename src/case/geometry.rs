@@ -427,6 +427,39 @@ mod tests {
         build(&depth, "values = \"elevation\"").unwrap();
     }
 
+    /// A terrain's `top` leaves out the wall layers under ground higher
+    /// than it (a bank no water reaches): the same particles where the
+    /// ground is below it, none under higher ground; a `top` under the
+    /// water is refused.
+    #[test]
+    fn terrain_top_leaves_out_unreachable_ground() {
+        let text = |top: &str| {
+            format!(
+                "dim = 2\ndx = 0.02\n[domain]\nlo = [0.0, -0.2]\nhi = [1.0, 0.6]\n[physics]\nrho0 = 1000.0\n\
+                 nu = 1e-6\ngravity = [0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n\
+                 [[fluid]]\nlo = [0.0, -0.1]\nhi = [1.0, 0.1]\n\
+                 [[wall]]\ntype = \"terrain\"\nprofile = [[0.0, -0.1], [0.5, -0.1], [1.0, 0.5]]\n{top}\n"
+            )
+        };
+        let build = |top: &str| {
+            let case = crate::case::parse::<Case>(&text(top), &[]).unwrap();
+            case.validate().map(|()| build_particles(&case, u64::MAX, 0).unwrap())
+        };
+        let (all, cut) = (build("").unwrap(), build("top = 0.2").unwrap());
+        let ground = |x: f64| if x < 0.5 { -0.1 } else { -0.1 + 1.2 * (x - 0.5) };
+        let walls = |h: &HostParticles| -> Vec<[f64; 3]> {
+            (0..h.len()).filter(|&j| h.kind[j] == Kind::Wall as u32).map(|j| h.pos[j]).collect()
+        };
+        let (all_w, cut_w) = (walls(&all), walls(&cut));
+        assert!(cut_w.len() < all_w.len() * 3 / 4, "{} of {} wall particles", cut_w.len(), all_w.len());
+        assert!(cut_w.iter().all(|p| ground(p[0]) <= 0.2 + 0.02), "a wall particle under ground above top");
+        let kept: Vec<[f64; 3]> = all_w.into_iter().filter(|p| ground(p[0]) <= 0.2 - 0.02).collect();
+        assert!(kept.iter().all(|p| cut_w.contains(p)), "the layers under reachable ground changed");
+        assert_eq!(all.len() - walls(&all).len(), cut.len() - cut_w.len(), "the water changed");
+        let e = format!("{:#}", build("top = 0.05").unwrap_err());
+        assert!(e.contains(".top` = 0.05 m lies below `fluid[0]`'s surface"), "{e}");
+    }
+
     /// Water columns shallower than dx/2 on a beach z = -0.1 + 0.1 x are
     /// left out and reported: x in (0.9, 1) at dx = 0.02, 0.1 m wet and
     /// 0.1 · 0.1² / 2 = 5e-4 m² of water.

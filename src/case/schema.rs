@@ -519,7 +519,11 @@ pub enum Wall {
     /// z = `offset` (default 0): z = offset + value or offset - value.
     /// Unless `values` is given, a fluid block that keeps less than a
     /// quarter of its box above the ground is refused (what a depth file
-    /// read as elevations gives).
+    /// read as elevations gives). `top`: no wall particles under ground
+    /// higher than this elevation (ground no water reaches). `sides`: the
+    /// domain faces ("-x", "+x", "-y", "+y") along which a vertical wall
+    /// `layers` thick stands on the ground, up to `side_top` (default the
+    /// domain's top); fluid blocks keep a spacing clear of it.
     Terrain {
         profile: Option<Vec<[f64; 2]>>,
         grid: Option<std::path::PathBuf>,
@@ -527,6 +531,10 @@ pub enum Wall {
         values: Option<super::terrain::Values>,
         #[serde(default)]
         offset: f64,
+        top: Option<f64>,
+        #[serde(default)]
+        sides: Vec<String>,
+        side_top: Option<f64>,
     },
     /// A piston wave maker: a box of wall particles moving along +x, either
     /// as Goring's method says for a solitary wave of `height` in water
@@ -724,18 +732,20 @@ pub enum Probe {
     /// in 3D (default: the domain's width).
     Discharge { name: String, x: f64, lo: Option<f64>, hi: Option<f64> },
     /// Height of the free surface above `bottom` at a gauge position (x in
-    /// 2D, x and y in 3D).
+    /// 2D, x and y in 3D), or with `datum` the surface's elevation above
+    /// the datum (η relative to still water with `datum` at its level).
     Level {
         name: String,
         at: Vec<f64>,
         #[serde(default)]
         bottom: f64,
+        datum: Option<f64>,
     },
     /// Runup: the highest elevation the water reaches over the horizontal
     /// region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach landward
     /// of the initial shoreline: the ground of the highest wet wall particle
-    /// (a fluid particle within 1.2 dx, not alone: another within 1.5 dx; its
-    /// centre plus dx/2); NaN while the region is dry.
+    /// (a fluid particle within 1.2 dx, not alone: another within the
+    /// kernel support 2h; its centre plus dx/2); NaN while the region is dry.
     Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
     /// Wet/dry front: the farthest first-axis coordinate a fluid particle
     /// reaches over the region, towards `toward` ("-x", the default, or
@@ -756,6 +766,7 @@ pub enum Probe {
         count: usize,
         #[serde(default)]
         bottom: f64,
+        datum: Option<f64>,
     },
 }
 
@@ -774,7 +785,7 @@ impl Probe {
 
     /// The probes this one samples: a transect's gauges, else itself.
     pub fn expand(&self) -> Vec<Probe> {
-        let Probe::Levels { name, lo, hi, count, bottom } = self else {
+        let Probe::Levels { name, lo, hi, count, bottom, datum } = self else {
             return vec![self.clone()];
         };
         (0..*count)
@@ -782,7 +793,7 @@ impl Probe {
                 let s = k as f64 / (count - 1).max(1) as f64;
                 let at: Vec<f64> = lo.iter().zip(hi).map(|(a, b)| a + s * (b - a)).collect();
                 let place: Vec<String> = at.iter().map(|x| format!("{x:.4}")).collect();
-                Probe::Level { name: format!("{name}@{}", place.join(":")), at, bottom: *bottom }
+                Probe::Level { name: format!("{name}@{}", place.join(":")), at, bottom: *bottom, datum: *datum }
             })
             .collect()
     }

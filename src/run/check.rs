@@ -95,13 +95,16 @@ fn trial(gpu: &Gpu, case: &Case, name: &str, steps: u64) -> Result<Trial> {
     quiet.output.render = None;
     quiet.output.checkpoint = None;
     quiet.validation = None;
-    let opts = RunOptions { overwrite: true, max_steps: Some(steps), ..RunOptions::default() };
+    // Four submissions: the first (shaders' first use) is not timed.
+    let batch = steps.div_ceil(4).max(1) as u32;
+    let opts =
+        RunOptions { overwrite: true, max_steps: Some(steps), steps_per_submit: Some(batch), ..RunOptions::default() };
     let done = run_with(gpu, &quiet, name, &scratch, opts);
     let _ = std::fs::remove_dir_all(&scratch);
     let s = done.context("the trial steps failed")?;
     let taken = s.steps.max(1);
     let dt_mean = s.sim_time / taken as f64;
-    let wall_per_step_s = s.wall_time_s / taken as f64;
+    let wall_per_step_s = s.steady_steps_per_s.map_or(s.wall_time_s / taken as f64, |r| 1.0 / r);
     let steps_to_end = if dt_mean > 0.0 { case.time.end / dt_mean } else { f64::INFINITY };
     Ok(Trial {
         steps: s.steps,

@@ -115,6 +115,8 @@ struct Run<'a> {
     summary: RunSummary,
     /// Resident host memory after the first step.
     first_step_rss: Option<u64>,
+    /// When the first batch of steps was read back, and the steps then.
+    warm: Option<(Instant, u64)>,
     /// The simulated time the host has read back.
     t: f64,
     started: Instant,

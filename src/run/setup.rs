@@ -117,6 +117,7 @@ impl<'a> Run<'a> {
             centre0,
             resumed: false,
             first_step_rss: None,
+            warm: None,
             t: 0.0,
             started: Instant::now(),
             wall_before: 0.0,

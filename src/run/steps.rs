@@ -85,6 +85,7 @@ impl Run<'_> {
         }
         if self.first_step_rss.is_none() && self.summary.steps > 0 {
             self.first_step_rss = crate::host_memory::resident().map(|r| r.0);
+            self.warm = Some((std::time::Instant::now(), self.summary.steps));
         }
         if let Some(stop) = tick.stop {
             return Err(self.diverged(&self.scheme.stop_cause(stop)));

@@ -29,6 +29,9 @@ pub struct RunSummary {
     pub sim_time: f64,
     pub wall_time_s: f64,
     pub particle_steps_per_s: f64,
+    /// Steps a second after the first batch (without the setup, the
+    /// shaders' first use and the first batch); None before a second.
+    pub steady_steps_per_s: Option<f64>,
     pub dt_min: f64,
     pub dt_max: f64,
     /// Submissions of steps whose clock was then read back: fewer than the
@@ -91,6 +94,7 @@ impl RunSummary {
             sim_time: 0.0,
             wall_time_s: 0.0,
             particle_steps_per_s: 0.0,
+            steady_steps_per_s: None,
             dt_min: f64::INFINITY,
             dt_max: 0.0,
             step_batches: 0,
@@ -219,6 +223,10 @@ impl Run<'_> {
         s.sim_time = self.t;
         s.wall_time_s = self.wall_before + self.started.elapsed().as_secs_f64();
         s.particle_steps_per_s = s.steps as f64 * s.particles.total as f64 / s.wall_time_s.max(1e-9);
+        s.steady_steps_per_s = self
+            .warm
+            .filter(|&(_, at)| s.steps > at)
+            .map(|(since, at)| (s.steps - at) as f64 / since.elapsed().as_secs_f64().max(1e-9));
     }
 
     /// Writes `summary.json` as it stands (rank 0): at the start and at

@@ -206,7 +206,12 @@ impl Pistons {
         } else {
             let probes = gauges
                 .iter()
-                .map(|g| Probe::Level { name: format!("inflow{}", g.paddle), at: g.at.clone(), bottom: g.bottom })
+                .map(|g| Probe::Level {
+                    name: format!("inflow{}", g.paddle),
+                    at: g.at.clone(),
+                    bottom: g.bottom,
+                    datum: None,
+                })
                 .collect();
             Some(Probes::of(gpu, case, state, probes)?)
         };

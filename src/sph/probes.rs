@@ -177,6 +177,8 @@ impl Probes {
                 // The top wall layer lies half a spacing under the ground.
                 Probe::Runup { .. } => (origin[v] + 0.5 * case.dx) as f32,
                 Probe::Front { .. } => origin[0] as f32,
+                // Heights above the bottom as elevations above the datum.
+                Probe::Level { bottom, datum: Some(d), .. } => (bottom - d) as f32,
                 _ => 0.0,
             })
             .collect();

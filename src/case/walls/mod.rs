@@ -98,12 +98,15 @@ impl Wall {
 
     fn terrain(&self) -> Option<terrain::Spec<'_>> {
         match self {
-            Wall::Terrain { profile, grid, layers, values, offset } => Some(terrain::Spec {
+            Wall::Terrain { profile, grid, layers, values, offset, top, sides, side_top } => Some(terrain::Spec {
                 profile: profile.as_deref(),
                 grid: grid.as_deref(),
                 layers: *layers,
                 values: values.unwrap_or_default(),
                 offset: *offset,
+                top: *top,
+                sides,
+                side_top: *side_top,
             }),
             _ => None,
         }
@@ -115,7 +118,7 @@ impl Wall {
         match self {
             Wall::Box { lo, hi } | Wall::Piston { lo, hi, .. } => boxes::estimate(case, lo, hi, dx),
             Wall::Tank { lo, hi, layers, open_top } => tank::estimate(case, lo, hi, *layers, *open_top, dx),
-            Wall::Terrain { layers, .. } => terrain::estimate(case, *layers, dx),
+            Wall::Terrain { .. } => terrain::estimate(case, &self.terrain().expect("a terrain wall"), dx),
             Wall::Line { points, closed } => line::estimate(points, *closed, dx),
             Wall::Stl { path, .. } => stl::estimate(path, dx),
             Wall::Polygon { points } => polygon::estimate(points, dx),

@@ -1,6 +1,7 @@
 //! `type = "terrain"`: ground `layers` thick below a surface, a 2D
-//! `profile` or a 3D ESRI ASCII `grid` (the surfaces are `case::terrain`'s).
-//! Fluid blocks fill down to it.
+//! `profile` or a 3D ESRI ASCII `grid` (the surfaces are `case::terrain`'s),
+//! left out under ground above `top`; vertical side walls on chosen domain
+//! faces, standing on it. Fluid blocks fill down to it.
 use std::path::Path;
 
 use anyhow::{bail, ensure, Context as _, Result};
@@ -17,17 +18,61 @@ pub(super) struct Spec<'a> {
     pub layers: Option<u32>,
     pub values: Values,
     pub offset: f64,
+    pub top: Option<f64>,
+    pub sides: &'a [String],
+    pub side_top: Option<f64>,
 }
 
 impl Spec<'_> {
     fn ground(&self) -> Result<Ground> {
         Ground::load(self.profile, self.grid, self.values, self.offset)
     }
+
+    /// The chosen faces as (axis, upper face?).
+    fn faces(&self) -> Vec<(usize, bool)> {
+        self.sides.iter().filter_map(|s| face(s)).collect()
+    }
+}
+
+/// A side name's face: "-x" is (0, false), "+y" (1, true).
+fn face(side: &str) -> Option<(usize, bool)> {
+    let axis = match side.get(1..) {
+        Some("x") => 0,
+        Some("y") => 1,
+        _ => return None,
+    };
+    match side.get(..1) {
+        Some("-") => Some((axis, false)),
+        Some("+") => Some((axis, true)),
+        _ => None,
+    }
 }
 
 pub(super) fn check(case: &Case, field: &str, spec: &Spec) -> Result<()> {
     ensure!(spec.layers.is_none_or(|l| l > 0), "`{field}.layers` must be at least 1");
     ensure!(spec.offset.is_finite(), "`{field}.offset` must be a finite height (m)");
+    for (key, z) in [("top", spec.top), ("side_top", spec.side_top)] {
+        ensure!(z.is_none_or(f64::is_finite), "`{field}.{key}` must be a finite elevation (m)");
+    }
+    for side in spec.sides {
+        let known = face(side).is_some_and(|(axis, _)| axis + 1 < case.dim);
+        let faces = if case.dim == 2 { "\"-x\" or \"+x\"" } else { "\"-x\", \"+x\", \"-y\" or \"+y\"" };
+        ensure!(known, "`{field}.sides`: {side:?} is not a side face of the domain: use {faces}");
+    }
+    ensure!(
+        spec.side_top.is_none() || !spec.sides.is_empty(),
+        "`{field}.side_top` is the height of side walls; give `sides` too"
+    );
+    if let Some(top) = spec.top {
+        let v = case.dim - 1;
+        if let Some((k, b)) = case.fluid.iter().enumerate().find(|(_, b)| b.hi[v] > top) {
+            bail!(
+                "`{field}.top` = {top} m lies below `fluid[{k}]`'s surface ({} m): the ground under water must \
+                 have its wall layers; raise `top` above the highest the water reaches",
+                b.hi[v]
+            );
+        }
+    }
     match (spec.profile, spec.grid) {
         (Some(points), None) => {
             ensure!(case.dim == 2, "`{field}.profile` is a 2D ground line; in 3D give a `grid` (.asc)");
@@ -75,10 +120,18 @@ fn check_height(case: &Case, what: &str, z: f64) -> Result<()> {
     Ok(())
 }
 
-/// The band under the whole domain, up to 3x deeper on steep slopes.
-pub(super) fn estimate(case: &Case, layers: Option<u32>, dx: f64) -> f64 {
+/// The band under the whole domain, up to 3x deeper on steep slopes, and
+/// side walls as high as the domain.
+pub(super) fn estimate(case: &Case, spec: &Spec, dx: f64) -> f64 {
     let d = &case.domain;
-    3.0 * case.tank_layers(layers) as f64 * cells(case.dim - 1, &d.lo, &d.hi, dx)
+    let layers = case.tank_layers(spec.layers) as f64;
+    let band = 3.0 * layers * cells(case.dim - 1, &d.lo, &d.hi, dx);
+    let sides: f64 = spec
+        .faces()
+        .iter()
+        .map(|&(a, _)| layers * cells(case.dim, &d.lo, &d.hi, dx) / ((d.hi[a] - d.lo[a]) / dx).max(1.0))
+        .sum();
+    band + sides
 }
 
 /// Columns follow the ground: dx apart straight down from dx/2 under it, so
@@ -91,6 +144,14 @@ pub(super) fn build(case: &Case, spec: &Spec, index: usize, out: &mut WallPartic
     let ground = spec.ground()?;
     let height: Height = Box::new(move |p| ground.height(&p[..2]));
     let layers = spec.layers;
+    let thick = case.tank_layers(layers) as f64 * case.dx;
+    let faces = spec.faces();
+    // Within the side walls' thickness of a chosen face.
+    let beside = {
+        let (lo, hi, faces) = (case.domain.lo.clone(), case.domain.hi.clone(), faces.clone());
+        move |p: &[f64; 3]| faces.iter().any(|&(a, up)| if up { p[a] > hi[a] - thick } else { p[a] < lo[a] + thick })
+    };
+    let side_top = spec.side_top.unwrap_or(case.domain.hi[case.dim - 1]);
     let (n, dx) = (case.dim, case.dx);
     let v = n - 1;
     let depth = case.tank_layers(layers) as f64 * dx;
@@ -100,8 +161,18 @@ pub(super) fn build(case: &Case, spec: &Spec, index: usize, out: &mut WallPartic
     let mut cut = None;
     lattice(n, lo, &floor, dx, |mut p| {
         let z = height(&p);
-        if z.is_nan() {
+        if z.is_nan() || spec.top.is_some_and(|top| z > top) && !beside(&p) {
             return;
+        }
+        // A side wall's column: from dx/2 over the ground to its top.
+        if beside(&p) {
+            let mut q = p;
+            let mut k = 0.0;
+            while z + (k + 0.5) * dx < side_top.min(hi[v]) {
+                q[v] = z + (k + 0.5) * dx;
+                out.push(q);
+                k += 1.0;
+            }
         }
         let mut slope2 = 0.0;
         for a in 0..v {
@@ -131,5 +202,13 @@ pub(super) fn build(case: &Case, spec: &Spec, index: usize, out: &mut WallPartic
         );
     }
     out.ground.push((index, height));
+    if !faces.is_empty() {
+        // Water a spacing off the side walls' particles.
+        let (lo, hi) = (case.domain.lo.clone(), case.domain.hi.clone());
+        let clear = thick + 0.5 * dx * (1.0 - 1e-9);
+        out.clear.push(Box::new(move |p| {
+            faces.iter().all(|&(a, up)| if up { p[a] <= hi[a] - clear } else { p[a] >= lo[a] + clear })
+        }));
+    }
     Ok(())
 }
