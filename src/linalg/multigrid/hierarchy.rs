@@ -151,7 +151,7 @@ enum Words {
 
 impl Hierarchy {
     /// The hierarchy of the cells `base` (the whole domain's), split over
-    /// the ranks with slice bounds `spread` = (rank, bounds) if given.
+    /// the ranks as `spread` says if given.
     pub fn new(gpu: &Gpu, base: CellLayout, opts: &MgOptions, spread: Option<&Spread>) -> Result<Self> {
         let (omega, scale) = (opts.omega, opts.scale);
         let dim = base.dim;
@@ -164,13 +164,15 @@ impl Hierarchy {
         let radii = level_radii(opts.transfer.cell_radius(), layouts.len());
         let mut levels = Vec::new();
         for (l, (layout, radius)) in layouts.into_iter().zip(radii).enumerate() {
-            let u = match &split {
-                Some(s) if s.is_split(l) => LevelUniform::window(layout, s.window(l), omega, scale, radius),
-                _ => LevelUniform::of(layout, omega, scale, radius),
-            };
+            let window = split.as_ref().filter(|s| s.is_split(l)).map(|s| s.window(l));
             let len = stencil_len(dim, radius);
+            let cells = window.clone().map_or(layout, |w| layout.layers(w)).cells();
+            ensure!(cells < u32::MAX as u64 / len as u64, "{cells} cells are too many for the multigrid");
+            let u = match window {
+                Some(w) => LevelUniform::window(layout, w, omega, scale, radius),
+                None => LevelUniform::of(layout, omega, scale, radius),
+            };
             let n = u.n;
-            ensure!((n as u64) < u32::MAX as u64 / len as u64, "{n} cells are too many for the multigrid");
             let v = |label: &str| gpu.storage(label, n as u64 * 4);
             levels.push(Level {
                 n,

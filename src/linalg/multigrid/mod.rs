@@ -15,8 +15,9 @@
 //!
 //! On several ranks each rank smooths, restricts and prolongs its own cells
 //! of the finer levels, with one halo layer of cells exchanged with each
-//! neighbour (`split`); the first level a rank would own no layer of is
-//! gathered whole onto every rank, and the coarser ones run redundantly.
+//! neighbour (`split`); the first level of at most `Spread::gather_cells`
+//! cells, or the first a rank would own no layer of, is gathered whole onto
+//! every rank, and the coarser ones run redundantly.
 //! Every cell value is the one-rank value, so the preconditioner is the
 //! one-rank one and the iteration counts do not depend on the rank count
 //! (the dot products' partial sums aside).
