@@ -188,6 +188,8 @@ enum Experiment {
     Lobovsky,
     /// NTHMP BP4: solitary-wave runup on a 1:19.85 beach (needs --case).
     Bp4,
+    /// NTHMP BP7: the Monai valley's gauges ch5, ch7, ch9 and runup.
+    Bp7,
 }
 
 fn main() -> ExitCode {
@@ -290,6 +292,7 @@ fn run(command: Command) -> Result<()> {
             let experiment = match experiment {
                 Experiment::Lobovsky => wgsph::validate::Experiment::Lobovsky,
                 Experiment::Bp4 => wgsph::validate::Experiment::Bp4,
+                Experiment::Bp7 => wgsph::validate::Experiment::Bp7,
             };
             let report =
                 wgsph::validate::compare(experiment, &run, data.as_deref(), parsed.as_ref().zip(case.as_deref()))?;

@@ -37,12 +37,12 @@ pub struct Case {
     #[serde(default)]
     pub parallel: Parallel,
     /// Compare the run with a reference afterwards: "lobovsky2014",
-    /// "nthmp_bp4" (probes against experiments), "hydrostatic" (the final
+    /// "nthmp_bp4", "nthmp_bp7" (probes against experiments), "hydrostatic" (the final
     /// pressure against rho g (H - y)).
     pub validation: Option<String>,
 }
 
-pub const VALIDATIONS: [&str; 3] = ["lobovsky2014", "nthmp_bp4", "hydrostatic"];
+pub const VALIDATIONS: [&str; 4] = ["lobovsky2014", "nthmp_bp4", "nthmp_bp7", "hydrostatic"];
 
 /// At h/dx = 1.5 the lattice moment of the Wendland C2 gradient,
 /// -sum V_j (x_j - x_i) dW/dx, is 0.997 (2D) and 1.001 (3D); at 1.3 it is

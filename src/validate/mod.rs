@@ -4,9 +4,11 @@
 //! The engine never calls in here; the hydrostatic figure, which needs the
 //! particles on the device, is the run's own (`run::hydrostatic`).
 mod bp4;
+mod bp7;
 mod lobovsky;
 
 pub use bp4::{runup_law, validate_bp4, Bp4Figures};
+pub use bp7::{validate_bp7, Bp7Figures};
 pub use lobovsky::{validate_lobovsky, LobovskyFigures};
 
 use std::path::{Path, PathBuf};
@@ -22,6 +24,8 @@ pub enum Experiment {
     Lobovsky,
     /// NTHMP BP4: solitary-wave runup on a 1:19.85 beach.
     Bp4,
+    /// NTHMP BP7: the Monai valley (gauges ch5, ch7, ch9 and the runup).
+    Bp7,
 }
 
 impl Experiment {
@@ -31,6 +35,7 @@ impl Experiment {
         match case.validation.as_deref() {
             Some("lobovsky2014") => Some(Self::Lobovsky),
             Some("nthmp_bp4") => Some(Self::Bp4),
+            Some("nthmp_bp7") => Some(Self::Bp7),
             _ => None,
         }
     }
@@ -40,6 +45,7 @@ impl Experiment {
         match self {
             Self::Lobovsky => "lobovsky2014",
             Self::Bp4 => "nthmp_bp4",
+            Self::Bp7 => "nthmp_bp7",
         }
     }
 }
@@ -65,6 +71,7 @@ pub fn compare(
             let (h, d) = case.solitary_wave().context("the case has no solitary wave")?;
             Ok(validate_bp4(run, &data, h, d)?.report())
         }
+        Experiment::Bp7 => Ok(validate_bp7(run, &data)?.report()),
     }
 }
 
