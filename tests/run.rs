@@ -616,6 +616,14 @@ fn terrain_grid_holds_water_in_3d() {
         }
     }
     assert!(wet > 20, "{wet} wet cells");
+    // The rise over the initial surface, the still water excluded: water at
+    // rest rises less than a spacing anywhere it is.
+    let rise = wgsph::case::terrain::Dem::load(&out.join("inundation/max_rise.asc")).unwrap();
+    let risen: Vec<f64> = rise.z.iter().copied().filter(|r| !r.is_nan()).collect();
+    assert_eq!(risen.len(), depth.z.iter().filter(|d| !d.is_nan()).count());
+    assert!(risen.iter().all(|&r| (0.0..c.dx).contains(&r)), "{risen:?}");
+    let m = s.inundation.as_ref().unwrap();
+    assert!(m.max_rise < c.dx && m.max_depth > 5.0 * m.max_rise, "{m:?}");
     assert!(out.join("inundation/max_depth.png").exists() && out.join("inundation/max_speed.asc").exists());
     assert_eq!(s.inundation.as_ref().map(|m| m.cells), Some(depth.ncols * depth.nrows));
     let parts = fluid_over_ground(&out, 2, |p| dem.height(p[0], p[1]));

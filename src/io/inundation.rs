@@ -1,7 +1,7 @@
 //! The inundation maps on disk, as a GIS and an engineer take them: in 3D
-//! ESRI ASCII grids (`max_depth.asc`, `max_speed.asc`, NODATA where never
-//! wet) and PNG maps with a colour bar; in 2D a CSV profile (x, ground,
-//! maximum depth and speed) and its plot.
+//! ESRI ASCII grids (`max_depth.asc`, `max_speed.asc`, `max_rise.asc`,
+//! NODATA where never wet) and PNG maps with a colour bar; in 2D a CSV
+//! profile (x, ground, maximum depth, speed and rise) and its plot.
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -20,14 +20,16 @@ pub fn write_maps(dir: &Path, maps: &Maps) -> Result<()> {
     if maps.ny > 1 {
         write_asc(&dir.join("max_depth.asc"), maps, &maps.depth)?;
         write_asc(&dir.join("max_speed.asc"), maps, &maps.speed)?;
+        write_asc(&dir.join("max_rise.asc"), maps, &maps.rise)?;
         map_png(maps, &maps.depth, "max flow depth [m]").save_png(&dir.join("max_depth.png"))?;
         map_png(maps, &maps.speed, "max flow speed [m/s]").save_png(&dir.join("max_speed.png"))?;
+        map_png(maps, &maps.rise, "max rise [m]").save_png(&dir.join("max_rise.png"))?;
         return Ok(());
     }
-    let mut csv = String::from("x,ground,max_depth,max_speed\n");
+    let mut csv = String::from("x,ground,max_depth,max_speed,max_rise\n");
     for i in 0..maps.nx {
         let x = maps.x0 + i as f64 * maps.cell;
-        writeln!(csv, "{x:.6},{:.6},{:.6},{:.6}", maps.ground[i], maps.depth[i], maps.speed[i])?;
+        writeln!(csv, "{x:.6},{:.6},{:.6},{:.6},{:.6}", maps.ground[i], maps.depth[i], maps.speed[i], maps.rise[i])?;
     }
     let path = dir.join("max_depth.csv");
     super::atomic::write(&path, csv.as_bytes())?;
@@ -40,7 +42,11 @@ pub fn write_maps(dir: &Path, maps: &Maps) -> Result<()> {
         title: "inundation: maximum over the run".into(),
         x_label: "x [m]".into(),
         y_label: "depth [m], speed [m/s]".into(),
-        series: vec![series("max depth", [31, 119, 180], &maps.depth), series("max speed", [214, 39, 40], &maps.speed)],
+        series: vec![
+            series("max depth", [31, 119, 180], &maps.depth),
+            series("max speed", [214, 39, 40], &maps.speed),
+            series("max rise", [44, 160, 44], &maps.rise),
+        ],
     }
     .save(&dir.join("max_depth.png"))
 }
@@ -117,6 +123,7 @@ mod tests {
             ground: vec![0.0; 6],
             depth: vec![0.1, 0.2, f64::NAN, 0.4, 0.5, 0.6],
             speed: vec![0.0; 6],
+            rise: vec![0.0; 6],
         };
         let dir = std::env::temp_dir().join("wgsph-asc-test");
         std::fs::create_dir_all(&dir).unwrap();

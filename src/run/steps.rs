@@ -45,7 +45,8 @@ impl Run<'_> {
         }
     }
 
-    /// The clock at t = 0 with dt = 0: the first probe row.
+    /// The clock at t = 0 with dt = 0: the first probe row, and the
+    /// inundation maps' initial surface.
     fn record_first_probe_row(&mut self) -> Result<()> {
         let gpu = self.gpu;
         let mut enc = gpu.encoder("first probe row");
@@ -56,6 +57,9 @@ impl Run<'_> {
             enc = gpu.encoder("first probe row");
         }
         self.probes.record_due(gpu, &mut enc, &self.state);
+        if let Some(m) = &self.inundation {
+            m.record_initial(gpu, &mut enc, &self.state);
+        }
         gpu.submit(enc);
         Ok(())
     }

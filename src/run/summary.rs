@@ -162,6 +162,7 @@ pub struct InundationReport {
     pub wet_cells: usize,
     pub max_depth: f64,
     pub max_speed: f64,
+    pub max_rise: f64,
 }
 
 impl Run<'_> {
@@ -255,6 +256,7 @@ impl Run<'_> {
             wet_cells: maps.wet(),
             max_depth: top(&maps.depth),
             max_speed: top(&maps.speed),
+            max_rise: top(&maps.rise),
         }))
     }
 }

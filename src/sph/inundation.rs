@@ -2,7 +2,9 @@
 //! surface and the highest flow speed reached over each cell of a
 //! horizontal map, accumulated on the GPU every step
 //! (`shaders/sph/inundation.wgsl`), and at the end the maximum flow depth
-//! (surface less ground) and speed per cell, maxima over the ranks.
+//! (surface less ground) and speed per cell, maxima over the ranks, and
+//! the maximum rise: the highest surface less the initial one (less the
+//! ground where the cell starts dry), so the still water is not counted.
 use anyhow::{Context as _, Result};
 use bytemuck::{Pod, Zeroable};
 
@@ -35,6 +37,9 @@ pub struct Maps {
     pub ground: Vec<f64>,
     pub depth: Vec<f64>,
     pub speed: Vec<f64>,
+    /// The highest surface over the initial one (the ground where the
+    /// cell started dry).
+    pub rise: Vec<f64>,
 }
 
 impl Maps {
@@ -49,6 +54,8 @@ pub struct Inundation {
     uniform: wgpu::Buffer,
     surface: wgpu::Buffer,
     speed: wgpu::Buffer,
+    /// The surface at t = 0 (`record_initial`).
+    initial: wgpu::Buffer,
     lo: [f64; 2],
     cell: f64,
     cells: [usize; 2],
@@ -102,6 +109,7 @@ impl Inundation {
             uniform: gpu.params("inundation map", &uniform),
             surface: gpu.storage("inundation surface", n as u64 * 4)?,
             speed: gpu.storage("inundation speed", n as u64 * 4)?,
+            initial: gpu.storage("inundation initial surface", n as u64 * 4)?,
             lo: lo2,
             cell,
             cells,
@@ -111,6 +119,17 @@ impl Inundation {
 
     /// Records this step's contribution (own fluid particles).
     pub fn record(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState) {
+        self.record_into(gpu, enc, state, &self.surface);
+    }
+
+    /// Records the start: the initial surface (for the rise) and the
+    /// maxima's first values.
+    pub fn record_initial(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState) {
+        self.record_into(gpu, enc, state, &self.initial);
+        self.record(gpu, enc, state);
+    }
+
+    fn record_into(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, state: &SphState, surface: &wgpu::Buffer) {
         let s = &state.set;
         let b = &s.bufs;
         self.kernel.run(
@@ -123,7 +142,7 @@ impl Inundation {
                 ("pos_lo", &b.pos_lo),
                 ("vel", &b.vel),
                 ("kind", &b.kind),
-                ("surface", &self.surface),
+                ("surface", surface),
                 ("speed", &self.speed),
             ],
             s.n,
@@ -135,13 +154,19 @@ impl Inundation {
         let bytes = (self.cells[0] * self.cells[1] * 4) as u64;
         blobs.insert("inundation.surface".into(), gpu.read_ranges(&[(&self.surface, 0, bytes)])?);
         blobs.insert("inundation.speed".into(), gpu.read_ranges(&[(&self.speed, 0, bytes)])?);
+        blobs.insert("inundation.initial".into(), gpu.read_ranges(&[(&self.initial, 0, bytes)])?);
         Ok(())
     }
 
     /// The maxima `save` kept.
     pub fn restore(&self, gpu: &Gpu, blobs: &Blobs) -> Result<()> {
         let bytes = self.cells[0] * self.cells[1] * 4;
-        for (name, buf) in [("inundation.surface", &self.surface), ("inundation.speed", &self.speed)] {
+        let arrays = [
+            ("inundation.surface", &self.surface),
+            ("inundation.speed", &self.speed),
+            ("inundation.initial", &self.initial),
+        ];
+        for (name, buf) in arrays {
             let data = blobs.get(name).filter(|d| d.len() == bytes);
             let data = data.ok_or_else(|| anyhow::anyhow!("the checkpoint lacks `{name}` for this map"))?;
             gpu.queue.write_buffer(buf, 0, data);
@@ -155,15 +180,17 @@ impl Inundation {
         let n = self.cells[0] * self.cells[1];
         let mut surface: Vec<u32> = gpu.read(&self.surface, n)?;
         let mut speed: Vec<u32> = gpu.read(&self.speed, n)?;
+        let mut initial: Vec<u32> = gpu.read(&self.initial, n)?;
         if let Some(h) = &state.halo {
-            // Both encodings order like their values: the maximum of the
+            // The encodings order like their values: the maximum of the
             // words is the word of the maximum.
-            let mine: Vec<u8> = surface.iter().chain(&speed).flat_map(|w| w.to_le_bytes()).collect();
+            let mine: Vec<u8> = surface.iter().chain(&speed).chain(&initial).flat_map(|w| w.to_le_bytes()).collect();
             for other in h.comm.all_gather_bytes(&mine) {
                 let words: Vec<u32> = bytemuck::pod_collect_to_vec(&other);
                 for k in 0..n {
                     surface[k] = surface[k].max(words[k]);
                     speed[k] = speed[k].max(words[n + k]);
+                    initial[k] = initial[k].max(words[2 * n + k]);
                 }
             }
         }
@@ -171,11 +198,14 @@ impl Inundation {
         let z0 = state.grid.origin[v];
         let mut depth = Vec::with_capacity(n);
         let mut max_speed = Vec::with_capacity(n);
+        let mut rise = Vec::with_capacity(n);
         for k in 0..n {
             let wet = surface[k] != 0 && !self.ground[k].is_nan();
             let top = z0 + unordered(surface[k]) as f64;
+            let start = if initial[k] != 0 { z0 + unordered(initial[k]) as f64 } else { self.ground[k] };
             depth.push(if wet { (top - self.ground[k]).max(0.0) } else { f64::NAN });
             max_speed.push(if wet { f32::from_bits(speed[k]) as f64 } else { f64::NAN });
+            rise.push(if wet { (top - start).max(0.0) } else { f64::NAN });
         }
         Ok(Maps {
             x0: self.lo[0] + 0.5 * self.cell,
@@ -186,6 +216,7 @@ impl Inundation {
             ground: self.ground.clone(),
             depth,
             speed: max_speed,
+            rise,
         })
     }
 }
