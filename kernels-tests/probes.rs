@@ -13,11 +13,9 @@ fn surface(x: f64, y: f64) -> f64 {
 }
 
 /// A level gauge's reading (brute force, f64) at horizontal position `at`
-/// from `bottom`: the first sample above it, in dx/4 steps, where the
-/// fluid's share of the space walls leave, f_fluid / (1 - f_wall) (1 where
-/// f_wall >= 1/2), f = sum m W / rho0 over each kind, drops below 1/2 from
-/// at least 1/2, interpolated linearly between the two; also the share at
-/// the bottom.
+/// from `bottom`: the first sample above it, in dx/4 steps, where
+/// sum m W / rho0 drops below 1/2 from at least 1/2, interpolated linearly
+/// between the two; also the fraction at the bottom.
 fn twin_level(dim: Dim, host: &HostParticles, h: f64, dx: f64, at: [f64; 2], bottom: f64) -> (f64, f64) {
     let v = dim.n() - 1;
     let step = 0.25 * dx;
@@ -26,18 +24,7 @@ fn twin_level(dim: Dim, host: &HostParticles, h: f64, dx: f64, at: [f64; 2], bot
         q[v] = bottom + z;
         let dist = |p: &[f64; 3]| (0..dim.n()).map(|a| (p[a] - q[a]).powi(2)).sum::<f64>().sqrt();
         // Rest volumes m / rho0.
-        let of = |kind: Kind| {
-            (0..host.len())
-                .filter(|&j| host.kind[j] == kind as u32)
-                .map(|j| wendland(dim, dist(&host.pos[j]), h) * host.mass[j] as f64 / 1000.0)
-                .sum::<f64>()
-        };
-        let walls = of(Kind::Wall);
-        if walls >= 0.5 {
-            1.0
-        } else {
-            of(Kind::Fluid) / (1.0 - walls)
-        }
+        (0..host.len()).map(|j| wendland(dim, dist(&host.pos[j]), h) * host.mass[j] as f64 / 1000.0).sum::<f64>()
     };
     let s = (1..).find(|&s| fraction(s as f64 * step) < 0.5 && fraction((s - 1) as f64 * step) >= 0.5).unwrap() as f64;
     let (inside, outside) = (fraction((s - 1.0) * step), fraction(s * step));
@@ -249,44 +236,4 @@ fn a_level_gauge_reads_a_deep_column() {
     let (want, _) = twin_level(Dim::Two, &host, c.h(), dx, [0.1, 0.0], 0.0);
     assert!((got - want).abs() <= 2e-3 * dx, "level {got} vs twin {want}");
     assert!((got - depth).abs() < dx, "level {got} in a column {depth} m deep");
-}
-
-/// Gauges beside a wall that stands out of the water (a paddle's face,
-/// 0.25 to 2 dx from it) read the water's surface as the twin does, not a
-/// level lifted by the wall's particles (what counting them as water read:
-/// up to the wall's top); one inside the wall reads its top.
-#[test]
-fn level_gauges_beside_a_wall_read_the_water() {
-    let (dx, depth, face) = (0.02, 0.2, 0.3);
-    let gauges = [0.25, 0.5, 1.0, 2.0].map(|s| face - s * dx);
-    let mut probes = String::new();
-    for (k, x) in gauges.iter().chain([face + 0.03].iter()).enumerate() {
-        probes.push_str(&format!("[[probe]]\ntype = \"level\"\nname = \"h{k}\"\nat = [{x}]\n"));
-    }
-    let text = format!(
-        "dim = 2\ndx = {dx}\n[domain]\nlo = [0.0, -0.1]\nhi = [0.4, 0.5]\n[physics]\nrho0 = 1000.0\n\
-         nu = 1e-6\ngravity = [0.0, -9.81]\n[scheme]\ntype = \"wcsph\"\n[time]\nend = 1.0\n[[fluid]]\n\
-         lo = [0.0, 0.0]\nhi = [{face}, {depth}]\n{probes}"
-    );
-    let c: Case = parse(&text, &[]).unwrap();
-    c.validate().unwrap();
-    let mut host = HostParticles::default();
-    let mass = (1000.0 * dx * dx) as f32;
-    for i in 0..20 {
-        let x = (i as f64 + 0.5) * dx;
-        let top = if x > face { 0.4 } else { depth };
-        for j in -3..(top / dx).round() as i32 {
-            let kind = if j < 0 || x > face { Kind::Wall } else { Kind::Fluid };
-            host.push([x, (j as f64 + 0.5) * dx, 0.0], [0.0; 3], 1000.0, mass, kind);
-        }
-    }
-    let state = SphState::new(gpu(), &c, &host).unwrap();
-    let got = Probes::new(gpu(), &c, &state).unwrap().sample(gpu(), &state).unwrap();
-    for (k, &x) in gauges.iter().enumerate() {
-        let (want, _) = twin_level(Dim::Two, &host, c.h(), dx, [x, 0.0], 0.0);
-        let level = got[k] as f64;
-        assert!((level - want).abs() <= 2e-3 * dx, "gauge at {x}: {level} vs twin {want}");
-        assert!((level - depth).abs() < 0.25 * dx, "gauge {:.2} dx off the wall reads {level}", (face - x) / dx);
-    }
-    assert!((got[gauges.len()] as f64 - 0.4).abs() < 0.5 * dx, "inside the wall: {}", got[gauges.len()]);
 }

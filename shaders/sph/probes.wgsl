@@ -6,14 +6,11 @@
 //  - discharge through the plane x = pos.x (y in pos.y..pos.z in 3D): the
 //    x-flux of the own fluid particles within dx/2 of it, sum V u_x / dx;
 //  - water level at a gauge: scanning up from the probe's bottom in steps
-//    of dx/4, the first height where the share of the space walls leave
-//    that fluid fills, g = f_fluid / (1 - f_wall) (1 where f_wall >= 1/2:
-//    inside a wall), drops from at least 1/2 to below it (interpolated
-//    linearly between those two samples); f are kernel-summed volume
-//    fractions, sum V_j W with the rest volume V = m / rho0 (a summation
-//    density falls short at a free surface, which would lift the level).
-//    So a wall beside the gauge (a paddle passing it) does not lift the
-//    level, and the bed under the water counts as full. Spray and
+//    of dx/4, the first height where the kernel-summed volume fraction of
+//    fluid and wall particles, sum V_j W with the rest volume V = m / rho0
+//    (a summation density falls short at a free surface, which would lift
+//    the level), drops from at least 1/2 to below
+//    it (interpolated linearly between those two samples). Spray and
 //    overhangs above the water column do not count; a dry bed reads its
 //    wall layers' top (0 with no wall under the gauge), a single layer of
 //    particles about dx;
@@ -116,10 +113,8 @@ fn shepard_sums(p: vecd, t: u32, of_velocity: bool, axis: u32) -> vec2<f32> {
     return acc;
 }
 
-// The fluid's share of the space walls leave at p (as `level_run` sums it).
 fn fraction(p: vecd) -> f32 {
     var f = 0.0;
-    var walls = 0.0;
     let c = cell_of(p);
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
@@ -131,16 +126,11 @@ fn fraction(p: vecd) -> f32 {
             let d = p - pos_hi[j] - pos_lo[j];
             let r2 = dot(d, d);
             if r2 < prm.support2 {
-                let w = wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] * prm.inv_rho0;
-                if k == KIND_FLUID {
-                    f += w;
-                } else {
-                    walls += w;
-                }
+                f += wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] * prm.inv_rho0;
             }
         }
     }
-    return select(f / (1.0 - walls), 1.0, walls >= 0.5);
+    return f;
 }
 
 // Sum of V u_x / dx over the own fluid particles within dx/2 of x = x0 (and
@@ -232,19 +222,17 @@ const RUN: u32 = 16u;
 var<workgroup> run_last: array<f32, WG>;
 var<workgroup> window_first: f32;
 
-// The fluid's share g at samples k0 .. k0 + RUN - 1 (0 past `samples`).
+// Fractions at samples k0 .. k0 + RUN - 1 (0 past `samples`).
 fn level_run(p0: vecd, bottom: f32, k0: u32, samples: u32) -> array<f32, RUN> {
     let v = DIM - 1u;
     let step = 0.25 * prm.dx;
     var f: array<f32, RUN>;
-    var walls: array<f32, RUN>;
     var row: array<i32, RUN>;
     for (var i = 0u; i < RUN; i++) {
         var p = p0;
         p[v] = bottom + f32(k0 + i) * step;
         row[i] = cell_of(p)[v];
         f[i] = 0.0;
-        walls[i] = 0.0;
     }
     let last = min(k0 + RUN, samples) - 1u - k0;
     var c = cell_of(p0);
@@ -265,19 +253,11 @@ fn level_run(p0: vecd, bottom: f32, k0: u32, samples: u32) -> array<f32, RUN> {
                     let d = p - q;
                     let r2 = dot(d, d);
                     if row[i] == r && i <= last && r2 < prm.support2 {
-                        let w = wendland(sqrt(r2), prm.inv_h, prm.norm) * vj;
-                        if k == KIND_FLUID {
-                            f[i] += w;
-                        } else {
-                            walls[i] += w;
-                        }
+                        f[i] += wendland(sqrt(r2), prm.inv_h, prm.norm) * vj;
                     }
                 }
             }
         }
-    }
-    for (var i = 0u; i < RUN; i++) {
-        f[i] = select(f[i] / (1.0 - walls[i]), 1.0, walls[i] >= 0.5);
     }
     return f;
 }
