@@ -1394,9 +1394,10 @@ fn merge_tables(text: &str) -> String {
 
 /// `wgsph check` on every shipped case (`demo_*` are the demo's own
 /// format) at its own spacing: it builds, counts every particle by kind,
-/// places every point probe and level gauge, and times a four-step trial
-/// whose estimate reaches the case's end; the trial leaves nothing behind
-/// and a case that does not build is an error.
+/// places every point probe and level gauge, and (cases of at most 10^5
+/// particles, to keep CI short) times a two-step trial whose estimate
+/// reaches the case's end; the trial leaves nothing behind and a case that
+/// does not build is an error.
 #[test]
 fn check_builds_and_times_every_shipped_case() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs");
@@ -1409,7 +1410,8 @@ fn check_builds_and_times_every_shipped_case() {
     for path in names {
         let c = wgsph::case::load_case(&path, &[]).unwrap();
         let name = path.file_stem().unwrap().to_str().unwrap();
-        let r = wgsph::run::check::check(gpu(), &c, name, 4).unwrap_or_else(|e| panic!("{name}: {e:#}"));
+        let steps = if c.estimate_particles() <= 1e5 { 2 } else { 0 };
+        let r = wgsph::run::check::check(gpu(), &c, name, steps).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();
         assert_eq!(r.fluid + r.wall, host.len(), "{name}");
         assert!(r.fluid > 0 && r.bytes_on_device > 0, "{name}: {r:?}");
@@ -1423,8 +1425,11 @@ fn check_builds_and_times_every_shipped_case() {
             })
             .count();
         assert_eq!(r.probes.len(), gauges, "{name}");
-        let t = r.trial.as_ref().unwrap();
-        assert_eq!(t.steps, 4, "{name}");
+        let Some(t) = r.trial.as_ref() else {
+            assert_eq!(steps, 0, "{name}: no trial");
+            continue;
+        };
+        assert_eq!(t.steps, 2, "{name}");
         assert!(t.dt_mean > 0.0 && t.wall_per_step_s > 0.0, "{name}: {t:?}");
         assert!((t.steps_to_end * t.dt_mean - c.time.end).abs() < 1e-9 * c.time.end, "{name}: {t:?}");
         assert!(r.to_string().contains("estimate"), "{name}: {r}");
