@@ -6,27 +6,41 @@
 //  - discharge through the plane x = pos.x (y in pos.y..pos.z in 3D): the
 //    x-flux of the own fluid particles within dx/2 of it, sum V u_x / dx;
 //  - water level at a gauge: scanning up from the probe's bottom in steps
-//    of dx/4, the first height where the kernel-summed volume fraction of
-//    fluid and wall particles, sum V_j W with the rest volume V = m / rho0
-//    (a summation density falls short at a free surface, which would lift
-//    the level), drops from at least 1/2 to below
-//    it (interpolated linearly between those two samples). Spray and
-//    overhangs above the water column do not count; a dry bed reads its
-//    wall layers' top (0 with no wall under the gauge), a single layer of
-//    particles about dx;
+//    of dx/4, the first height where the water's share of the space that
+//    walls beside the gauge leave, (f_fluid + f_ground) / (1 - f_beside),
+//    drops from at least 1/2 to below it (interpolated linearly between
+//    those two samples). f are kernel-summed volume fractions, sum V_j W
+//    with the rest volume V = m / rho0 (a summation density falls short at
+//    a free surface, which would lift the level); wall particles at most
+//    half a spacing above the gauge's ground (the top of the static wall
+//    under it, found at the start) are ground and count as full, higher
+//    ones (a wall face beside the gauge, a paddle passing over it) only
+//    take their space out (at most 3/4 of it: inside a wall the share is
+//    the water's over a quarter). So the bed under thin water counts as it
+//    did when walls were summed with the fluid (one-layer walls included),
+//    and no wall lifts the level. Spray and overhangs above the water
+//    column do not count; a dry bed reads its wall layers' top (0 with no
+//    wall under the gauge), a single layer of particles about dx;
 //  - extremes over a horizontal region (every particle visited: probes run
 //    at output intervals only), NaN when there is none: the wet/dry front,
 //    the farthest first-axis coordinate of a fluid particle inside it in
 //    the wave's direction; the runup, the highest wall particle inside it
-//    that is wet — a fluid particle within 1.2 dx, itself within the
-//    kernel support 2h of another (a lone drop, which interacts with no
-//    other water, is not the shoreline; water resting on the
-//    ground is a spacing off its top wall layer, the next wall column up a
-//    slope is 1.4 spacings off) — whose ground the host places half a
-//    spacing above it. Not the highest fluid particle: a runup tongue one
-//    particle thin slides half sunk into the wall layers (the wall's
-//    pressure is extrapolated from the tongue's own, near zero), so its
-//    height misplaces the shoreline by up to half a spacing.
+//    wet by the region's connected water — a fluid particle within 1.2 dx
+//    that stands at least `film` above it, has another fluid particle
+//    within the kernel support 2h (a lone drop interacts with no other
+//    water) and is joined to the region's lowest water (the fluid within 2h
+//    of the lowest fluid particle's height) through fluid particles of the
+//    region 2h apart or closer (a splash that has left the film is not the
+//    shoreline; water resting on the ground is a spacing off its top wall
+//    layer, the next wall column up a slope is 1.4 spacings off) — whose
+//    ground the host places half a spacing above it. Not the highest fluid
+//    particle: a runup tongue one particle thin slides half sunk into the
+//    wall layers (the wall's pressure is extrapolated from the tongue's
+//    own, near zero), so its height misplaces the shoreline by up to half a
+//    spacing. The joining marks the region's fluid particles in `reached`
+//    (bit `bit` a runup probe), a flood fill over the probe's list of them
+//    that sweeps until a sweep reaches none new (the set is the same
+//    whatever the order, so the value repeats).
 // Probe positions are relative to the domain origin; `pos.w` holds the
 // level probe's bottom; a runup region is lo = pos.xy, hi = pos.zw (x only
 // in 2D).
@@ -45,6 +59,13 @@ struct ProbeDef {
     // or smallest (0) value is wanted.
     axis: u32,
     largest: u32,
+    // Level gauges: the height up to which wall particles are ground.
+    ground: f32,
+    // Runup: its bit in `reached`, its list's first slot in `film_list`,
+    // the least water depth over wet ground.
+    bit: u32,
+    list: u32,
+    film: f32,
     _pad: u32,
 }
 
@@ -59,6 +80,8 @@ struct Params {
     gated: u32,
     probes: u32,
     ring: u32,
+    // Slots of a runup probe's list: the particle capacity.
+    list_cap: u32,
 }
 
 const PROBE_PRESSURE: u32 = 0u;
@@ -82,6 +105,8 @@ const NONE: f32 = -3.0e38;
 @group(0) @binding(11) var<storage, read> count_in: Count;
 @group(0) @binding(12) var<storage, read> vel: array<vecd>;
 @group(0) @binding(13) var<storage, read> clock: Clock;
+@group(0) @binding(14) var<storage, read_write> reached: array<atomic<u32>>;
+@group(0) @binding(15) var<storage, read_write> film_list: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -89,6 +114,10 @@ var<private> prm: Params;
 
 var<workgroup> red_a: array<f32, WG>;
 var<workgroup> red_b: array<f32, WG>;
+var<workgroup> list_n: atomic<u32>;
+var<workgroup> list_len: u32;
+var<workgroup> grew: atomic<u32>;
+var<workgroup> grew_any: u32;
 
 // Shepard sums of the pressure, or of velocity component `axis` when
 // `of_velocity`.
@@ -113,8 +142,15 @@ fn shepard_sums(p: vecd, t: u32, of_velocity: bool, axis: u32) -> vec2<f32> {
     return acc;
 }
 
-fn fraction(p: vecd) -> f32 {
-    var f = 0.0;
+// The water's share from the sums of fluid and ground (`water`) and of the
+// walls beside (`beside`).
+fn share(water: f32, beside: f32) -> f32 {
+    return water / max(1.0 - beside, 0.25);
+}
+
+// The share at p (as `level_run` sums it).
+fn fraction(p: vecd, ground: f32) -> f32 {
+    var f = vec2<f32>(0.0);
     let c = cell_of(p);
     for (var s = 0u; s < grid.n_strips; s++) {
         let r = strip_range(c, s);
@@ -123,14 +159,16 @@ fn fraction(p: vecd) -> f32 {
             if k != KIND_FLUID && k != KIND_WALL {
                 continue;
             }
-            let d = p - pos_hi[j] - pos_lo[j];
+            let q = pos_hi[j] + pos_lo[j];
+            let d = p - q;
             let r2 = dot(d, d);
             if r2 < prm.support2 {
-                f += wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] * prm.inv_rho0;
+                let w = wendland(sqrt(r2), prm.inv_h, prm.norm) * mass[j] * prm.inv_rho0;
+                f[u32(k == KIND_WALL && q[DIM - 1u] > ground)] += w;
             }
         }
     }
-    return f;
+    return share(f.x, f.y);
 }
 
 // Sum of V u_x / dx over the own fluid particles within dx/2 of x = x0 (and
@@ -170,9 +208,111 @@ fn has_fluid_neighbour(q: vecd, own: u32) -> bool {
     return false;
 }
 
-// A wall particle with water on it: a fluid particle within 1.2 dx that is
-// not alone (a lone drop run up the slope does not mark the shoreline).
-fn wet(p: vecd) -> bool {
+fn in_region(p: vecd, lo: vec2<f32>, hi: vec2<f32>) -> bool {
+    var inside = true;
+    for (var a = 0u; a + 1u < DIM; a++) {
+        inside = inside && p[a] >= lo[a] && p[a] <= hi[a];
+    }
+    return inside;
+}
+
+// Whether fluid particle j is marked joined for `def` (only particles of
+// its region are: others may hold a mark from an earlier sample).
+fn joined(def: ProbeDef, j: u32, q: vecd) -> bool {
+    return (atomicLoad(&reached[j]) & def.bit) != 0u && in_region(q, def.pos.xy, def.pos.zw);
+}
+
+// The smallest `x` over the workgroup (in red_b), for every thread.
+fn group_min(x: f32, t: u32) -> f32 {
+    red_b[t] = x;
+    workgroupBarrier();
+    for (var s = WG / 2u; s > 0u; s = s / 2u) {
+        if t < s {
+            red_b[t] = min(red_b[t], red_b[t + s]);
+        }
+        workgroupBarrier();
+    }
+    return workgroupUniformLoad(&red_b[0]);
+}
+
+// Lists the region's fluid particles (halo copies too: they carry the film
+// across a rank's edge), unmarked; returns their lowest height (-NONE when
+// there are none).
+fn list_region(def: ProbeDef, t: u32) -> f32 {
+    if t == 0u {
+        atomicStore(&list_n, 0u);
+    }
+    workgroupBarrier();
+    var low = -NONE;
+    for (var j = t; j < count.n; j += WG) {
+        let p = pos_hi[j] + pos_lo[j];
+        if kind[j] == KIND_FLUID && in_region(p, def.pos.xy, def.pos.zw) {
+            atomicAnd(&reached[j], ~def.bit);
+            film_list[def.list + atomicAdd(&list_n, 1u)] = j;
+            low = min(low, p[DIM - 1u]);
+        }
+    }
+    workgroupBarrier();
+    if t == 0u {
+        list_len = atomicLoad(&list_n);
+    }
+    return group_min(low, t);
+}
+
+// Whether a marked fluid particle of the region lies within 2h of q.
+fn touches_joined(def: ProbeDef, q: vecd) -> bool {
+    let c = cell_of(q);
+    for (var s = 0u; s < grid.n_strips; s++) {
+        let r = strip_range(c, s);
+        for (var k = r.x; k < r.y; k++) {
+            let p = pos_hi[k] + pos_lo[k];
+            let d = q - p;
+            if kind[k] == KIND_FLUID && dot(d, d) < prm.support2 && joined(def, k, p) {
+                return true;
+            }
+        }
+    }
+    return false;
+}
+
+// Marks the region's fluid joined to its lowest water: the seeds within 2h
+// of the lowest height, then sweeps of the list until one marks nothing.
+fn mark_joined(def: ProbeDef, low: f32, t: u32) {
+    let n = workgroupUniformLoad(&list_len);
+    let reach = sqrt(prm.support2);
+    for (var s = t; s < n; s += WG) {
+        let j = film_list[def.list + s];
+        if (pos_hi[j] + pos_lo[j])[DIM - 1u] < low + reach {
+            atomicOr(&reached[j], def.bit);
+        }
+    }
+    loop {
+        if t == 0u {
+            atomicStore(&grew, 0u);
+        }
+        storageBarrier();
+        workgroupBarrier();
+        for (var s = t; s < n; s += WG) {
+            let j = film_list[def.list + s];
+            if (atomicLoad(&reached[j]) & def.bit) == 0u && touches_joined(def, pos_hi[j] + pos_lo[j]) {
+                atomicOr(&reached[j], def.bit);
+                atomicStore(&grew, 1u);
+            }
+        }
+        storageBarrier();
+        workgroupBarrier();
+        if t == 0u {
+            grew_any = atomicLoad(&grew);
+        }
+        if workgroupUniformLoad(&grew_any) == 0u {
+            break;
+        }
+    }
+}
+
+// A wall particle with water on it: a joined fluid particle within 1.2 dx,
+// at least `film` above it, not alone.
+fn wet(def: ProbeDef, p: vecd) -> bool {
     let c = cell_of(p);
     let r2max = 1.44 * prm.dx * prm.dx;
     for (var s = 0u; s < grid.n_strips; s++) {
@@ -180,7 +320,8 @@ fn wet(p: vecd) -> bool {
         for (var j = r.x; j < r.y; j++) {
             let q = pos_hi[j] + pos_lo[j];
             let d = p - q;
-            if kind[j] == KIND_FLUID && dot(d, d) < r2max && has_fluid_neighbour(q, j) {
+            if kind[j] == KIND_FLUID && dot(d, d) < r2max && q[DIM - 1u] - p[DIM - 1u] >= def.film
+                && joined(def, j, q) && has_fluid_neighbour(q, j) {
                 return true;
             }
         }
@@ -189,8 +330,8 @@ fn wet(p: vecd) -> bool {
 }
 
 // The largest of s * x[axis] (s = +-1) over the region's fluid particles,
-// or over its wet wall particles (`wetted`).
-fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, wetted: bool, t: u32) -> f32 {
+// or over its wall particles wet by joined water (`wetted`).
+fn extreme(def: ProbeDef, s: f32, wetted: bool, t: u32) -> f32 {
     var m = NONE;
     let of_kind = select(KIND_FLUID, KIND_WALL, wetted);
     for (var j = t; j < count.n; j += WG) {
@@ -198,12 +339,8 @@ fn extreme(lo: vec2<f32>, hi: vec2<f32>, axis: u32, s: f32, wetted: bool, t: u32
             continue;
         }
         let p = pos_hi[j] + pos_lo[j];
-        var inside = true;
-        for (var a = 0u; a + 1u < DIM; a++) {
-            inside = inside && p[a] >= lo[a] && p[a] <= hi[a];
-        }
-        if inside && s * p[axis] > m && (!wetted || wet(p)) {
-            m = s * p[axis];
+        if in_region(p, def.pos.xy, def.pos.zw) && s * p[def.axis] > m && (!wetted || wet(def, p)) {
+            m = s * p[def.axis];
         }
     }
     return m;
@@ -222,17 +359,19 @@ const RUN: u32 = 16u;
 var<workgroup> run_last: array<f32, WG>;
 var<workgroup> window_first: f32;
 
-// Fractions at samples k0 .. k0 + RUN - 1 (0 past `samples`).
-fn level_run(p0: vecd, bottom: f32, k0: u32, samples: u32) -> array<f32, RUN> {
+// Shares at samples k0 .. k0 + RUN - 1 (0 past `samples`).
+fn level_run(p0: vecd, bottom: f32, ground: f32, k0: u32, samples: u32) -> array<f32, RUN> {
     let v = DIM - 1u;
     let step = 0.25 * prm.dx;
     var f: array<f32, RUN>;
+    var beside: array<f32, RUN>;
     var row: array<i32, RUN>;
     for (var i = 0u; i < RUN; i++) {
         var p = p0;
         p[v] = bottom + f32(k0 + i) * step;
         row[i] = cell_of(p)[v];
         f[i] = 0.0;
+        beside[i] = 0.0;
     }
     let last = min(k0 + RUN, samples) - 1u - k0;
     var c = cell_of(p0);
@@ -247,17 +386,26 @@ fn level_run(p0: vecd, bottom: f32, k0: u32, samples: u32) -> array<f32, RUN> {
                 }
                 let q = pos_hi[j] + pos_lo[j];
                 let vj = mass[j] * prm.inv_rho0;
+                let is_beside = k == KIND_WALL && q[v] > ground;
                 for (var i = 0u; i < RUN; i++) {
                     var p = p0;
                     p[v] = bottom + f32(k0 + i) * step;
                     let d = p - q;
                     let r2 = dot(d, d);
                     if row[i] == r && i <= last && r2 < prm.support2 {
-                        f[i] += wendland(sqrt(r2), prm.inv_h, prm.norm) * vj;
+                        let w = wendland(sqrt(r2), prm.inv_h, prm.norm) * vj;
+                        if is_beside {
+                            beside[i] += w;
+                        } else {
+                            f[i] += w;
+                        }
                     }
                 }
             }
         }
+    }
+    for (var i = 0u; i < RUN; i++) {
+        f[i] = share(f[i], beside[i]);
     }
     return f;
 }
@@ -267,14 +415,14 @@ fn level_run(p0: vecd, bottom: f32, k0: u32, samples: u32) -> array<f32, RUN> {
 // scans up through the empty ground to its wall layers first), `samples`
 // when there is none. Windows of WG runs go up the column until one holds
 // the crossing.
-fn level_crossing(p0: vecd, bottom: f32, t: u32) -> f32 {
+fn level_crossing(p0: vecd, bottom: f32, ground: f32, t: u32) -> f32 {
     let samples = level_samples(bottom);
     var below = 0.0;
     for (var w = 0u; w * WG * RUN < samples; w++) {
         let k0 = (w * WG + t) * RUN;
         var f: array<f32, RUN>;
         if k0 < samples {
-            f = level_run(p0, bottom, k0, samples);
+            f = level_run(p0, bottom, ground, k0, samples);
         }
         run_last[t] = f[RUN - 1u];
         workgroupBarrier();
@@ -330,9 +478,15 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     } else if is_sum {
         red_a[lid] = discharge(probe.pos.x, probe.pos.y, probe.pos.z, lid);
     } else if is_extreme {
-        red_a[lid] = extreme(probe.pos.xy, probe.pos.zw, probe.axis, sign, is_runup, lid);
+        if is_runup {
+            let low = list_region(probe, lid);
+            if low < -NONE {
+                mark_joined(probe, low, lid);
+            }
+        }
+        red_a[lid] = extreme(probe, sign, is_runup, lid);
     } else {
-        red_a[lid] = level_crossing(p, probe.pos.w, lid);
+        red_a[lid] = level_crossing(p, probe.pos.w, probe.ground, lid);
     }
     workgroupBarrier();
     for (var s = WG / 2u; s > 0u; s = s / 2u) {
@@ -367,9 +521,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             let step = 0.25 * prm.dx;
             var q = p;
             q[DIM - 1u] = probe.pos.w + (red_a[0] - 1.0) * step;
-            let inside = fraction(q);
+            let inside = fraction(q, probe.ground);
             q[DIM - 1u] += step;
-            let outside = fraction(q);
+            let outside = fraction(q, probe.ground);
             let s = clamp((inside - 0.5) / (inside - outside), 0.0, 1.0);
             value = select((red_a[0] - 1.0 + s) * step, 0.0, red_a[0] >= f32(level_samples(probe.pos.w)));
         }

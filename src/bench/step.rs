@@ -104,7 +104,8 @@ pub fn wcsph_kernels(
     let (_, update) =
         super::time_stages(gpu, prof, repeats, &mut |enc, mark| scheme.update_marked(gpu, enc, &state, mark))?;
     stages.extend(update);
-    let probes = Probes::new(gpu, &case, &state)?;
+    let grounds = crate::run::sites::grounds(&crate::run::sites::sites(&case, &host, &[]));
+    let probes = Probes::new(gpu, &case, &state, &grounds)?;
     let (t, _) = super::time_stages(gpu, prof, repeats, &mut |enc, _| probes.record(gpu, enc, &state))?;
     stages.push(("probes (2)", t));
     Ok((state.set.n, stages))

@@ -239,6 +239,12 @@ impl Probe {
                         "`{field}.toward` must be \"-x\" or \"+x\", got {toward:?}"
                     );
                 }
+                if let Probe::Runup { film: Some(f), .. } = self {
+                    ensure!(
+                        f.is_finite() && *f >= 0.0,
+                        "`{field}.film` is the least water depth over wet ground (m): zero or positive, got {f}"
+                    );
+                }
                 check_vec(&format!("{field}.lo"), lo, n - 1)?;
                 check_vec(&format!("{field}.hi"), hi, n - 1)?;
                 for a in 0..n - 1 {

@@ -743,10 +743,19 @@ pub enum Probe {
     },
     /// Runup: the highest elevation the water reaches over the horizontal
     /// region lo..hi (x in 2D, x and y in 3D), e.g. the dry beach landward
-    /// of the initial shoreline: the ground of the highest wet wall particle
-    /// (a fluid particle within 1.2 dx, not alone: another within the
-    /// kernel support 2h; its centre plus dx/2); NaN while the region is dry.
-    Runup { name: String, lo: Vec<f64>, hi: Vec<f64> },
+    /// of the initial shoreline: the ground of the highest wall particle
+    /// wet by the region's connected water (a fluid particle within 1.2 dx,
+    /// joined through fluid particles 2h apart or closer to the region's
+    /// lowest water, not alone, standing at least `film` over the wall
+    /// particle; the ground is its centre plus dx/2); NaN while the region
+    /// is dry.
+    Runup {
+        name: String,
+        lo: Vec<f64>,
+        hi: Vec<f64>,
+        /// The least water depth over wet ground [m]; default dx/4.
+        film: Option<f64>,
+    },
     /// Wet/dry front: the farthest first-axis coordinate a fluid particle
     /// reaches over the region, towards `toward` ("-x", the default, or
     /// "+x"); NaN while the region is dry.

@@ -51,9 +51,9 @@ pub fn check(gpu: &Gpu, case: &Case, name: &str, steps: u64) -> Result<CheckRepo
     let per = device_bytes_per_particle(case);
     let max_binding = gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size);
     let max_particles = (max_binding / (case.dimension().vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
-    let Built { host, dropped, .. } = build_with_pistons(case, max_particles, per)?;
+    let Built { host, dropped, pistons } = build_with_pistons(case, max_particles, per)?;
     let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
-    let probes = sites(case, &host);
+    let probes = sites(case, &host, &pistons);
     let mut warnings: Vec<String> = dropped.iter().map(|d| d.message(case.dim, case.dx)).collect();
     warnings.extend(probes.iter().filter_map(|s| s.warning()));
     let wall = host.len() - fluid;

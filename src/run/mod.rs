@@ -45,7 +45,7 @@ pub fn device_bytes_per_particle(case: &Case) -> u64 {
         SchemeKind::Isph(ref i) => Isph::bytes_per_particle(dim, i),
         SchemeKind::Vms(_) => Vms::bytes_per_particle(dim),
     };
-    2 * bytes_per_particle(dim) + 16 + scheme
+    2 * bytes_per_particle(dim) + 16 + scheme + Probes::bytes_per_particle(case)
 }
 
 /// How `run_with` runs, beyond the case.

@@ -46,7 +46,7 @@ impl<'a> Run<'a> {
         let max_particles = (max_binding / (case.dimension().vec_words() as u64 * 4)).min(u32::MAX as u64 / 4);
         let Built { host, pistons: piston_ids, dropped } =
             build_with_pistons(case, max_particles * ranks as u64, per).with_context(|| format!("case {case_name}"))?;
-        let sites = super::sites::sites(case, &host);
+        let sites = super::sites::sites(case, &host, &piston_ids);
         // A trial's (`wgsph check`) are the check's to report.
         if comm.rank() == 0 && opts.max_steps.is_none() {
             for d in &dropped {
@@ -79,7 +79,7 @@ impl<'a> Run<'a> {
         if let Some(step) = opts.dump_ppe {
             scheme.dump_system_at(step, &out.join("ppe"))?;
         }
-        let probes = Probes::new(gpu, case, &state)?;
+        let probes = Probes::new(gpu, case, &state, &super::sites::grounds(&sites))?;
         let outputs = Outputs::create(
             gpu,
             comm,

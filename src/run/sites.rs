@@ -5,16 +5,19 @@
 //! fill at least `IN_WALL` of the kernel around it: deeper than a sensor
 //! on a wall's face or in a corner, it reads nothing useful), and level
 //! gauges over water or dry (no fluid particle within dx of their vertical
-//! line: they read the ground until water comes). Starting dry is normal
+//! line: they read the ground until water comes), with the top of the
+//! static wall under each (its nearest wall column within dx, moving walls
+//! left out: what the gauge counts as ground). Starting dry is normal
 //! for a gauge the flood reaches later (logged as information); inside a
 //! wall is a warning.
 use std::collections::HashMap;
+use std::ops::Range;
 
 use serde::Serialize;
 
 use crate::case::{Case, Probe};
 use crate::particles::{HostParticles, Kind};
-use crate::sph::wendland;
+use crate::sph::{wendland, Grounds};
 
 /// A wall face fills half the kernel, a corner three quarters.
 const IN_WALL: f64 = 0.9;
@@ -32,6 +35,9 @@ pub struct Site {
     pub probe: String,
     pub at: Vec<f64>,
     pub place: Place,
+    /// Level gauges: the height of the top static wall particle under it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ground: Option<f64>,
 }
 
 impl Site {
@@ -57,9 +63,15 @@ pub fn log(sites: &[Site]) {
     }
 }
 
+/// The level gauges' grounds among `sites`.
+pub fn grounds(sites: &[Site]) -> Grounds {
+    sites.iter().filter_map(|s| Some((s.probe.clone(), s.ground?))).collect()
+}
+
 /// The sites of the case's point probes and level gauges (transects
-/// expanded) among `host`.
-pub fn sites(case: &Case, host: &HostParticles) -> Vec<Site> {
+/// expanded) among `host`, whose particles with ids in `moving` are moving
+/// walls.
+pub fn sites(case: &Case, host: &HostParticles, moving: &[Range<u32>]) -> Vec<Site> {
     let (n, h, dx) = (case.dim, case.h(), case.dx);
     let v = n - 1;
     let mut points = Vec::new();
@@ -76,6 +88,9 @@ pub fn sites(case: &Case, host: &HostParticles) -> Vec<Site> {
     let mut wall = vec![0.0; points.len()];
     let mut wet = vec![false; points.len()];
     let mut wet_column = vec![false; columns.len()];
+    // Per column: the horizontal distance and height of its nearest static
+    // wall column's top particle.
+    let mut ground: Vec<Option<(f64, f64)>> = vec![None; columns.len()];
     let cell = |x: &[f64], axes: usize, edge: f64| -> [i64; 3] {
         std::array::from_fn(|a| if a < axes { (x[a] / edge).floor() as i64 } else { 0 })
     };
@@ -117,10 +132,15 @@ pub fn sites(case: &Case, host: &HostParticles) -> Vec<Site> {
                 wall[k] += wendland(case.dimension(), r, h) * host.mass[j] as f64 / rest;
             }
         }
-        if fluid {
+        let static_wall = host.kind[j] == Kind::Wall as u32 && !moving.iter().any(|m| m.contains(&host.id[j]));
+        if fluid || static_wall {
             for k in near(&column_cells, v, dx) {
                 let r = (0..v).map(|a| (q[a] - columns[k].1[a]).powi(2)).sum::<f64>().sqrt();
-                wet_column[k] |= r < dx;
+                if fluid {
+                    wet_column[k] |= r < dx;
+                } else if r < dx {
+                    ground[k] = Some(nearer_top(ground[k], (r, q[v]), dx));
+                }
             }
         }
     }
@@ -132,14 +152,25 @@ pub fn sites(case: &Case, host: &HostParticles) -> Vec<Site> {
         } else {
             Place::Dry
         };
-        Site { probe, at, place }
+        Site { probe, at, place, ground: None }
     });
     let column_sites = columns.into_iter().enumerate().map(|(k, (probe, at))| Site {
         probe,
         at,
         place: if wet_column[k] { Place::Wet } else { Place::Dry },
+        ground: ground[k].map(|(_, z)| z),
     });
     point_sites.chain(column_sites).collect()
+}
+
+/// Of a column's (distance, height) and a wall particle's, the nearer
+/// column's, the higher particle of one column (distances within dx/100).
+fn nearer_top(have: Option<(f64, f64)>, new: (f64, f64), dx: f64) -> (f64, f64) {
+    match have {
+        Some(h) if h.0 < new.0 - 0.01 * dx => h,
+        Some(h) if h.0 <= new.0 + 0.01 * dx => (h.0.min(new.0), h.1.max(new.1)),
+        _ => new,
+    }
 }
 
 #[cfg(test)]
@@ -158,10 +189,11 @@ mod tests {
                     [[probe]]\ntype = \"pressure\"\nname = \"deep\"\nat = [0.25, 0.1]\n\
                     [[probe]]\ntype = \"pressure\"\nname = \"air\"\nat = [0.25, 0.4]\n\
                     [[probe]]\ntype = \"pressure\"\nname = \"box\"\nat = [0.7, 0.2]\n\
-                    [[probe]]\ntype = \"levels\"\nname = \"h\"\nlo = [0.1]\nhi = [0.9]\ncount = 3\n";
+                    [[probe]]\ntype = \"levels\"\nname = \"h\"\nlo = [0.1]\nhi = [0.9]\ncount = 3\n\
+                    [[probe]]\ntype = \"level\"\nname = \"over_box\"\nat = [0.7]\n";
         let case = crate::case::parse::<Case>(text, &[]).unwrap();
         let host = crate::case::build_particles(&case, u64::MAX, 0).unwrap();
-        let placed: Vec<(String, Place)> = sites(&case, &host).into_iter().map(|s| (s.probe, s.place)).collect();
+        let placed: Vec<(String, Place)> = sites(&case, &host, &[]).into_iter().map(|s| (s.probe, s.place)).collect();
         let want = [
             ("deep", Place::Wet),
             ("air", Place::Dry),
@@ -169,9 +201,15 @@ mod tests {
             ("h@0.1000", Place::Wet),
             ("h@0.5000", Place::Wet),
             ("h@0.9000", Place::Dry),
+            ("over_box", Place::Dry),
         ];
         assert_eq!(placed, want.map(|(n, p)| (n.to_string(), p)).to_vec());
-        let s = sites(&case, &host);
+        let s = sites(&case, &host, &[]);
+        // A gauge's ground: the box's top layer, dx/2 under its top; none
+        // where no wall is under a gauge (this case has no floor).
+        assert!((s[6].ground.unwrap() - 0.39).abs() < 1e-9, "{:?}", s[6]);
+        assert!(s[..6].iter().all(|p| p.ground.is_none()));
+        assert_eq!(grounds(&s).keys().collect::<Vec<_>>(), ["over_box"]);
         assert!(s[1].warning().is_none());
         assert!(s[2].warning().unwrap().contains("probe `box` at [0.7, 0.2] lies inside a wall"));
         assert!(s[0].warning().is_none());

@@ -18,7 +18,7 @@ pub use damping::{damping_factor, Damping};
 pub use density::SummationDensity;
 pub use inundation::{Inundation, Maps};
 pub use piston::{Goring, Pistons};
-pub use probes::Probes;
+pub use probes::{Grounds, Probes};
 
 use crate::case::Case;
 use crate::gpu::Gpu;

@@ -213,7 +213,7 @@ impl Pistons {
                     datum: None,
                 })
                 .collect();
-            Some(Probes::of(gpu, case, state, probes)?)
+            Some(Probes::of(gpu, case, state, probes, &Default::default())?)
         };
         anyhow::ensure!(walls.len() == ids.len(), "{} pistons but {} id ranges", walls.len(), ids.len());
         let paddles = walls

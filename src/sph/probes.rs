@@ -8,6 +8,9 @@ use super::SphState;
 use crate::case::{Case, Probe};
 use crate::gpu::{Gpu, Kernel};
 
+/// The top of the static wall under each level gauge, by name.
+pub type Grounds = std::collections::HashMap<String, f64>;
+
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct ProbeDef {
@@ -15,6 +18,13 @@ struct ProbeDef {
     kind: u32,
     axis: u32,
     largest: u32,
+    /// Level gauges: wall particles up to this height are their ground.
+    ground: f32,
+    /// Runup: its bit in the `reached` marks, its list's first slot, the
+    /// least water depth over wet ground.
+    bit: u32,
+    list: u32,
+    film: f32,
     _pad: u32,
 }
 
@@ -29,6 +39,7 @@ struct Params {
     gated: u32,
     probes: u32,
     ring: u32,
+    list_cap: u32,
 }
 
 /// How the ranks' values of a probe make the probe's value.
@@ -53,6 +64,10 @@ pub struct Probes {
     params: wgpu::Buffer,
     params_gated: wgpu::Buffer,
     values: wgpu::Buffer,
+    /// Runup probes' scratch: a bit a probe per particle (joined to the
+    /// region's lowest water) and a list of the region's fluid particles.
+    reached: wgpu::Buffer,
+    film_list: wgpu::Buffer,
     /// Added to each value on the host: the origin's coordinate for runup
     /// (plus dx/2: the ground over the top wall layer) and front (the kernel
     /// works relative to the domain origin), else 0.
@@ -65,13 +80,27 @@ pub struct Probes {
 }
 
 impl Probes {
-    /// The case's probes (`[[probe]]`, transects expanded).
-    pub fn new(gpu: &Gpu, case: &Case, state: &SphState) -> Result<Self> {
-        Self::of(gpu, case, state, case.probe.iter().flat_map(Probe::expand).collect())
+    /// Device bytes a particle of `case` takes in the runup probes'
+    /// scratch: its marks and a slot in each probe's list.
+    pub fn bytes_per_particle(case: &Case) -> u64 {
+        let runups = case.probe.iter().filter(|p| matches!(p, Probe::Runup { .. })).count() as u64;
+        if runups == 0 {
+            0
+        } else {
+            4 * (1 + runups)
+        }
     }
 
-    /// `probes` sampled on `case`'s particles.
-    pub fn of(gpu: &Gpu, case: &Case, state: &SphState, probes: Vec<Probe>) -> Result<Self> {
+    /// The case's probes (`[[probe]]`, transects expanded); `grounds` maps
+    /// level gauges to the top of the static wall under them at the start
+    /// (`run::sites`).
+    pub fn new(gpu: &Gpu, case: &Case, state: &SphState, grounds: &Grounds) -> Result<Self> {
+        Self::of(gpu, case, state, case.probe.iter().flat_map(Probe::expand).collect(), grounds)
+    }
+
+    /// `probes` sampled on `case`'s particles. A level gauge missing from
+    /// `grounds` takes the walls up to its `bottom` as its ground.
+    pub fn of(gpu: &Gpu, case: &Case, state: &SphState, probes: Vec<Probe>, grounds: &Grounds) -> Result<Self> {
         let dim = case.dimension();
         let origin = state.grid.origin;
         let v = case.dim - 1;
@@ -102,11 +131,22 @@ impl Probes {
                 }
             });
         }
+        let runups = probes.iter().filter(|p| matches!(p, Probe::Runup { .. })).count();
+        anyhow::ensure!(runups <= 32, "{runups} runup probes: at most 32 are sampled at once");
+        let cap = state.set.capacity;
+        let list_bytes = 4 * runups as u64 * cap as u64;
+        anyhow::ensure!(
+            list_bytes <= gpu.limits.max_storage_buffer_binding_size.min(gpu.limits.max_buffer_size),
+            "{runups} runup probes over {cap} particles need {list_bytes} bytes of lists, past the device's \
+             largest buffer: use fewer runup probes"
+        );
+        let mut runup = 0;
         let defs: Vec<ProbeDef> = probes
             .iter()
             .map(|p| {
+                let (mut bit, mut list, mut film) = (0, 0, 0.0);
                 let mut pos = [0f32; 4];
-                let (mut axis, mut largest) = (0, 0);
+                let (mut axis, mut largest, mut ground) = (0, 0, 0.0);
                 let region = |lo: &[f64], hi: &[f64], pos: &mut [f32; 4]| {
                     for a in 0..v {
                         pos[a] = (lo[a] - origin[a]) as f32;
@@ -138,16 +178,22 @@ impl Probes {
                         pos[2] = (y1 - origin[1]) as f32;
                         4
                     }
-                    Probe::Level { at, bottom, .. } => {
+                    Probe::Level { at, bottom, name, .. } => {
                         for a in 0..v {
                             pos[a] = (at[a] - origin[a]) as f32;
                         }
                         pos[3] = (bottom - origin[v]) as f32;
+                        // The top wall layer and the half spacing over it.
+                        let top = grounds.get(name).copied().unwrap_or(*bottom);
+                        ground = (top + 0.5 * case.dx - origin[v]) as f32;
                         1
                     }
-                    Probe::Runup { lo, hi, .. } => {
+                    Probe::Runup { lo, hi, film: least, .. } => {
                         region(lo, hi, &mut pos);
                         (axis, largest) = (v as u32, 1);
+                        (bit, list) = (1 << runup, runup * cap);
+                        film = least.unwrap_or(0.25 * case.dx) as f32;
+                        runup += 1;
                         5
                     }
                     Probe::Front { lo, hi, toward, .. } => {
@@ -157,7 +203,7 @@ impl Probes {
                     }
                     Probe::Levels { .. } => unreachable!("transects are expanded into level probes"),
                 };
-                ProbeDef { pos, kind, axis, largest, _pad: 0 }
+                ProbeDef { pos, kind, axis, largest, ground, bit, list, film, _pad: 0 }
             })
             .collect();
         let h = case.h();
@@ -170,6 +216,7 @@ impl Probes {
             gated: 0,
             probes: probes.len() as u32,
             ring: LOG,
+            list_cap: cap,
         };
         let offsets = probes
             .iter()
@@ -191,6 +238,8 @@ impl Probes {
             params: gpu.params("probe params", &params),
             params_gated: gpu.params("probe params (clock)", &Params { gated: 1, ..params }),
             values: gpu.storage("probe values", LOG as u64 * defs.len() as u64 * 4)?,
+            reached: gpu.storage("runup marks", 4 * cap.max(1) as u64)?,
+            film_list: gpu.storage("runup lists", list_bytes.max(4))?,
             defs_host: defs,
             origin,
             slow,
@@ -249,6 +298,8 @@ impl Probes {
                 ("count_in", &state.set.count),
                 ("vel", &b.vel),
                 ("clock", &state.clock.state),
+                ("reached", &self.reached),
+                ("film_list", &self.film_list),
             ],
             self.names.len() as u32,
         );
