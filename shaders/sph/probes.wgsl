@@ -11,14 +11,14 @@
 //    drops from at least 1/2 to below it (interpolated linearly between
 //    those two samples). f are kernel-summed volume fractions, sum V_j W
 //    with the rest volume V = m / rho0 (a summation density falls short at
-//    a free surface, which would lift the level); wall particles at most
-//    half a spacing above the gauge's ground (the top of the static wall
-//    under it, found at the start) are ground and count as full, higher
-//    ones (a wall face beside the gauge, a paddle passing over it) only
-//    take their space out (at most 3/4 of it: inside a wall the share is
-//    the water's over a quarter). So the bed under thin water counts as it
-//    did when walls were summed with the fluid (one-layer walls included),
-//    and no wall lifts the level. Spray and overhangs above the water
+//    a free surface, which would lift the level); wall particles up to the
+//    gauge's ground (the surface of the static wall under it, half a
+//    spacing over its top particles, found at the start) are ground and
+//    count as full; higher ones (a wall face beside the gauge, a paddle
+//    passing over it) only take their space out (at most 3/4 of it: inside
+//    a wall the share is the water's over a quarter). So the bed under
+//    thin water counts as full (one-layer walls too), and no wall lifts the
+//    level. Spray and overhangs above the water
 //    column do not count; a dry bed reads its wall layers' top (0 with no
 //    wall under the gauge), a single layer of particles about dx;
 //  - extremes over a horizontal region (every particle visited: probes run

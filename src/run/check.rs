@@ -141,7 +141,11 @@ impl fmt::Display for CheckReport {
             self.bytes_on_device as f64
         )?;
         for s in &self.probes {
-            writeln!(f, "probe         {} at {:?}: {}", s.probe, s.at, place(s.place))?;
+            write!(f, "probe         {} at {:?}: {}", s.probe, s.at, place(s.place))?;
+            match s.ground {
+                Some(z) => writeln!(f, ", ground {z:.4} m")?,
+                None => writeln!(f)?,
+            }
         }
         if let Some(t) = &self.trial {
             writeln!(

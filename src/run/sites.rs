@@ -5,9 +5,9 @@
 //! fill at least `IN_WALL` of the kernel around it: deeper than a sensor
 //! on a wall's face or in a corner, it reads nothing useful), and level
 //! gauges over water or dry (no fluid particle within dx of their vertical
-//! line: they read the ground until water comes), with the top of the
-//! static wall under each (its nearest wall column within dx, moving walls
-//! left out: what the gauge counts as ground). Starting dry is normal
+//! line: they read the ground until water comes), with the ground under
+//! each (the surface of its nearest static wall column within dx, moving
+//! walls left out: the gauge counts wall particles below it as ground). Starting dry is normal
 //! for a gauge the flood reaches later (logged as information); inside a
 //! wall is a warning.
 use std::collections::HashMap;
@@ -35,7 +35,8 @@ pub struct Site {
     pub probe: String,
     pub at: Vec<f64>,
     pub place: Place,
-    /// Level gauges: the height of the top static wall particle under it.
+    /// Level gauges: the ground's surface under it, dx/2 over the centre of
+    /// the top static wall particle.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub ground: Option<f64>,
 }
@@ -158,7 +159,7 @@ pub fn sites(case: &Case, host: &HostParticles, moving: &[Range<u32>]) -> Vec<Si
         probe,
         at,
         place: if wet_column[k] { Place::Wet } else { Place::Dry },
-        ground: ground[k].map(|(_, z)| z),
+        ground: ground[k].map(|(_, z)| z + 0.5 * dx),
     });
     point_sites.chain(column_sites).collect()
 }
@@ -205,9 +206,9 @@ mod tests {
         ];
         assert_eq!(placed, want.map(|(n, p)| (n.to_string(), p)).to_vec());
         let s = sites(&case, &host, &[]);
-        // A gauge's ground: the box's top layer, dx/2 under its top; none
+        // A gauge's ground: the box's top; none
         // where no wall is under a gauge (this case has no floor).
-        assert!((s[6].ground.unwrap() - 0.39).abs() < 1e-9, "{:?}", s[6]);
+        assert!((s[6].ground.unwrap() - 0.4).abs() < 1e-9, "{:?}", s[6]);
         assert!(s[..6].iter().all(|p| p.ground.is_none()));
         assert_eq!(grounds(&s).keys().collect::<Vec<_>>(), ["over_box"]);
         assert!(s[1].warning().is_none());

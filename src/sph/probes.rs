@@ -8,7 +8,8 @@ use super::SphState;
 use crate::case::{Case, Probe};
 use crate::gpu::{Gpu, Kernel};
 
-/// The top of the static wall under each level gauge, by name.
+/// The ground's surface under each level gauge (dx/2 over its top static
+/// wall particle), by name.
 pub type Grounds = std::collections::HashMap<String, f64>;
 
 #[repr(C)]
@@ -92,14 +93,13 @@ impl Probes {
     }
 
     /// The case's probes (`[[probe]]`, transects expanded); `grounds` maps
-    /// level gauges to the top of the static wall under them at the start
-    /// (`run::sites`).
+    /// level gauges to the ground under them at the start (`run::sites`).
     pub fn new(gpu: &Gpu, case: &Case, state: &SphState, grounds: &Grounds) -> Result<Self> {
         Self::of(gpu, case, state, case.probe.iter().flat_map(Probe::expand).collect(), grounds)
     }
 
     /// `probes` sampled on `case`'s particles. A level gauge missing from
-    /// `grounds` takes the walls up to its `bottom` as its ground.
+    /// `grounds` takes the walls up to dx/2 over its `bottom` as ground.
     pub fn of(gpu: &Gpu, case: &Case, state: &SphState, probes: Vec<Probe>, grounds: &Grounds) -> Result<Self> {
         let dim = case.dimension();
         let origin = state.grid.origin;
@@ -183,9 +183,8 @@ impl Probes {
                             pos[a] = (at[a] - origin[a]) as f32;
                         }
                         pos[3] = (bottom - origin[v]) as f32;
-                        // The top wall layer and the half spacing over it.
-                        let top = grounds.get(name).copied().unwrap_or(*bottom);
-                        ground = (top + 0.5 * case.dx - origin[v]) as f32;
+                        let surface = grounds.get(name).copied().unwrap_or(bottom + 0.5 * case.dx);
+                        ground = (surface - origin[v]) as f32;
                         1
                     }
                     Probe::Runup { lo, hi, film: least, .. } => {

@@ -11,7 +11,7 @@ use std::path::Path;
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
 
-use super::read_probes;
+use super::{first_above, read_probes};
 use crate::case::table::interpolate;
 use crate::io::plot::{LinePlot, Series};
 
@@ -94,10 +94,6 @@ fn highest(t: &[f64], v: &[f64]) -> (f64, f64) {
             best
         }
     })
-}
-
-fn first_above(t: &[f64], v: &[f64], level: f64) -> f64 {
-    t.iter().zip(v).find(|(_, &x)| x > level).map(|(&t, _)| t).unwrap_or(f64::NAN)
 }
 
 /// Compares `run/probes.csv` with the data in `data` (the nthmp_bp7

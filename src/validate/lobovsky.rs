@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{bail, Context as _, Result};
 use serde::Serialize;
 
-use super::{read_columns, read_probes};
+use super::{first_above, read_columns, read_probes};
 use crate::case::table::interpolate;
 use crate::io::plot::{LinePlot, Series};
 
@@ -56,10 +56,6 @@ pub struct LobovskyFigures {
     /// The run's last sample, t sqrt(g/H): a run that stopped early
     /// (diverged) has no figures past it.
     pub sim_end: f64,
-}
-
-fn first_above(t: &[f64], v: &[f64], level: f64) -> f64 {
-    t.iter().zip(v).find(|(_, &x)| x > level).map(|(&t, _)| t).unwrap_or(f64::NAN)
 }
 
 fn mean_std(v: impl Iterator<Item = f64>) -> (f64, f64) {

@@ -75,6 +75,11 @@ pub fn compare(
     }
 }
 
+/// The first time at which `v` exceeds `level` (NaN if it never does).
+fn first_above(t: &[f64], v: &[f64], level: f64) -> f64 {
+    t.iter().zip(v).find(|(_, &x)| x > level).map(|(&t, _)| t).unwrap_or(f64::NAN)
+}
+
 /// Two-column data (`#` comments skipped).
 pub fn read_columns(path: &Path) -> Result<Vec<(f64, f64)>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
