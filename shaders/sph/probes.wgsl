@@ -357,7 +357,6 @@ fn level_samples(bottom: f32) -> u32 {
 const RUN: u32 = 16u;
 
 var<workgroup> run_last: array<f32, WG>;
-var<workgroup> window_first: f32;
 
 // Shares at samples k0 .. k0 + RUN - 1 (0 past `samples`).
 fn level_run(p0: vecd, bottom: f32, ground: f32, k0: u32, samples: u32) -> array<f32, RUN> {
@@ -418,6 +417,7 @@ fn level_run(p0: vecd, bottom: f32, ground: f32, k0: u32, samples: u32) -> array
 fn level_crossing(p0: vecd, bottom: f32, ground: f32, t: u32) -> f32 {
     let samples = level_samples(bottom);
     var below = 0.0;
+    var found = f32(samples);
     for (var w = 0u; w * WG * RUN < samples; w++) {
         let k0 = (w * WG + t) * RUN;
         var f: array<f32, RUN>;
@@ -436,22 +436,12 @@ fn level_crossing(p0: vecd, bottom: f32, ground: f32, t: u32) -> f32 {
             prev = f[i];
         }
         below = run_last[WG - 1u];
-        red_a[t] = first;
-        workgroupBarrier();
-        for (var s = WG / 2u; s > 0u; s = s / 2u) {
-            if t < s {
-                red_a[t] = min(red_a[t], red_a[t + s]);
-            }
-            workgroupBarrier();
-        }
-        if t == 0u {
-            window_first = red_a[0];
-        }
-        if workgroupUniformLoad(&window_first) < f32(samples) {
+        found = group_min(first, t);
+        if found < f32(samples) {
             break;
         }
     }
-    return window_first;
+    return found;
 }
 
 @compute @workgroup_size(WG)
