@@ -80,8 +80,6 @@ struct Params {
     gated: u32,
     probes: u32,
     ring: u32,
-    // Slots of a runup probe's list: the particle capacity.
-    list_cap: u32,
 }
 
 const PROBE_PRESSURE: u32 = 0u;

@@ -40,7 +40,6 @@ struct Params {
     gated: u32,
     probes: u32,
     ring: u32,
-    list_cap: u32,
 }
 
 /// How the ranks' values of a probe make the probe's value.
@@ -215,7 +214,6 @@ impl Probes {
             gated: 0,
             probes: probes.len() as u32,
             ring: LOG,
-            list_cap: cap,
         };
         let offsets = probes
             .iter()
@@ -237,7 +235,7 @@ impl Probes {
             params: gpu.params("probe params", &params),
             params_gated: gpu.params("probe params (clock)", &Params { gated: 1, ..params }),
             values: gpu.storage("probe values", LOG as u64 * defs.len() as u64 * 4)?,
-            reached: gpu.storage("runup marks", 4 * cap.max(1) as u64)?,
+            reached: gpu.storage("runup marks", 4 * if runups == 0 { 1 } else { cap.max(1) as u64 })?,
             film_list: gpu.storage("runup lists", list_bytes.max(4))?,
             defs_host: defs,
             origin,
