@@ -983,6 +983,17 @@ fn bp4_breaking_runup_at_a_coarse_resolution() {
     }
 }
 
+/// A runup probe's `film` is a depth: a negative one is refused, naming the
+/// key; zero is taken.
+#[test]
+fn a_negative_runup_film_is_refused() {
+    let text =
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/nthmp_bp4_runup_2d.toml")).unwrap();
+    let e = format!("{:#}", case(&text, &["probe.0.film=-0.01"]).unwrap_err());
+    assert!(e.contains("`probe[0].film`") && e.contains("zero or positive"), "{e}");
+    assert!(case(&text, &["probe.0.film=0.0"]).is_ok());
+}
+
 /// The absorbing layer measured: a solitary wave (H/d = 0.3, d = 0.1 m)
 /// runs down a 2.5 m channel past a gauge at x = 0.9 m towards its end
 /// wall; with `[[damping]]` over the last metre the wave that comes back
