@@ -7,9 +7,9 @@
 //! gauges over water or dry (no fluid particle within dx of their vertical
 //! line: they read the ground until water comes), with the ground under
 //! each (the surface of its nearest static wall column within dx, moving
-//! walls left out: the gauge counts wall particles below it as ground). Starting dry is normal
-//! for a gauge the flood reaches later (logged as information); inside a
-//! wall is a warning.
+//! walls left out: the gauge counts wall particles below it as ground).
+//! Starting dry is normal for a gauge the flood reaches later (logged as
+//! information); inside a wall is a warning.
 use std::collections::HashMap;
 use std::ops::Range;
 
