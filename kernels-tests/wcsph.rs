@@ -112,7 +112,15 @@ fn wall_pressure_and_rates_match_the_twin() {
     let mut rng = Rng::fresh("wcsph");
     for dim in [Dim::Two, Dim::Three] {
         let c = case(dim, 0.001, None);
-        let host = particles(&mut rng, dim, &c);
+        let mut host = particles(&mut rng, dim, &c);
+        // A row of walls leading away from the block at its mid height: the
+        // nearer ones reach fluid through some strips only, the farther
+        // none (the lists skip the strips whose cells hold no fluid).
+        let n0 = if dim == Dim::Two { 14.0 } else { 8.0 };
+        for k in 0..6 {
+            let p = [(n0 + k as f64 + 0.5) * c.dx, 0.07, 0.07];
+            host.push(p, [0.0; 3], 1000.0, host.mass[0], Kind::Wall);
+        }
         let under = |neighbours: Neighbours| {
             let mut state = SphState::new(gpu(), &c, &host).unwrap();
             state.neighbours = neighbours;

@@ -2,14 +2,20 @@
 // words) holds the number of particle i's candidates within the cutoff, then
 // as many of them as fit, in strip order. A count of NB_STRIDE or more marks
 // an overflowed row: its readers walk the strips instead (`walk.wgsl`).
-// Particles out of the domain get none.
+// Particles out of the domain get none. Under WALL_ROWS_FLUID a plain wall
+// particle's row lists fluid candidates only: its one reader (WCSPH's wall
+// pressure) skips the rest, and most wall particles of a terrain have no
+// fluid near, so their rows skip every strip whose cells hold no fluid
+// (`fluid_strips.wgsl`) and read as empty.
 
 #import dispatch
 #import particle
 #import ds
 #import neighbours
+#import fluid_strips
 
 override NB_STRIDE: u32 = 1u;
+override WALL_ROWS_FLUID: bool = false;
 
 struct ListParams {
     cutoff2: f32,
@@ -26,6 +32,7 @@ struct ListParams {
 @group(0) @binding(5) var<storage, read> pos_lo: array<vecd>;
 @group(0) @binding(6) var<storage, read> kind: array<u32>;
 @group(0) @binding(7) var<storage, read_write> nb_list: array<u32>;
+@group(0) @binding(8) var<storage, read> cell_fluid: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -48,10 +55,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let hi = pos_hi[i];
     let lo = pos_lo[i];
     let c = cell_of(hi + lo);
+    let fluid_only = WALL_ROWS_FLUID && kind[i] == KIND_WALL;
     var n = 0u;
     for (var s = 0u; s < grid.n_strips; s++) {
+        if fluid_only && !strip_has_fluid(c, s) {
+            continue;
+        }
         let r = strip_range(c, s);
         for (var j = r.x; j < r.y; j++) {
+            if fluid_only && kind[j] != KIND_FLUID {
+                continue;
+            }
             let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
             if dot(d, d) < cutoff2 {
                 if n + 1u < NB_STRIDE {

@@ -12,7 +12,9 @@
 
 #import cells
 
-fn strip_range(c: ivecd, s: u32) -> vec2<u32> {
+// The keys [x, y) of strip s's cells around cell c (consecutive along the
+// fast axis), or (0, 0) where the strip lies outside the grid.
+fn strip_keys(c: ivecd, s: u32) -> vec2<u32> {
     let dims = ivecd_of(grid.dims);
     let f = grid.fast_axis;
     let b = c + ivecd_of(grid.strips[s]);
@@ -28,5 +30,10 @@ fn strip_range(c: ivecd, s: u32) -> vec2<u32> {
     if lo[f] > hi[f] {
         return vec2<u32>(0u, 0u);
     }
-    return vec2<u32>(cell_start[key_of(lo)], cell_start[key_of(hi) + 1u]);
+    return vec2<u32>(key_of(lo), key_of(hi) + 1u);
+}
+
+fn strip_range(c: ivecd, s: u32) -> vec2<u32> {
+    let k = strip_keys(c, s);
+    return vec2<u32>(cell_start[k.x], cell_start[k.y]);
 }

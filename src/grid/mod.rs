@@ -9,7 +9,7 @@ mod sort;
 use anyhow::{bail, ensure, Result};
 use bytemuck::{Pod, Zeroable};
 
-pub use neighbour_list::{NeighbourList, Neighbours};
+pub use neighbour_list::{NeighbourList, Neighbours, WallRows};
 pub use scan::Scan;
 pub use sort::CellSort;
 

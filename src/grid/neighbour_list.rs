@@ -79,6 +79,16 @@ impl FromStr for Neighbours {
     }
 }
 
+/// Which candidates a plain wall particle's row holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WallRows {
+    /// All of them, for readers that sum wall pairs too.
+    All,
+    /// Fluid ones only, for readers that skip the rest (WCSPH's wall
+    /// pressure): the rows of walls far from water are then empty.
+    Fluid,
+}
+
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 struct ListParams {
@@ -87,11 +97,16 @@ struct ListParams {
 }
 
 /// The rows that `walk.wgsl` reads: NB_STRIDE words per particle (a count,
-/// then the candidates), or one unused word under `cells`.
+/// then the candidates), or one unused word under `cells`; under
+/// `WallRows::Fluid` also the plain fluid particles in each cell
+/// (`fluid_strips.wgsl`), whichever the strategy.
 pub struct NeighbourList {
     strategy: Neighbours,
     stride: u32,
     build: Option<Kernel>,
+    /// Counts `cell_fluid` (one unused word under `WallRows::All`).
+    fluid: Option<Kernel>,
+    cell_fluid: wgpu::Buffer,
     uniform: wgpu::Buffer,
     rows: wgpu::Buffer,
 }
@@ -99,13 +114,29 @@ pub struct NeighbourList {
 impl NeighbourList {
     /// Lists of the candidates within `cutoff` (≥ the support) for up to
     /// `capacity` particles spaced about `dx` (`strategy` resolved: `Auto`
-    /// walks the cells). A row holds 1.5 times a
-    /// lattice's count; a denser neighbourhood falls back to the strips.
-    pub fn new(gpu: &Gpu, dim: Dim, capacity: usize, dx: f64, cutoff: f64, strategy: Neighbours) -> Result<Self> {
+    /// walks the cells), wall rows as `walls` says. A row holds 1.5 times
+    /// a lattice's count; a denser neighbourhood falls back to the strips.
+    pub fn new(
+        gpu: &Gpu,
+        grid: &Grid,
+        capacity: usize,
+        dx: f64,
+        cutoff: f64,
+        strategy: Neighbours,
+        walls: WallRows,
+    ) -> Result<Self> {
+        let dim = grid.dim;
         let uniform = gpu.params("neighbour list", &ListParams { cutoff2: (cutoff * cutoff) as f32, _pad: [0.0; 3] });
+        let (fluid, cell_fluid) = match walls {
+            WallRows::Fluid => (
+                Some(Kernel::new(gpu, "cell_fluid", "main", dim, WG, &[])?),
+                gpu.storage("cell fluid", grid.n_cells as u64 * 4)?,
+            ),
+            WallRows::All => (None, gpu.storage("cell fluid (unused)", 4)?),
+        };
         if strategy != Neighbours::Lists {
             let rows = gpu.storage("neighbour list (unused)", 4)?;
-            return Ok(Self { strategy, stride: 1, build: None, uniform, rows });
+            return Ok(Self { strategy, stride: 1, build: None, fluid, cell_fluid, uniform, rows });
         }
         let q = cutoff / dx;
         let lattice = match dim {
@@ -118,11 +149,13 @@ impl NeighbourList {
         if bytes > limit {
             // The strips give the same bits: only slower on this device.
             tracing::warn!("neighbour lists of {capacity} particles need {bytes} bytes (the device binds {limit}): walking the cells");
-            return Self::new(gpu, dim, capacity, dx, cutoff, Neighbours::Cells);
+            return Self::new(gpu, grid, capacity, dx, cutoff, Neighbours::Cells, walls);
         }
         let rows = gpu.storage("neighbour list", bytes)?;
-        let build = Kernel::new(gpu, "neighbour_list", "main", dim, WG, &[("NB_STRIDE", stride as f64)])?;
-        Ok(Self { strategy, stride, build: Some(build), uniform, rows })
+        let fluid_rows = f64::from(u8::from(walls == WallRows::Fluid));
+        let constants = [("NB_STRIDE", stride as f64), ("WALL_ROWS_FLUID", fluid_rows)];
+        let build = Kernel::new(gpu, "neighbour_list", "main", dim, WG, &constants)?;
+        Ok(Self { strategy, stride, build: Some(build), fluid, cell_fluid, uniform, rows })
     }
 
     /// The override constants of a kernel that walks with `walk.wgsl`.
@@ -135,10 +168,36 @@ impl NeighbourList {
         &self.rows
     }
 
-    /// Rebuilds the rows from the sorted set (nothing under `cells`).
+    /// Makes the per-cell fluid counts room for `grid`'s cells (a rank's
+    /// slice changes as the ranks rebalance).
+    pub fn fit(&mut self, gpu: &Gpu, grid: &Grid) -> Result<()> {
+        let bytes = grid.n_cells as u64 * 4;
+        if self.fluid.is_some() && self.cell_fluid.size() < bytes {
+            self.cell_fluid = gpu.storage("cell fluid", bytes)?;
+        }
+        Ok(())
+    }
+
+    /// The per-cell fluid counts a kernel importing `fluid_strips.wgsl`
+    /// binds as `cell_fluid`.
+    pub fn cell_fluid(&self) -> &wgpu::Buffer {
+        &self.cell_fluid
+    }
+
+    /// Counts the fluid in each cell and rebuilds the rows from the sorted
+    /// set, as far as the strategy and `WallRows` need.
     pub fn record(&self, gpu: &Gpu, enc: &mut wgpu::CommandEncoder, grid: &Grid, sort: &CellSort, set: &ParticleSet) {
-        let Some(build) = &self.build else { return };
         let b = &set.bufs;
+        if let Some(fluid) = &self.fluid {
+            let cells = [
+                ("grid_in", &grid.uniform),
+                ("cell_start", sort.cell_start()),
+                ("kind", &b.kind),
+                ("cell_fluid", &self.cell_fluid),
+            ];
+            fluid.run(gpu, enc, &cells, grid.n_cells);
+        }
+        let Some(build) = &self.build else { return };
         build.run(
             gpu,
             enc,
@@ -151,6 +210,7 @@ impl NeighbourList {
                 ("pos_lo", &b.pos_lo),
                 ("kind", &b.kind),
                 ("nb_list", &self.rows),
+                ("cell_fluid", &self.cell_fluid),
             ],
             set.n,
         );

@@ -59,7 +59,8 @@ pub fn check(gpu: &Gpu, case: &Case, name: &str, steps: u64) -> Result<CheckRepo
     let wall = host.len() - fluid;
     if wall > 4 * fluid {
         warnings.push(format!(
-            "{:.0} % of the particles are walls: walls far from any water cost a run as much as water",
+            "{:.0} % of the particles are walls: those far from water cost little work but their memory and \
+             sort time; a terrain's `top` leaves out ground the water cannot reach",
             100.0 * wall as f64 / host.len() as f64
         ));
     }

@@ -2,12 +2,14 @@
 // walls (a_w = 0):
 //   p_w = [sum_f p_f W_wf + g . sum_f rho_f r_wf W_wf] / sum_f W_wf,
 // r_wf = x_w - x_f; rho_w from the inverse Tait EOS. A wall particle with
-// no fluid in reach gets p = 0, rho = rho0.
+// no fluid in reach gets p = 0, rho = rho0. Walking the cells, strips with
+// no fluid are skipped (neighbour-list rows of walls list fluid only).
 
 #import dispatch
 #import particle
 #import ds
 #import walk
+#import fluid_strips
 #import wendland
 #import wcsph
 
@@ -21,6 +23,7 @@
 @group(0) @binding(7) var<storage, read_write> density: array<f32>;
 @group(0) @binding(8) var<storage, read_write> pressure: array<f32>;
 @group(0) @binding(9) var<storage, read> nb_list: array<u32>;
+@group(0) @binding(10) var<storage, read> cell_fluid: array<u32>;
 // Private copies of the read-only structs (see shared/cells.wgsl).
 var<private> grid: Grid;
 var<private> count: Count;
@@ -44,6 +47,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var sum_rw = 0.0;
     var sum_w = 0.0;
     for (var s = 0u; s < walk_runs(nbr); s++) {
+        if !nbr.listed && !strip_has_fluid(nbr.c, s) {
+            continue;
+        }
         let r = walk_run(nbr, s);
         for (var k = r.x; k < r.y; k++) {
             let j = walk_at(nbr, k);

@@ -7,7 +7,7 @@ use anyhow::Result;
 use super::host;
 
 use crate::gpu::{Gpu, Kernel};
-use crate::grid::NeighbourList;
+use crate::grid::{NeighbourList, WallRows};
 use crate::linalg::{CellLayout, CellOperator, Operator, Ranks, SmoothedInputs};
 use crate::ranks::halo::SliceRanks;
 use crate::sph::SphState;
@@ -48,7 +48,7 @@ impl Ppe {
         let support = state.grid.edge;
         // One pass per operator apply: tens a solve.
         let strategy = state.neighbours.resolve(&gpu.info, dim, u32::MAX);
-        let neighbours = NeighbourList::new(gpu, dim, n as usize, dx, support, strategy)?;
+        let neighbours = NeighbourList::new(gpu, &state.grid, n as usize, dx, support, strategy, WallRows::All)?;
         let walking = neighbours.constants();
         let k = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &[]);
         Ok(Self {

@@ -10,7 +10,7 @@ use super::clock::DtRule;
 use super::{Diverged, Scheme, SphState, Stop};
 use crate::case::{Case, GAMMA};
 use crate::gpu::{Gpu, Kernel};
-use crate::grid::NeighbourList;
+use crate::grid::{NeighbourList, WallRows};
 use crate::linalg::{Reducer, Reduction};
 use crate::particles::Field;
 
@@ -96,7 +96,8 @@ impl Wcsph {
         let cutoff = (2.0 + 1.01 * w.cfl) * h;
         // Four passes a build: walls and rates, at n and at n+1/2.
         let strategy = state.neighbours.resolve(&gpu.info, dim, 4);
-        let neighbours = NeighbourList::new(gpu, dim, n as usize, case.dx, cutoff, strategy)?;
+        // Wall rows are read by the wall pressure alone, which sums fluid only.
+        let neighbours = NeighbourList::new(gpu, &state.grid, n as usize, case.dx, cutoff, strategy, WallRows::Fluid)?;
         let walking = neighbours.constants();
         let k = |file: &str, entry: &str| Kernel::new(gpu, file, entry, dim, WG, &[]);
         let kw = |file: &str| Kernel::new(gpu, file, "main", dim, WG, &walking);
@@ -157,7 +158,8 @@ impl Wcsph {
         mark(encoder, "forces");
     }
 
-    /// The step's neighbour lists, from the sorted set (nothing under `cells`).
+    /// The step's per-cell fluid counts and neighbour lists, from the
+    /// sorted set (the counts only under `cells`).
     fn record_lists(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, state: &SphState) {
         self.neighbours.record(gpu, encoder, &state.grid, &state.sort, &state.set);
     }
@@ -181,6 +183,7 @@ impl Wcsph {
                 ("density", &b.density),
                 ("pressure", &b.pressure),
                 ("nb_list", self.neighbours.rows()),
+                ("cell_fluid", self.neighbours.cell_fluid()),
             ],
             s.n,
         );
@@ -309,6 +312,7 @@ impl Scheme for Wcsph {
         // Sort (and exchange), wall pressure, rates at n and the time-step
         // bound (the divergence flags are negative, so they win the minimum).
         let mut enc = state.bin_into(gpu, enc)?;
+        self.neighbours.fit(gpu, &state.grid)?;
         self.record_lists(gpu, &mut enc, state);
         self.reducer.set_len(gpu, state.set.n);
         let mut enc = self.rates(gpu, enc, state)?;
