@@ -6,11 +6,13 @@
 // particle's row lists fluid candidates only: its one reader (WCSPH's wall
 // pressure) skips the rest, and most wall particles of a terrain have no
 // fluid near, so their rows skip every strip whose cells hold no fluid
-// (`fluid_strips.wgsl`) and read as empty.
+// (`fluid_strips.wgsl`) and read as empty. Distances are taken from the
+// positions' high words alone, the cutoff widened on the host by what the
+// low words can add: the rows may hold a few candidates past the cutoff,
+// which readers test anyway, and loads fall by half.
 
 #import dispatch
 #import particle
-#import ds
 #import neighbours
 #import fluid_strips
 
@@ -53,8 +55,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let hi = pos_hi[i];
-    let lo = pos_lo[i];
-    let c = cell_of(hi + lo);
+    let c = cell_of(hi + pos_lo[i]);
     let fluid_only = WALL_ROWS_FLUID && kind[i] == KIND_WALL;
     var n = 0u;
     for (var s = 0u; s < grid.n_strips; s++) {
@@ -66,7 +67,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             if fluid_only && kind[j] != KIND_FLUID {
                 continue;
             }
-            let d = ds_diff(hi, lo, pos_hi[j], pos_lo[j]);
+            let d = hi - pos_hi[j];
             if dot(d, d) < cutoff2 {
                 if n + 1u < NB_STRIDE {
                     nb_list[base + 1u + n] = j;

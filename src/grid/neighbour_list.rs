@@ -126,7 +126,11 @@ impl NeighbourList {
         walls: WallRows,
     ) -> Result<Self> {
         let dim = grid.dim;
-        let uniform = gpu.params("neighbour list", &ListParams { cutoff2: (cutoff * cutoff) as f32, _pad: [0.0; 3] });
+        // Rows are built from the positions' high words: a low word adds at
+        // most 2^-24 of the coordinate (< the domain's extent) per axis.
+        let extent = grid.params.extent.iter().fold(0f32, |m, &e| m.max(e.abs())) as f64;
+        let widened = cutoff * (1.0 + 1e-5) + 4.0 * extent * 2f64.powi(-24);
+        let uniform = gpu.params("neighbour list", &ListParams { cutoff2: (widened * widened) as f32, _pad: [0.0; 3] });
         let (fluid, cell_fluid) = match walls {
             WallRows::Fluid => (
                 Some(Kernel::new(gpu, "cell_fluid", "main", dim, WG, &[])?),
