@@ -1167,6 +1167,18 @@ fn piston_drive_rules_name_the_fix() {
     assert!(e.contains("late_inflow.csv:3") && e.contains("times must increase"), "{e}");
 }
 
+/// A paddle thinner than the kernel's reach is refused, naming the key and
+/// the thickness it needs: the flume's 0.06 m paddle is three layers at its
+/// dx = 0.02 and one at 0.06 (water went past such a paddle in BP7).
+#[test]
+fn a_paddle_thinner_than_the_kernel_is_refused() {
+    let flume = FLUME.replace("DRIVE", "height = 0.03");
+    assert!(case(&flume, &[]).is_ok());
+    let e = format!("{:#}", case(&flume, &["dx=0.06"]).unwrap_err());
+    assert!(e.contains("`wall[0]`") && e.contains("1 particle layer") && e.contains("at least 0.1800 m"), "{e}");
+    assert!(e.contains("wall[0].hi[0] - lo[0]") && e.contains("3 layers"), "{e}");
+}
+
 /// Goring's stroke √(16 H d / 3) for the flume's wave, H = 0.03 m, d = 0.1 m.
 const GORING_STROKE: f64 = 0.126_491_106_406_735_17;
 

@@ -147,6 +147,14 @@ struct Gauge {
     depth: f64,
 }
 
+/// The still-water level at `at` (horizontal coordinates): the top of the
+/// highest fluid block over it, if any.
+fn still_water(case: &Case, at: &[f64]) -> Option<f64> {
+    let n = case.dim;
+    let over = |b: &&crate::case::Fluid| (0..n - 1).all(|a| b.lo[a] <= at[a] && at[a] <= b.hi[a]);
+    case.fluid.iter().filter(over).map(|b| b.hi[n - 1]).reduce(f64::max)
+}
+
 /// The case's pistons on the GPU and their paths so far.
 pub struct Pistons {
     kernel: Kernel,
@@ -182,7 +190,10 @@ impl Pistons {
                         let face = if facing > 0.0 { hi[0] } else { lo[0] };
                         let offset = facing * (2.0 * case.h() + 0.5 * case.dx);
                         at[0] = face + offset;
-                        let bottom = lo[n - 1];
+                        // η_m = the height over `bottom` less the depth: the
+                        // bottom lies `d` under the still water in front (the
+                        // paddle itself may reach into the ground).
+                        let bottom = still_water(case, &at).unwrap_or(lo[n - 1] + d) - d;
                         gauges.push(Gauge {
                             paddle: walls.len(),
                             probe: gauges.len(),

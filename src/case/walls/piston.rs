@@ -39,12 +39,30 @@ impl Wall {
     }
 }
 
+/// A paddle thinner than the kernel's reach lets water through it (and its
+/// wall pressure has too few particles behind the face to hold the water).
+fn thick_enough(case: &Case, field: &str, thickness: f64) -> Result<()> {
+    let layers = ((thickness / case.dx + 0.5 - 1e-6).floor() as u32).max(1);
+    let needed = case.tank_layers(None);
+    ensure!(
+        layers >= needed,
+        "`{field}`: the paddle is {thickness:.4} m thick along x, {layers} particle layer(s) at dx = {}, and water \
+         passes walls thinner than the kernel's reach (2h = {:.4} m): make `{field}.hi[0] - lo[0]` at least {:.4} m \
+         ({needed} layers) or refine dx",
+        case.dx,
+        2.0 * case.h(),
+        needed as f64 * case.dx
+    );
+    Ok(())
+}
+
 /// A piston's drive: exactly one of Goring's wave (`height`), a displacement
 /// or velocity `series` or an `inflow` boundary's offshore series.
 pub(super) fn check(case: &Case, field: &str, wall: &Wall) -> Result<()> {
-    let Wall::Piston { height, depth, series, values, inflow, start, .. } = wall else {
+    let Wall::Piston { lo, hi, height, depth, series, values, inflow, start } = wall else {
         bail!("`{field}` is not a piston")
     };
+    thick_enough(case, field, hi[0] - lo[0])?;
     if let Some(d) = depth {
         positive(&format!("{field}.depth"), *d)?;
     }
