@@ -1,6 +1,6 @@
 // The plain fluid particles in each cell of the sorted set (halo copies
-// too), for neighbour-list rows that list fluid only (`neighbour_list`):
-// a wall particle skips the strips whose cells hold none.
+// too), for loops that sum fluid only (`shared/fluid_strips.wgsl`): a wall
+// particle skips the strips whose cells hold none.
 
 #import dispatch
 #import particle
