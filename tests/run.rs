@@ -1179,6 +1179,39 @@ fn a_paddle_thinner_than_the_kernel_is_refused() {
     assert!(e.contains("wall[0].hi[0] - lo[0]") && e.contains("3 layers"), "{e}");
 }
 
+/// An inflow paddle reaching into the floor, fed with still water, stays
+/// where it is: its gauge measures η from the still water in front, not
+/// from the paddle's lowest point (which read +6 cm here and drove the
+/// paddle back out of the domain).
+#[test]
+fn an_inflow_paddle_reaching_into_the_floor_rests_in_still_water() {
+    let dir = out_dir("inflow_into_floor_input");
+    std::fs::create_dir_all(&dir).unwrap();
+    let still = dir.join("still.csv");
+    std::fs::write(&still, "t eta\n0 0\n10 0\n").unwrap();
+    let text = FLUME
+        .replace("DRIVE", &format!("inflow = {:?}", still.display().to_string()))
+        .replace("lo = [-0.06, 0.0]\nhi = [0.0, 0.3]", "lo = [-0.06, -0.06]\nhi = [0.0, 0.3]");
+    let c = case(&text, &["time.end=0.5", "output.vtk_interval=0.5"]).unwrap();
+    let out = out_dir("inflow_into_floor");
+    let s = wgsph::run::run(gpu(), &c, "inflow_into_floor", &out, false).unwrap();
+    assert_eq!(s.out_of_domain, 0);
+    let (first, last) = (read_vtu(&out.join("vtk/00000.vtu")), read_vtu(&out.join("vtk/00001.vtu")));
+    let paddle = |v: &Vtu| -> Vec<(u32, f64)> {
+        let mut p: Vec<_> = (0..v.id.len())
+            .filter(|&i| v.kind[i] == 1 && v.points[i][0] < 0.0 && v.points[i][1] > 0.0)
+            .map(|i| (v.id[i], v.points[i][0]))
+            .collect();
+        p.sort_by_key(|&(id, _)| id);
+        p
+    };
+    let (p0, p1) = (paddle(&first), paddle(&last));
+    assert!(!p0.is_empty() && p0.len() == p1.len(), "{} paddle particles, then {}", p0.len(), p1.len());
+    for ((id, x0), (_, x1)) in p0.iter().zip(&p1) {
+        assert!((x1 - x0).abs() < 0.005, "paddle particle {id} moved {} m in still water", x1 - x0);
+    }
+}
+
 /// Goring's stroke √(16 H d / 3) for the flume's wave, H = 0.03 m, d = 0.1 m.
 const GORING_STROKE: f64 = 0.126_491_106_406_735_17;
 
