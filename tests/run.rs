@@ -1467,6 +1467,7 @@ fn check_builds_and_times_every_shipped_case() {
     for path in names {
         let c = wgsph::case::load_case(&path, &[]).unwrap();
         let name = path.file_stem().unwrap().to_str().unwrap();
+        assert!(c.thin_walls().is_empty(), "{name}: {:?}", c.thin_walls());
         let steps = if c.estimate_particles() <= 1e5 { 2 } else { 0 };
         let r = wgsph::run::check::check(gpu(), &c, name, steps).unwrap_or_else(|e| panic!("{name}: {e:#}"));
         let host = wgsph::case::build_particles(&c, u64::MAX, 0).unwrap();

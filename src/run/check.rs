@@ -55,6 +55,7 @@ pub fn check(gpu: &Gpu, case: &Case, name: &str, steps: u64) -> Result<CheckRepo
     let fluid = host.kind.iter().filter(|&&k| k == Kind::Fluid as u32).count();
     let probes = sites(case, &host, &pistons);
     let mut warnings: Vec<String> = dropped.iter().map(|d| d.message(case.dim, case.dx)).collect();
+    warnings.extend(case.thin_walls());
     warnings.extend(probes.iter().filter_map(|s| s.warning()));
     let wall = host.len() - fluid;
     if wall > 4 * fluid {

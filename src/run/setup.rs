@@ -52,6 +52,9 @@ impl<'a> Run<'a> {
             for d in &dropped {
                 tracing::warn!("{}", d.message(case.dim, case.dx));
             }
+            for w in case.thin_walls() {
+                tracing::warn!("{w}");
+            }
             super::sites::log(&sites);
         }
         let built = checkpoint::built(&host);

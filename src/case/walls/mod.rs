@@ -65,6 +65,19 @@ impl Case {
         }
         Ok(out)
     }
+
+    /// Warnings for static boxes thinner than the kernel's reach (VMS's
+    /// Dirichlet walls hold the water with one layer).
+    pub fn thin_walls(&self) -> Vec<String> {
+        if matches!(self.scheme, Scheme::Vms(_)) {
+            return Vec::new();
+        }
+        let boxes = self.wall.iter().enumerate().filter_map(|(k, w)| match w {
+            Wall::Box { lo, hi } => boxes::thin(self, &format!("wall[{k}]"), lo, hi),
+            _ => None,
+        });
+        boxes.collect()
+    }
 }
 
 impl Wall {

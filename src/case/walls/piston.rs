@@ -42,7 +42,7 @@ impl Wall {
 /// A paddle thinner than the kernel's reach lets water through it (and its
 /// wall pressure has too few particles behind the face to hold the water).
 fn thick_enough(case: &Case, field: &str, thickness: f64) -> Result<()> {
-    let layers = ((thickness / case.dx + 0.5 - 1e-6).floor() as u32).max(1);
+    let layers = super::boxes::layers(thickness, case.dx);
     let needed = case.tank_layers(None);
     ensure!(
         layers >= needed,
