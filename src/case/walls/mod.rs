@@ -72,11 +72,14 @@ impl Case {
         if matches!(self.scheme, Scheme::Vms(_)) {
             return Vec::new();
         }
-        let boxes = self.wall.iter().enumerate().filter_map(|(k, w)| match w {
-            Wall::Box { lo, hi } => boxes::thin(self, &format!("wall[{k}]"), lo, hi),
-            _ => None,
-        });
-        boxes.collect()
+        self.wall
+            .iter()
+            .enumerate()
+            .filter_map(|(k, w)| match w {
+                Wall::Box { lo, hi } => boxes::thin(self, &format!("wall[{k}]"), lo, hi),
+                _ => None,
+            })
+            .collect()
     }
 }
 
